@@ -10,6 +10,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import warnings
 
 _PROBE = "import mujoco; c = mujoco.GLContext(8, 8); c.make_current(); c.free()"
 
@@ -25,8 +26,12 @@ def _works(backend: str) -> bool:
 
 def select_gl_backend() -> str:
     """Return the backend in use, choosing (and exporting) one if MUJOCO_GL is unset."""
-    if "mujoco" in sys.modules or os.environ.get("MUJOCO_GL"):
-        return os.environ.get("MUJOCO_GL", "glfw")
+    if os.environ.get("MUJOCO_GL"):
+        return os.environ["MUJOCO_GL"]
+    if "mujoco" in sys.modules:
+        warnings.warn("mujoco was imported before onis.envs with MUJOCO_GL unset: headless rendering "
+                      "may fail; set MUJOCO_GL=egl (or osmesa) or import onis.envs first", stacklevel=3)
+        return "glfw"
     for backend in ("egl", "osmesa"):
         if _works(backend):
             os.environ["MUJOCO_GL"] = backend

@@ -23,6 +23,7 @@ is added to the xyz part before execution.
 from __future__ import annotations
 
 import atexit
+from dataclasses import replace
 import weakref
 from typing import Sequence
 
@@ -31,7 +32,7 @@ import mujoco
 import numpy as np
 
 from .dynamics import DynamicsParams, WProcess
-from .objects import OBJECTS, SLOTS
+from .objects import OBJECTS, SCENES, SLOTS
 from .scene import build_model, compose_xml
 
 __all__ = ["MultiStageMetaWorld", "SUBTASKS", "DEFAULT_OBJECTS", "STATE_DIM", "ACTION_DIM",
@@ -40,7 +41,7 @@ __all__ = ["MultiStageMetaWorld", "SUBTASKS", "DEFAULT_OBJECTS", "STATE_DIM", "A
 STATE_DIM = 140
 ACTION_DIM = 4
 BLOCK_DIM = 17
-CAMERAS = ("scene", "top", "side")
+CAMERAS = ("scene", "top", "front")
 DEFAULT_OBJECTS = ("puck", "drawer", "button", "door")
 SUBTASKS = {spec.subtask: name for name, spec in OBJECTS.items()}   # subtask -> object
 
@@ -51,19 +52,24 @@ ACTION_SCALE = 1.0 / 100
 FRAME_SKIP = 5
 
 _LIVE_ENVS: "weakref.WeakSet[MultiStageMetaWorld]" = weakref.WeakSet()
+_ATEXIT_REGISTERED = False
 
 
-@atexit.register
 def _close_renderers():   # free GL contexts before the interpreter tears EGL down
     for env in list(_LIVE_ENVS):
         env.close()
 
 
+EXTRA_BLOCK_OBJECTS: tuple[str, ...] = tuple(
+    sorted(o for o in OBJECTS if not any(o in opts for opts in SLOTS)))
+
+
 def _block_index(obj: str) -> int:
+    """State block of an object: slot objects first (2 * slot + option), then the others."""
     for s, options in enumerate(SLOTS):
         if obj in options:
             return 2 * s + options.index(obj)
-    raise KeyError(obj)
+    return 2 * len(SLOTS) + EXTRA_BLOCK_OBJECTS.index(obj)
 
 
 def state_layout(objects: Sequence[str] = DEFAULT_OBJECTS) -> dict[str, slice]:
@@ -86,7 +92,9 @@ class MultiStageMetaWorld(gym.Env):
     Args:
         subtasks: the ordered subtasks of the task (names from ``SUBTASKS``), 1 <= K <= 4.
         dynamics: hidden dynamics parameters (default: stationary m = 0).
-        objects: the object in each of the 4 slots (default puck, drawer, button, door).
+        objects: ``scene="standard"``: the object in each of the 4 slots (default puck,
+            drawer, button, door); ``scene="long_horizon"``: ignored (its 10 objects).
+        scene: ``"standard"`` (4 slots, K <= 4) or ``"long_horizon"`` (10 objects, K <= 10).
         render_size: side of the square RGB frames returned by ``render()``.
         camera: one of ``CAMERAS``.
         max_steps: episode limit; default ``max_steps_per_subtask * K``.
@@ -97,13 +105,20 @@ class MultiStageMetaWorld(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
     def __init__(self, subtasks: Sequence[str] = ("slide puck", "close drawer", "push button", "open door"),
-                 dynamics: DynamicsParams | None = None, objects: Sequence[str] = DEFAULT_OBJECTS,
+                 dynamics: DynamicsParams | None = None, objects: Sequence[str] | None = None,
+                 scene: str = "standard",
                  render_size: int = 64, camera: str = "scene", max_steps: int | None = None,
                  max_steps_per_subtask: int = 150, w_scale: float = 0.5, jitter: float = 0.02,
                  seed: int | None = None, render_mode: str = "rgb_array"):
         super().__init__()
+        if scene not in SCENES:
+            raise ValueError(f"unknown scene {scene!r}; valid scenes: {sorted(SCENES)}")
+        self.scene = scene
+        layout = SCENES[scene]
+        if scene != "standard" or objects is None:
+            objects = layout["objects"]
         objects = tuple(objects)
-        self._validate(subtasks, objects, render_size, camera, max_steps, max_steps_per_subtask,
+        self._validate(subtasks, objects, scene, render_size, camera, max_steps, max_steps_per_subtask,
                        w_scale, jitter, dynamics)
         self.objects = objects
         self.subtasks = tuple(subtasks)
@@ -119,20 +134,24 @@ class MultiStageMetaWorld(gym.Env):
         self.render_mode = render_mode
 
         parts, deps = [], []
+        shift = layout.get("shift", {})
         for spec in self.specs:
+            d = np.asarray(shift.get(spec.name, (0.0, 0.0, 0.0)), dtype=float)
             for p in spec.parts:
-                parts.append((p, spec.renames))
+                parts.append((replace(p, pos=tuple(np.asarray(p.pos) + d)), spec.renames))
             deps.extend(spec.dependencies)
         self.model = build_model(compose_xml(parts, deps))
         self.data = mujoco.MjData(self.model)
-        self._base_pos = {p.name: np.array(p.pos, dtype=float) for s in self.specs for p in s.parts}
+        shift = layout.get("shift", {})
+        self._base_pos = {p.name: np.array(p.pos, dtype=float) + np.asarray(shift.get(s.name, (0, 0, 0)))
+                          for s in self.specs for p in s.parts}
         self.offsets = {name: np.zeros(3) for name in self._base_pos}
         self._mocap_id = self.model.body_mocapid[self.model.body("mocap").id]
         self._jnt = {s.name: self.model.joint(s.joint) for s in self.specs}
         self._arm_qpos = None
         self._renderer = None
 
-        n_blocks = max(8, len(self.specs))
+        n_blocks = max(8, 1 + max(_block_index(o) for o in objects))
         self.state_dim = 4 + BLOCK_DIM * n_blocks
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.state_dim,), np.float64)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
@@ -141,28 +160,33 @@ class MultiStageMetaWorld(gym.Env):
 
     # ------------------------------------------------------------------ validation
     @staticmethod
-    def _validate(subtasks, objects, render_size, camera, max_steps, max_per, w_scale, jitter, dynamics):
-        if len(objects) != len(SLOTS):
-            raise ValueError(f"objects must name one object per slot ({len(SLOTS)}), got {list(objects)}")
-        for s, (obj, options) in enumerate(zip(objects, SLOTS)):
-            if obj not in options:
-                raise ValueError(f"object {obj!r} cannot stand in slot {s}; slot {s} holds one of {list(options)}")
-            if obj not in OBJECTS:
-                raise ValueError(f"object {obj!r} is not available; available objects: {sorted(OBJECTS)}")
+    def _validate(subtasks, objects, scene, render_size, camera, max_steps, max_per, w_scale, jitter,
+                  dynamics):
+        if scene == "standard":
+            if len(objects) != len(SLOTS):
+                raise ValueError(f"objects must name one object per slot ({len(SLOTS)}), got {list(objects)}")
+            for s, (obj, options) in enumerate(zip(objects, SLOTS)):
+                if obj not in options:
+                    raise ValueError(f"object {obj!r} cannot stand in slot {s}; slot {s} holds one of "
+                                     f"{list(options)}")
+                if obj not in OBJECTS:
+                    raise ValueError(f"object {obj!r} is not available; available objects: {sorted(OBJECTS)}")
         if isinstance(subtasks, str):
             raise ValueError("subtasks must be a sequence of subtask names, not one string")
         available = [OBJECTS[o].subtask for o in objects]
-        if not 1 <= len(subtasks) <= len(SLOTS):
-            raise ValueError(f"K = {len(subtasks)} subtasks out of range [1, {len(SLOTS)}]")
+        if not 1 <= len(subtasks) <= len(objects):
+            raise ValueError(f"K = {len(subtasks)} subtasks out of range [1, {len(objects)}] for scene {scene!r}")
         slots_used = {}
         for st in subtasks:
             if st not in SUBTASKS:
                 raise ValueError(f"unknown subtask {st!r}; valid subtasks: {sorted(SUBTASKS)}")
             slot = OBJECTS[SUBTASKS[st]].slot
-            if slot in slots_used:
+            if scene == "standard" and slot in slots_used:
                 raise ValueError(f"subtasks {slots_used[slot]!r} and {st!r} use the same slot {slot} "
                                  f"({'|'.join(SLOTS[slot])}); one subtask per slot")
-            slots_used[slot] = st
+            if st in slots_used.values():
+                raise ValueError(f"subtask {st!r} appears twice; each subtask at most once per task")
+            slots_used[slot if scene == "standard" else st] = st
             if st not in available:
                 raise ValueError(f"subtask {st!r} needs object {SUBTASKS[st]!r}, which is not in the scene "
                                  f"(scene objects: {list(objects)}); scene subtasks: {available}")
@@ -285,7 +309,7 @@ class MultiStageMetaWorld(gym.Env):
         fr, fl = self.data.body("rightclaw").xpos, self.data.body("leftclaw").xpos
         obs[3] = np.clip(np.linalg.norm(fr - fl) / 0.1, 0.0, 1.0)
         for k, spec in enumerate(self.specs):
-            b = 4 + BLOCK_DIM * (_block_index(spec.name) if k < 8 else k)
+            b = 4 + BLOCK_DIM * _block_index(spec.name)
             jnt = self._jnt[spec.name]
             obs[b:b + 3] = spec.pos_fn(self)
             obs[b + 3:b + 7] = spec.quat_fn(self)
@@ -312,6 +336,10 @@ class MultiStageMetaWorld(gym.Env):
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.render_size, self.render_size)
             _LIVE_ENVS.add(self)
+            global _ATEXIT_REGISTERED
+            if not _ATEXIT_REGISTERED:   # after mujoco's own GL atexit hook, so ours runs first
+                atexit.register(_close_renderers)
+                _ATEXIT_REGISTERED = True
         self._renderer.update_scene(self.data, camera=self.camera)
         return self._renderer.render()
 

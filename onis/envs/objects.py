@@ -21,7 +21,7 @@ import numpy as np
 
 from .scene import BodyPart
 
-__all__ = ["ObjectSpec", "OBJECTS", "SLOTS"]
+__all__ = ["ObjectSpec", "OBJECTS", "SLOTS", "SCENES"]
 
 
 def _site(env, name):
@@ -222,3 +222,8 @@ OBJECTS: dict[str, ObjectSpec] = {
 # the four object slots and the objects each may hold (DESIGN.md section 2)
 SLOTS: tuple[tuple[str, ...], ...] = (("box", "puck"), ("handle", "drawer"), ("button", "lever"),
                                       ("door", "stick"))
+
+# scenes: which objects stand on the table, and per-object shifts of the standard placement
+SCENES: dict[str, dict] = {
+    "standard": {"objects": ("puck", "drawer", "button", "door"), "shift": {}},
+}

@@ -84,9 +84,9 @@ def compose_xml(parts: list[tuple[BodyPart, dict[str, str]]], dependencies: list
 {includes}
   <worldbody>
     <include file="{os.path.join(root, 'objects', 'assets', 'xyz_base.xml')}"/>
-    <camera name="scene" mode="fixed" pos="0 -0.45 1.05" xyaxes="1 0 0 0 0.72 0.69" fovy="52"/>
+    <camera name="scene" mode="fixed" pos="0.75 0.1 1.05" xyaxes="0.637 0.771 0 -0.538 0.445 0.716" fovy="45"/>
     <camera name="top" mode="fixed" pos="0 0.68 1.55" xyaxes="1 0 0 0 1 0" fovy="50"/>
-    <camera name="side" mode="fixed" pos="1.25 0.3 0.75" xyaxes="0.5 0.866 0 -0.35 0.2 0.91" fovy="55"/>
+    <camera name="front" mode="fixed" pos="0 0.05 1.25" xyaxes="1 0 0 0 0.864 0.503" fovy="45"/>
     {''.join(bodies)}
     {extra_world}
   </worldbody>
