@@ -4,10 +4,14 @@
     rho_t = w_{t-1} + 0.75 pi z_t,     z_t ~ N(0, 1),     w_0 = l
 
 The environment executes ``a_t + w_scale * w_t`` on the three end-effector dimensions
-(clipped to the action bounds); the gripper is not perturbed.  ``w_scale`` (default 0.5,
-``env.w_scale`` in params.yaml) is our choice of units: it keeps the largest offset of the
-high level (|w| <= 0.45 + 0.5) inside what the expert with oracle compensation can undo
-(DESIGN.md: clip(a - w) + w recovers the experts up to |w| of about 0.6).
+(clipped to the action bounds); the gripper is not perturbed.  ``w_scale`` (default 0.8,
+``env.w_scale`` in params.yaml) is our choice of units, measured with
+``scripts/bench_env.py``: the expert that knows w_t and compensates it,
+``clip(a - w_scale w_t)``, still completes the tasks at every level (largest offset
+0.8 * (0.45 + 0.5) = 0.76 of the action range), while the same expert without
+compensation loses about a third of its subtasks at the high level.  The hand displacement
+of a step is ``(a_t + w_scale w_t) / 100`` m, so w_t is identifiable from a few (s, a) pairs:
+what the dynamics encoder is for.
 
 Training data: b = 0 and 13 values of m in [-0.3, 0.3] (with l = m, so w is constant).
 Evaluation: m ~ U[-0.45, 0.45] per episode, b by level.

@@ -59,9 +59,10 @@ class Expert:
         else:
             spec = env.task_specs[stage]
             a = np.zeros(4)
-            a[3] = spec.gripper
             target, p = self._target(spec, hand)
             a[:3] = _move(hand, target, p)
+            a[3] = spec.gripper if spec.gripper_fn is None or self._phase != "skill" \
+                else spec.gripper_fn(env, hand)
         if self.compensate:
             a[:3] = np.clip(a[:3] - env.w_scale * float(info["w"]), -1.0, 1.0)
         return a.astype(np.float32)

@@ -33,6 +33,7 @@ import numpy as np
 
 from .dynamics import DynamicsParams, WProcess
 from .objects import OBJECTS, SCENES, SLOTS
+from .objects_extra import check_compatible, placement_shifts
 from .scene import build_model, compose_xml
 
 __all__ = ["MultiStageMetaWorld", "SUBTASKS", "DEFAULT_OBJECTS", "STATE_DIM", "ACTION_DIM",
@@ -108,7 +109,7 @@ class MultiStageMetaWorld(gym.Env):
                  dynamics: DynamicsParams | None = None, objects: Sequence[str] | None = None,
                  scene: str = "standard",
                  render_size: int = 64, camera: str = "scene", max_steps: int | None = None,
-                 max_steps_per_subtask: int = 150, w_scale: float = 0.5, jitter: float = 0.02,
+                 max_steps_per_subtask: int = 150, w_scale: float = 0.8, jitter: float = 0.02,
                  seed: int | None = None, render_mode: str = "rgb_array"):
         super().__init__()
         if scene not in SCENES:
@@ -134,16 +135,15 @@ class MultiStageMetaWorld(gym.Env):
         self.render_mode = render_mode
 
         parts, deps = [], []
-        shift = layout.get("shift", {})
+        shift = placement_shifts(objects, layout)   # per object (dx, dy, dz), objects_extra.py
         for spec in self.specs:
-            d = np.asarray(shift.get(spec.name, (0.0, 0.0, 0.0)), dtype=float)
+            d = shift[spec.name]
             for p in spec.parts:
                 parts.append((replace(p, pos=tuple(np.asarray(p.pos) + d)), spec.renames))
             deps.extend(spec.dependencies)
         self.model = build_model(compose_xml(parts, deps))
         self.data = mujoco.MjData(self.model)
-        shift = layout.get("shift", {})
-        self._base_pos = {p.name: np.array(p.pos, dtype=float) + np.asarray(shift.get(s.name, (0, 0, 0)))
+        self._base_pos = {p.name: np.array(p.pos, dtype=float) + shift[s.name]
                           for s in self.specs for p in s.parts}
         self.offsets = {name: np.zeros(3) for name in self._base_pos}
         self._mocap_id = self.model.body_mocapid[self.model.body("mocap").id]
@@ -171,6 +171,7 @@ class MultiStageMetaWorld(gym.Env):
                                      f"{list(options)}")
                 if obj not in OBJECTS:
                     raise ValueError(f"object {obj!r} is not available; available objects: {sorted(OBJECTS)}")
+            check_compatible(objects)
         if isinstance(subtasks, str):
             raise ValueError("subtasks must be a sequence of subtask names, not one string")
         available = [OBJECTS[o].subtask for o in objects]

@@ -53,6 +53,7 @@ class ObjectSpec:
     goal_fn: Callable | None = None      # env -> goal position
     success_fn: Callable | None = None   # env -> bool
     skill_fn: Callable | None = None     # (env, hand_pos) -> desired hand position
+    gripper_fn: Callable | None = None   # (env, hand_pos) -> grab effort; None: the constant `gripper`
 
     @property
     def root(self) -> str:
@@ -227,3 +228,9 @@ SLOTS: tuple[tuple[str, ...], ...] = (("box", "puck"), ("handle", "drawer"), ("b
 SCENES: dict[str, dict] = {
     "standard": {"objects": ("puck", "drawer", "button", "door"), "shift": {}},
 }
+
+# the alternative slot objects and the long-horizon scene (onis/envs/objects_extra.py)
+from .objects_extra import EXTRA_OBJECTS, EXTRA_SCENES  # noqa: E402
+
+OBJECTS.update(EXTRA_OBJECTS)
+SCENES.update(EXTRA_SCENES)

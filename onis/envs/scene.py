@@ -37,6 +37,7 @@ class BodyPart:
     pos: tuple[float, float, float]
     extra: str = ""           # extra XML inside the wrapping body (sites, freejoint)
     quat: tuple[float, float, float, float] | None = None
+    subs: tuple[tuple[str, str], ...] = ()   # literal text substitutions in the file (e.g. name a joint)
 
 
 def _strip_include(text: str) -> str:
@@ -76,6 +77,10 @@ def compose_xml(parts: list[tuple[BodyPart, dict[str, str]]], dependencies: list
     for part, renames in parts:
         with open(os.path.join(root, "objects", "assets", part.file)) as f:
             body = _rename(_strip_include(f.read()), renames)
+        for old, new in part.subs:
+            if old not in body:
+                raise ValueError(f"substitution {old!r} not found in {part.file}")
+            body = body.replace(old, new)
         quat = f' quat="{_fmt(part.quat)}"' if part.quat else ""
         bodies.append(f'<body name="{part.name}" pos="{_fmt(part.pos)}"{quat}>{part.extra}{body}</body>')
     includes = "\n".join(f'  <include file="{p}"/>' for p in inc)
@@ -84,7 +89,7 @@ def compose_xml(parts: list[tuple[BodyPart, dict[str, str]]], dependencies: list
 {includes}
   <worldbody>
     <include file="{os.path.join(root, 'objects', 'assets', 'xyz_base.xml')}"/>
-    <camera name="scene" mode="fixed" pos="0.75 0.1 1.05" xyaxes="0.637 0.771 0 -0.538 0.445 0.716" fovy="45"/>
+    <camera name="scene" mode="fixed" pos="0.75 0.1 1.05" xyaxes="0.637 0.771 0 -0.538 0.445 0.716" fovy="52"/>
     <camera name="top" mode="fixed" pos="0 0.68 1.55" xyaxes="1 0 0 0 1 0" fovy="50"/>
     <camera name="front" mode="fixed" pos="0 0.05 1.25" xyaxes="1 0 0 0 0.864 0.503" fovy="45"/>
     {''.join(bodies)}

@@ -1,0 +1,33 @@
+# onis pipeline (Snakemake).  Stages are defined once, in onis/pipeline.py; the rules in
+# workflow/rules/*.smk are generated from it.  dvc.yaml is rendered from the same module
+# (`onis dvc-yaml`).  Profile: `snakemake -j2 all --config profile=tiny` (default: the
+# `profile` key of params.yaml).  Execution profiles: workflow/profiles/{local,slurm}.
+import os
+import sys
+
+# Jobs call the `onis` console script: make the one next to this interpreter (the venv
+# running Snakemake) win, even when the venv is not activated.
+os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
+os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+configfile: "params.yaml"
+
+from onis.pipeline import Pipeline
+
+PIPE = Pipeline.from_params("params.yaml", profile=config.get("profile"))
+
+wildcard_constraints:
+    cfg=r"\d+",
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/data.smk"
+include: "workflow/rules/ablations.smk"
+include: "workflow/rules/report.smk"
+
+
+rule all:
+    default_target: True
+    localrule: True
+    input:
+        PIPE.all_targets(),

@@ -1,0 +1,383 @@
+"""``onis`` command line: one subcommand per pipeline stage, plus tooling.
+
+Each subcommand is one function registered with ``@command(name, help, *args)``; the
+function gets ``(args, cfg)`` (``cfg`` is the validated :class:`onis.config.Config` when
+the command declares ``config=True``, else ``None``) and returns an exit code (or None).
+To add a subcommand (e.g. the env's ``env-info``): write such a function here, or in a
+module listed in ``COMMAND_MODULES`` (imported when the CLI starts).
+
+Stage commands share ``--params``, ``--profile``, ``--threads`` and ``--log``:
+``--threads N`` sets OMP/MKL/OpenBLAS/NumExpr thread counts before numpy/torch are
+imported (Snakemake does the same from a rule's ``threads``, so a command behaves the
+same inside and outside Snakemake); ``--log PATH`` also writes the log to PATH.
+Heavy modules are imported inside the command functions, so ``onis --help`` is fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import os
+import sys
+import time
+from dataclasses import dataclass
+from typing import Any, Callable
+
+log = logging.getLogger("onis")
+
+THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
+               "VECLIB_MAXIMUM_THREADS")
+# modules that register more subcommands with @command when imported (if they exist)
+COMMAND_MODULES: tuple[str, ...] = ()
+
+
+@dataclass
+class _Command:
+    name: str
+    help: str
+    func: Callable[[argparse.Namespace, Any], int | None]
+    args: tuple
+    config: bool
+    stage: str | None
+
+
+COMMANDS: dict[str, _Command] = {}
+
+
+def arg(*flags, **kw):
+    """An argparse argument spec for ``@command``."""
+    return flags, kw
+
+
+def command(name: str, help: str, *args, config: bool = True, stage: str | None = None):
+    """Register ``func(args, cfg)`` as subcommand ``name``.
+
+    ``config=True`` adds ``--params/--profile/--threads/--log`` and loads the config;
+    ``stage`` names the pipeline stage (for MLflow; default: name with ``_``).
+    """
+
+    def deco(func):
+        if name in COMMANDS:
+            raise ValueError(f"subcommand {name} registered twice")
+        COMMANDS[name] = _Command(name, help, func, args, config, stage)
+        return func
+
+    return deco
+
+
+# --------------------------------------------------------------------------- helpers
+def set_threads(n: int) -> None:
+    for var in THREAD_VARS:
+        os.environ[var] = str(n)
+    try:  # already imported (e.g. in tests): also set torch's intra-op pool
+        if "torch" in sys.modules:
+            sys.modules["torch"].set_num_threads(n)
+    except Exception:  # pragma: no cover
+        pass
+
+
+def setup_logging(log_path: str | None, verbose: bool = False) -> None:
+    root = logging.getLogger()
+    root.setLevel(logging.DEBUG if verbose else logging.INFO)
+    fmt = logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s", "%Y-%m-%d %H:%M:%S")
+    for h in list(root.handlers):
+        if getattr(h, "_onis", False):
+            root.removeHandler(h)
+            h.close()
+    handlers: list[logging.Handler] = [logging.StreamHandler(sys.stderr)]
+    if log_path:
+        os.makedirs(os.path.dirname(os.path.abspath(log_path)), exist_ok=True)
+        handlers.append(logging.FileHandler(log_path, mode="w"))
+    for h in handlers:
+        h.setFormatter(fmt)
+        h._onis = True  # type: ignore[attr-defined]
+        root.addHandler(h)
+    logging.captureWarnings(True)
+    for noisy in ("matplotlib", "PIL", "alembic", "urllib3", "git", "OpenGL"):
+        logging.getLogger(noisy).setLevel(logging.WARNING)
+
+
+def _tracked(stage: str, cfg, args, tags: dict | None = None):
+    from onis import tracking
+
+    return tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **(tags or {})})
+
+
+def _finish(rec, stats: dict | None, args) -> None:
+    if stats:
+        rec.log_metrics(_flat_numbers(stats))
+    if getattr(args, "log", None):
+        for h in logging.getLogger().handlers:
+            h.flush()
+        rec.log_artifact(args.log, "logs")
+
+
+def _flat_numbers(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat_numbers(v, f"{prefix}{k}."))
+        elif isinstance(v, (int, float)) and not isinstance(v, bool):
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _generate(kind: str, args, cfg, fn_name: str, *fn_args) -> int:
+    from onis.data import generate, schema
+    from onis.utils.io import atomic_path
+
+    t0 = time.time()
+    with _tracked(kind, cfg, args, {"out": args.out}) as rec:
+        with atomic_path(args.out) as tmp:
+            stats = getattr(generate, fn_name)(cfg, *fn_args, tmp)
+            schema.validate_file(tmp)
+        stats = dict(stats or {})
+        stats["path"] = args.out
+        stats.setdefault("seconds", time.time() - t0)
+        log.info("%s: wrote %s in %.1fs: %s", kind, args.out, time.time() - t0, _short(stats))
+        _finish(rec, stats, args)
+    return 0
+
+
+def _short(d: dict, n: int = 400) -> str:
+    s = repr({k: v for k, v in d.items() if not isinstance(v, (list, dict))})
+    return s if len(s) <= n else s[:n] + "..."
+
+
+# --------------------------------------------------------------------------- data stages
+@command("generate-data", "generate the expert dataset of one stationary dynamics config",
+         arg("--config-id", type=int, required=True, help="index into dynamics.train_m"),
+         arg("--out", required=True, help="output HDF5, e.g. results/data/cfg0.h5"))
+def cmd_generate_data(args, cfg):
+    n = len(cfg.dynamics.train_m)
+    if not 0 <= args.config_id < n:
+        raise SystemExit(f"onis generate-data: --config-id {args.config_id}: must be in [0, {n - 1}]")
+    return _generate("generate_data", args, cfg, "generate_config_dataset", args.config_id)
+
+
+@command("generate-annotated", "generate the annotated subset (subtask-level instructions)",
+         arg("--out", required=True, help="output HDF5, e.g. results/data/annotated.h5"))
+def cmd_generate_annotated(args, cfg):
+    return _generate("generate_annotated", args, cfg, "generate_annotated")
+
+
+@command("generate-eval-demos", "generate the one-shot demonstrations of the eval tasks",
+         arg("--out", required=True, help="output HDF5, e.g. results/data/eval_demos.h5"))
+def cmd_generate_eval_demos(args, cfg):
+    return _generate("generate_eval_demos", args, cfg, "generate_eval_demos")
+
+
+@command("index-data", "validate dataset files and write the dataset index",
+         arg("--out", required=True, help="output JSON, e.g. results/data/index.json"),
+         arg("inputs", nargs="+", help="HDF5 dataset files"))
+def cmd_index_data(args, cfg):
+    from onis.data import index
+
+    with _tracked("index_data", cfg, args, {"out": args.out}) as rec:
+        # build_index validates every file (onis.data.schema) before indexing it
+        stats = index.build_index(list(args.inputs), args.out)  # writes atomically
+        log.info("index-data: %d files -> %s", len(args.inputs), args.out)
+        _finish(rec, dict((stats or {}).get("totals", {})), args)
+    return 0
+
+
+@command("validate-data", "check HDF5 dataset files against the schema",
+         arg("paths", nargs="+", help="HDF5 files"), config=False)
+def cmd_validate_data(args, cfg):
+    from onis.data.schema import SchemaError, validate_file
+
+    bad = 0
+    for p in args.paths:
+        try:
+            validate_file(p)
+            print(f"ok      {p}")
+        except (SchemaError, OSError) as e:
+            bad += 1
+            print(f"INVALID {p}: {e}")
+    return 1 if bad else 0
+
+
+# --------------------------------------------------------------------------- report
+@command("report", "write results/tables.md and paper_figures/*.png from the artifacts",
+         arg("--index", required=True, help="dataset index JSON"),
+         arg("--eval-demos", default=None, help="eval demos HDF5 (for the multi-stage figure)"),
+         arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
+         arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
+def cmd_report(args, cfg):
+    from onis.report import write_report
+
+    with _tracked("report", cfg, args, {"out": args.out}) as rec:
+        info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
+                            out_path=args.out, figures_dir=args.figures)
+        rec.log_artifact(args.out)
+        for f in info.get("figures", []):
+            rec.log_artifact(f, "figures")
+        _finish(rec, None, args)
+    return 0
+
+
+@command("aggregate", "aggregate target (no-op: its inputs are the work), e.g. ablations",
+         arg("name", help="aggregate stage name"), config=False)
+def cmd_aggregate(args, cfg):
+    from onis.pipeline import stage
+
+    st = stage(args.name)
+    missing = [p for p in st.inputs if not os.path.exists(p)]
+    if missing:
+        print(f"onis aggregate {args.name}: missing inputs {missing}", file=sys.stderr)
+        return 1
+    print(f"{args.name}: up to date ({len(st.inputs)} inputs)")
+    return 0
+
+
+# --------------------------------------------------------------------------- tooling
+@command("config", "print the resolved config (YAML) and its hash",
+         arg("--params", default="params.yaml"), arg("--profile", default=None),
+         arg("--hash", action="store_true", help="print only the hash"), config=False)
+def cmd_config(args, cfg):
+    import yaml
+
+    from onis.config import load_config
+
+    c = load_config(args.params, profile=args.profile)
+    if args.hash:
+        print(c.hash)
+    else:
+        print(f"# profile: {c.profile}  hash: {c.hash}")
+        print(yaml.safe_dump(c.to_dict(), sort_keys=False), end="")
+    return 0
+
+
+@command("dvc-yaml", "render dvc.yaml from onis/pipeline.py (stdout, --out, or --check)",
+         arg("--params", default="params.yaml"), arg("--profile", default=None,
+                                                    help="default: the profile named in params.yaml"),
+         arg("--out", default=None, help="write here (atomically) instead of stdout"),
+         arg("--check", default=None, metavar="PATH", help="exit 1 if PATH differs from the rendering"),
+         config=False)
+def cmd_dvc_yaml(args, cfg):
+    from onis.config import read_params
+    from onis.pipeline import Pipeline, render_dvc_yaml
+    from onis.utils.io import atomic_write_text
+
+    raw = read_params(args.params)
+    profile = args.profile or raw.get("profile")  # not ONIS_PROFILE: dvc.yaml follows the file
+    text = render_dvc_yaml(Pipeline.from_params(args.params, profile=profile), raw)
+    if args.check:
+        cur = open(args.check).read() if os.path.exists(args.check) else ""
+        if cur != text:
+            print(f"{args.check} is out of date: run `onis dvc-yaml --out {args.check}`", file=sys.stderr)
+            return 1
+        return 0
+    if args.out:
+        atomic_write_text(args.out, text)
+    else:
+        sys.stdout.write(text)
+    return 0
+
+
+@command("sync", "make DVC and Snakemake agree: `dvc commit -f` then `snakemake all --touch`",
+         arg("--params", default="params.yaml"),
+         arg("--profile", default=None, help="default: the profile named in params.yaml (the one dvc.yaml is for)"),
+         arg("--dvc-yaml", default="dvc.yaml", help="checked to be the rendering for the profile"),
+         arg("--cores", type=int, default=1), arg("--dry-run", action="store_true", help="print the commands only"),
+         arg("--no-dvc", action="store_true", help="only touch Snakemake's outputs"), config=False)
+def cmd_sync(args, cfg):
+    """After DVC ran (or ``dvc commit -f`` recorded what Snakemake made), DVC has rewritten
+    output mtimes and Snakemake would rerun; ``snakemake all --touch`` marks Snakemake's
+    outputs up to date.  Both must describe the same profile: dvc.yaml is checked."""
+    import shlex
+    import subprocess
+
+    from onis.config import read_params
+    from onis.pipeline import Pipeline, render_dvc_yaml
+
+    raw = read_params(args.params)
+    profile = args.profile or raw.get("profile")
+    if not args.no_dvc:
+        want = render_dvc_yaml(Pipeline.from_params(args.params, profile=profile), raw)
+        have = open(args.dvc_yaml).read() if os.path.exists(args.dvc_yaml) else ""
+        if want != have:
+            print(f"onis sync: {args.dvc_yaml} is not the rendering for profile {profile!r}; run "
+                  f"`onis dvc-yaml --profile {profile} --out {args.dvc_yaml}` first", file=sys.stderr)
+            return 2
+    bindir = os.path.dirname(sys.executable)
+    exe = lambda name: os.path.join(bindir, name) if os.path.exists(os.path.join(bindir, name)) else name  # noqa: E731
+    cmds = []
+    if not args.no_dvc:
+        cmds.append([exe("dvc"), "commit", "-f"])
+    cmds.append([exe("snakemake"), "all", "--touch", "--cores", str(args.cores), "--config", f"profile={profile}"])
+    env = dict(os.environ)
+    env["PATH"] = bindir + os.pathsep + env.get("PATH", "")
+    for c in cmds:
+        print("+", shlex.join(c), flush=True)
+        if not args.dry_run:
+            rc = subprocess.call(c, env=env)
+            if rc:
+                return rc
+    return 0
+
+
+# --------------------------------------------------------------------------- main
+def build_parser() -> argparse.ArgumentParser:
+    from onis import __version__
+
+    p = argparse.ArgumentParser(prog="onis", description="OnIS pipeline stages and tools "
+                                "(see README.md; stages are defined in onis/pipeline.py)")
+    p.add_argument("--version", action="version", version=f"onis {__version__}")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    for c in COMMANDS.values():
+        sp = sub.add_parser(c.name, help=c.help, description=c.help)
+        if c.config:
+            g = sp.add_argument_group("common stage options")
+            g.add_argument("--params", default="params.yaml", help="parameter file (default: params.yaml)")
+            g.add_argument("--profile", default=None,
+                           help="profile (default: $ONIS_PROFILE, else params.yaml's `profile`)")
+            g.add_argument("--threads", type=int, default=1, help="CPU threads (default: 1)")
+            g.add_argument("--log", default=None, help="also write the log to this file")
+            g.add_argument("-v", "--verbose", action="store_true")
+        for flags, kw in c.args:
+            sp.add_argument(*flags, **kw)
+        sp.set_defaults(_cmd=c)
+    return p
+
+
+def _load_command_modules() -> None:
+    for mod in COMMAND_MODULES:
+        importlib.import_module(mod)
+
+
+def main(argv: list[str] | None = None) -> int:
+    _load_command_modules()
+    args = build_parser().parse_args(argv)
+    c: _Command = args._cmd
+    cfg = None
+    if c.config:
+        if args.threads < 1:
+            raise SystemExit("onis: --threads must be >= 1")
+        set_threads(args.threads)
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
+        setup_logging(args.log, args.verbose)
+        from onis.config import ConfigError, load_config
+
+        try:
+            cfg = load_config(args.params, profile=args.profile)
+        except ConfigError as e:
+            log.error("%s", e)
+            print(f"onis {c.name}: {e}", file=sys.stderr)
+            return 2
+        log.info("onis %s: profile=%s params_hash=%s threads=%d", c.name, cfg.profile, cfg.hash[:12], args.threads)
+    else:
+        logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        rc = c.func(args, cfg)
+    except Exception:
+        log.exception("onis %s failed", c.name)
+        return 1
+    return int(rc or 0)
+
+
+if __name__ == "__main__":  # python -m onis.cli
+    sys.exit(main())

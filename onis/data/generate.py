@@ -1,0 +1,504 @@
+"""Expert dataset generation (HDF5, schema in ``onis/data/schema.py`` / ``SCHEMA.md``).
+
+Three entry points, called by the CLI:
+
+* ``generate_config_dataset(cfg, config_id, out_path)``: the 16 train tasks x
+  ``data.episodes_per_task`` episodes in training dynamics config ``config_id``
+  (``m = dynamics.train_m[config_id]``, b = 0, l = m; falls back to
+  ``onis.envs.training_configs()`` when ``dynamics.train_m`` is absent).
+* ``generate_annotated(cfg, out_path)``: ``data.annotated_episodes`` episodes carrying
+  subtask-level instructions per step.  Episode i uses train task ``train_tasks[i % 16]``
+  and config ``config_ids[i % n_configs]`` (``data.config_ids`` or all 13); because 16 and
+  13 are coprime, the first 208 episodes are all distinct (task, config) pairs.
+* ``generate_eval_demos(cfg, out_path)``: ``data.eval_demos_per_task`` demonstrations of each
+  of the 8 eval tasks, stationary dynamics m = b = l = 0.
+
+Determinism: every episode's seed is ``derive_seed(data.seed, kind, config_id, task_id,
+episode)`` (numpy ``SeedSequence``; kind 0 = train, 1 = annotated, 2 = eval_demos, so the
+three kinds never share seeds); files hold no timestamps (``track_times=False``), attributes
+are written in a fixed order and frames are deflated at a fixed level, so the same params
+give byte-identical files.  Files are written to ``<out>.<pid>.tmp`` and renamed into place,
+so a killed job leaves no half-written output.
+
+Frames are deflated in one worker thread while the env steps (``ONIS_COMPRESS_THREADS=0``
+turns that off; the bytes are the same either way).  ``ONIS_NO_PROGRESS=1`` hides tqdm.
+
+Episodes the expert fails are kept (``success=False``); ``onis.data.stats`` reports the
+expert's success.  Optional key ``data.task_ids`` restricts the train tasks (a subset of
+``TRAIN_TASK_IDS``; tiny profiles).
+"""
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import inspect
+import json
+import os
+import time
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Dict, Iterator, List, Optional, Sequence, Tuple
+
+import numpy as np
+
+import h5py
+
+from . import schema
+from .instructions import episode_instruction, subtask_instruction
+
+__all__ = [
+    "generate_config_dataset", "generate_annotated", "generate_eval_demos", "derive_seed",
+    "train_dynamics", "task_list", "train_task_ids", "config_ids", "run_episode",
+    "EpisodeRecord", "make_env", "params_hash",
+]
+
+KIND_CODES = {"train": 0, "annotated": 1, "eval_demos": 2}
+_MISSING = object()
+
+
+# ----------------------------------------------------------------------------- config access
+def _get(cfg: Any, *keys: str, default: Any = _MISSING) -> Any:
+    """Nested access that works for plain dicts, dict-like Config objects and attributes."""
+    cur = cfg
+    for k in keys:
+        nxt = _MISSING
+        if cur is not None:
+            try:
+                nxt = cur[k]
+            except (KeyError, TypeError, IndexError, AttributeError):
+                nxt = getattr(cur, k, _MISSING)
+        if nxt is _MISSING:
+            if default is _MISSING:
+                raise KeyError(f"config key {'.'.join(keys)!r} is missing")
+            return default
+        cur = nxt
+    return cur
+
+
+def _plain(x: Any) -> Any:
+    """Convert a Config / mapping / sequence into plain JSON-able python objects."""
+    for attr in ("to_dict", "as_dict", "dict"):
+        fn = getattr(x, attr, None)
+        if callable(fn) and not isinstance(x, (dict, list, tuple, str)):
+            try:
+                x = fn()
+                break
+            except TypeError:
+                pass
+    if isinstance(x, Mapping) or (hasattr(x, "keys") and hasattr(x, "__getitem__")
+                                  and not isinstance(x, (str, bytes))):
+        return {str(k): _plain(x[k]) for k in sorted(x.keys(), key=str)}
+    if isinstance(x, (list, tuple)):
+        return [_plain(v) for v in x]
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    return x
+
+
+def params_hash(cfg: Any, kind: str, extra: Optional[Dict[str, Any]] = None) -> str:
+    """sha256 of the params that determine a file's content (env, data, dynamics.train_m)."""
+    data = dict(_plain(_get(cfg, "data", default={})) or {})
+    if kind == "train":
+        data.pop("config_ids", None)  # one config's file does not depend on the others
+    if kind == "eval_demos":
+        data.pop("config_ids", None)
+    blob = {
+        "schema_version": schema.SCHEMA_VERSION,
+        "kind": kind,
+        "env": _plain(_get(cfg, "env", default={})),
+        "data": data,
+        "train_m": None if kind == "eval_demos" else _plain(
+            _get(cfg, "dynamics", "train_m", default=None)),
+        "extra": _plain(extra or {}),
+    }
+    return hashlib.sha256(json.dumps(blob, sort_keys=True, separators=(",", ":"))
+                          .encode()).hexdigest()
+
+
+def _onis_version() -> str:
+    try:
+        import onis  # type: ignore
+
+        v = getattr(onis, "__version__", None)
+        if v:
+            return str(v)
+    except Exception:  # pragma: no cover
+        pass
+    try:
+        from importlib.metadata import version
+
+        return version("onis")
+    except Exception:
+        return "0+unknown"
+
+
+# ----------------------------------------------------------------------------- env glue
+def _env_api(api: Any = None) -> Any:
+    if api is not None:
+        return api
+    import onis.envs as envs  # noqa: WPS433 (deferred: heavy import)
+
+    return envs
+
+
+def derive_seed(base_seed: int, kind: str, config_id: int, task_id: int, episode: int) -> int:
+    """Deterministic 31-bit episode seed from (data.seed, kind, config_id, task_id, episode)."""
+    ss = np.random.SeedSequence([int(base_seed) & 0xFFFFFFFF, KIND_CODES[kind],
+                                 int(config_id) + 1, int(task_id), int(episode) + 1])
+    return int(ss.generate_state(1, dtype=np.uint32)[0] & 0x7FFFFFFF)
+
+
+def train_dynamics(cfg: Any, api: Any = None) -> List[Any]:
+    """The training dynamics configs: ``DynamicsParams(m, b=0, l=m)`` per
+    ``dynamics.train_m`` value, else ``onis.envs.training_configs()``."""
+    api = _env_api(api)
+    ms = _get(cfg, "dynamics", "train_m", default=None)
+    if ms is None:
+        return list(api.training_configs())
+    return [api.DynamicsParams(m=float(m), b=0.0, l=float(m)) for m in ms]
+
+
+def config_ids(cfg: Any, api: Any = None) -> List[int]:
+    """``data.config_ids`` if given, else all training configs."""
+    ids = _get(cfg, "data", "config_ids", default=None)
+    n = len(train_dynamics(cfg, api))
+    if ids is None:
+        return list(range(n))
+    ids = [int(i) for i in ids]
+    bad = [i for i in ids if not 0 <= i < n]
+    if bad:
+        raise ValueError(f"data.config_ids {bad} out of range [0, {n})")
+    return ids
+
+
+def task_list(cfg: Any, api: Any = None) -> List[Tuple[str, ...]]:
+    """``onis.envs.TASKS``, with the names renamed when ``env.subtasks`` replaces
+    ``DEFAULT_SUBTASKS`` position-wise (task ids stay the same orders)."""
+    api = _env_api(api)
+    tasks = [tuple(t) for t in api.TASKS]
+    names = _get(cfg, "env", "subtasks", default=None)
+    default = tuple(getattr(api, "DEFAULT_SUBTASKS", ()))
+    if names is None or tuple(names) == default or not default:
+        return tasks
+    names = tuple(str(n) for n in names)
+    if len(names) != len(default):
+        raise ValueError(f"env.subtasks has {len(names)} names, DEFAULT_SUBTASKS {len(default)}")
+    ren = dict(zip(default, names))
+    return [tuple(ren.get(s, s) for s in t) for t in tasks]
+
+
+def train_task_ids(cfg: Any, api: Any = None) -> List[int]:
+    api = _env_api(api)
+    allowed = [int(i) for i in api.TRAIN_TASK_IDS]
+    sel = _get(cfg, "data", "task_ids", default=None)
+    if sel is None:
+        return allowed
+    sel = [int(i) for i in sel]
+    bad = [i for i in sel if i not in allowed]
+    if bad:
+        raise ValueError(f"data.task_ids {bad} are not train tasks {allowed}")
+    return sel
+
+
+def make_env(api: Any, cfg: Any, subtasks: Sequence[str], dynamics: Any, seed: int) -> Any:
+    """Construct ``MultiStageMetaWorld``, passing every ``env.*`` key its constructor accepts
+    (w_scale, jitter, max_steps_per_subtask, camera, ...); if it takes ``max_steps`` but not
+    ``max_steps_per_subtask``, ``max_steps = K * max_steps_per_subtask``."""
+    cls = api.MultiStageMetaWorld
+    try:
+        params = inspect.signature(cls).parameters
+    except (TypeError, ValueError):  # pragma: no cover
+        params = {}
+    var_kw = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    accepts = (lambda k: True) if var_kw else (lambda k: k in params)
+    kw: Dict[str, Any] = dict(subtasks=tuple(subtasks), dynamics=dynamics,
+                              render_size=int(_get(cfg, "data", "render_size", default=224)))
+    env_cfg = _plain(_get(cfg, "env", default={})) or {}
+    for k, v in env_cfg.items():
+        if k in ("subtasks", "dynamics", "render_size", "seed") or not accepts(k):
+            continue
+        kw[k] = v
+    mps = env_cfg.get("max_steps_per_subtask")
+    if mps is not None and "max_steps_per_subtask" not in kw and "max_steps" in params:
+        kw["max_steps"] = int(mps) * len(subtasks)
+    if "seed" in params or var_kw:
+        kw["seed"] = int(seed)
+    return cls(**kw)
+
+
+# ----------------------------------------------------------------------------- one episode
+@dataclass
+class EpisodeRecord:
+    states: np.ndarray
+    actions: np.ndarray
+    subtask_ids: np.ndarray
+    skill_boundaries: np.ndarray
+    w: np.ndarray
+    frame_index: np.ndarray
+    frame_chunks: List[bytes]
+    frame_size: int
+    n_completed: int
+    success: bool
+    K: int
+    extra: Dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def T(self) -> int:
+        return int(len(self.states))
+
+
+def _n_completed(info: Mapping, fallback: int) -> int:
+    if "n_completed" in info:
+        return int(info["n_completed"])
+    if "stage" in info:
+        return int(info["stage"])
+    return fallback
+
+
+def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
+                pool: Optional[ThreadPoolExecutor] = None, render: bool = True
+                ) -> EpisodeRecord:
+    """Roll the expert out until terminated or truncated; render every ``frame_stride``
+    steps (the pre-action observation, step 0 included) and deflate frames (in ``pool``
+    when given, overlapping with stepping)."""
+    obs, info = env.reset(seed=int(seed))
+    expert = expert_cls(env)
+    if hasattr(expert, "reset"):
+        try:
+            expert.reset()
+        except TypeError:  # pragma: no cover
+            pass
+    K = int(getattr(env, "K", len(env.subtasks)))
+    states, actions, sids, ws, fidx, chunks, bounds = [], [], [], [], [], [], []
+    nc = _n_completed(info, 0)
+    size = 0
+    t = 0
+    while True:
+        if render and t % frame_stride == 0:
+            fr = env.render()
+            fr = np.ascontiguousarray(fr)
+            if fr.dtype != np.uint8 or fr.ndim != 3 or fr.shape[2] != 3 or fr.shape[0] != fr.shape[1]:
+                raise ValueError(f"env.render() returned {fr.dtype} {fr.shape}, "
+                                 "expected uint8 (S, S, 3)")
+            size = fr.shape[0]
+            chunks.append(pool.submit(schema.compress_frame, fr) if pool is not None
+                          else schema.compress_frame(fr))
+            fidx.append(t)
+        a = np.asarray(expert.act(obs, info), dtype=np.float32).reshape(schema.ACTION_DIM)
+        states.append(np.asarray(obs, dtype=np.float32).reshape(schema.STATE_DIM))
+        actions.append(a)
+        sids.append(min(max(nc, 0), K - 1))
+        w_next = info.get("w", 0.0)
+        obs, reward, terminated, truncated, info = env.step(a)
+        ws.append(float(info.get("w_applied", w_next)))
+        nc_new = _n_completed(info, nc + int(reward))
+        if nc_new > nc:
+            bounds.append(t)
+        nc = nc_new
+        t += 1
+        if terminated or truncated:
+            break
+    if pool is not None:
+        chunks = [c.result() for c in chunks]
+    success = bool(info.get("success", nc >= K))
+    return EpisodeRecord(
+        states=np.stack(states), actions=np.stack(actions),
+        subtask_ids=np.asarray(sids, np.int8), skill_boundaries=np.asarray(bounds, np.int32),
+        w=np.asarray(ws, np.float32), frame_index=np.asarray(fidx, np.int32),
+        frame_chunks=chunks, frame_size=size, n_completed=int(nc), success=success, K=K)
+
+
+# ----------------------------------------------------------------------------- files
+@contextlib.contextmanager
+def _atomic_h5(out_path: str) -> Iterator[h5py.File]:
+    """Write an HDF5 file at a temp path beside ``out_path``; rename on success only.
+    Uses ``onis.utils.io.atomic_path``; a private fallback keeps this module standalone."""
+    try:
+        from onis.utils.io import atomic_path
+    except Exception:  # pragma: no cover - utils not available
+        atomic_path = None
+    if atomic_path is not None:
+        with atomic_path(out_path) as tmp:
+            with h5py.File(tmp, "w") as f:
+                yield f
+        return
+    out_path = os.fspath(out_path)
+    d = os.path.dirname(os.path.abspath(out_path))
+    os.makedirs(d, exist_ok=True)
+    tmp = f"{out_path}.{os.getpid()}.tmp"
+    try:
+        with h5py.File(tmp, "w") as f:
+            yield f
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.replace(tmp, out_path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.remove(tmp)
+        raise
+
+
+@dataclass
+class _Spec:
+    task_id: int
+    subtasks: Tuple[str, ...]
+    dynamics: Any
+    seed: int
+    env_seed: int
+    key: Tuple[Any, ...]  # env reuse key
+
+
+def _dyn_dict(d: Any) -> Dict[str, float]:
+    """(m, b, l) of a DynamicsParams; ``l=None`` means l = m (w_0 = m)."""
+    m = float(d.m)
+    l = getattr(d, "l", None)
+    return {"m": m, "b": float(getattr(d, "b", 0.0) or 0.0), "l": m if l is None else float(l)}
+
+
+def _progress(total: int, desc: str):
+    try:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, unit="ep", mininterval=2.0, dynamic_ncols=True,
+                    disable=os.environ.get("ONIS_NO_PROGRESS") == "1")
+    except Exception:  # pragma: no cover
+        return None
+
+
+def _write(cfg: Any, api: Any, out_path: str, kind: str, specs: Sequence[_Spec],
+           config_id: int, dynamics: Optional[Dict[str, float]], annotate: bool,
+           hash_extra: Optional[Dict[str, Any]] = None, desc: str = "") -> Dict[str, Any]:
+    stride = int(_get(cfg, "data", "frame_stride", default=1))
+    if stride < 1:
+        raise ValueError(f"data.frame_stride must be >= 1, got {stride}")
+    render_size = int(_get(cfg, "data", "render_size", default=224))
+    t0 = time.perf_counter()
+    total_steps = total_frames = 0
+    frac, full = [], []
+    bar = _progress(len(specs), desc or kind)
+    env = None
+    env_key = None
+    env_name = getattr(api.MultiStageMetaWorld, "__name__", "MultiStageMetaWorld")
+    pool = ThreadPoolExecutor(max_workers=1) if int(
+        os.environ.get("ONIS_COMPRESS_THREADS", "1")) > 0 else None
+    try:
+        with _atomic_h5(out_path) as f:
+            schema.write_root_attrs(
+                f, kind=kind, env_name=env_name, config_id=config_id, dynamics=dynamics,
+                params_hash=params_hash(cfg, kind, hash_extra), onis_version=_onis_version(),
+                subtask_names=list(dict.fromkeys(s for sp in specs for s in sp.subtasks)),
+                render_size=render_size, frame_stride=stride)
+            data = f.create_group("data")
+            for i, sp in enumerate(specs):
+                if env is None or env_key != sp.key:
+                    if env is not None and hasattr(env, "close"):
+                        env.close()
+                    env = make_env(api, cfg, sp.subtasks, sp.dynamics, sp.env_seed)
+                    env_key = sp.key
+                rec = run_episode(env, api.Expert, sp.seed, stride, pool)
+                if rec.frame_size != render_size:
+                    raise ValueError(f"env rendered {rec.frame_size}px frames, "
+                                     f"data.render_size={render_size}")
+                subs = tuple(env.subtasks) if hasattr(env, "subtasks") else sp.subtasks
+                dd = _dyn_dict(sp.dynamics)
+                schema.write_episode(
+                    data, i, task_id=sp.task_id, subtasks=subs,
+                    instruction=episode_instruction(subs), seed=sp.seed,
+                    m=dd["m"], b=dd["b"], l=dd["l"], states=rec.states, actions=rec.actions,
+                    subtask_ids=rec.subtask_ids, skill_boundaries=rec.skill_boundaries,
+                    w=rec.w, frame_index=rec.frame_index, frame_chunks=rec.frame_chunks,
+                    frame_size=rec.frame_size, n_completed=rec.n_completed,
+                    success=rec.success,
+                    subtask_instructions=([subtask_instruction(subs[k])
+                                           for k in rec.subtask_ids] if annotate else None))
+                total_steps += rec.T
+                total_frames += len(rec.frame_index)
+                frac.append(rec.n_completed / rec.K)
+                full.append(float(rec.success))
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix(steps=total_steps, succ=f"{np.mean(frac):.2f}",
+                                    refresh=False)
+            schema.finalize_file(f, total_steps, len(specs))
+    finally:
+        if bar is not None:
+            bar.close()
+        if pool is not None:
+            pool.shutdown(wait=True)
+        if env is not None and hasattr(env, "close"):
+            with contextlib.suppress(Exception):
+                env.close()
+    dt = time.perf_counter() - t0
+    return {
+        "path": os.fspath(out_path), "kind": kind, "config_id": int(config_id),
+        "dynamics": dynamics, "episodes": len(specs), "steps": int(total_steps),
+        "frames": int(total_frames),
+        "expert_success": float(np.mean(frac)) if frac else float("nan"),
+        "full_success": float(np.mean(full)) if full else float("nan"),
+        "seconds": dt, "steps_per_s": total_steps / dt if dt > 0 else float("nan"),
+    }
+
+
+# ----------------------------------------------------------------------------- entry points
+def generate_config_dataset(cfg: Any, config_id: int, out_path: str, *,
+                            _env_api_override: Any = None) -> Dict[str, Any]:
+    """Expert episodes of the train tasks in training dynamics config ``config_id``."""
+    api = _env_api(_env_api_override)
+    dyns = train_dynamics(cfg, api)
+    config_id = int(config_id)
+    if not 0 <= config_id < len(dyns):
+        raise ValueError(f"config_id {config_id} out of range [0, {len(dyns)})")
+    dyn = dyns[config_id]
+    tasks = task_list(cfg, api)
+    base = int(_get(cfg, "data", "seed", default=0))
+    n_ep = int(_get(cfg, "data", "episodes_per_task"))
+    specs = [
+        _Spec(task_id=tid, subtasks=tasks[tid], dynamics=dyn,
+              seed=derive_seed(base, "train", config_id, tid, e),
+              env_seed=derive_seed(base, "train", config_id, tid, -1), key=(tid,))
+        for tid in train_task_ids(cfg, api) for e in range(n_ep)
+    ]
+    return _write(cfg, api, out_path, "train", specs, config_id, _dyn_dict(dyn), False,
+                  hash_extra={"config_id": config_id}, desc=f"config {config_id}")
+
+
+def generate_annotated(cfg: Any, out_path: str, *, _env_api_override: Any = None
+                       ) -> Dict[str, Any]:
+    """The annotated subset: episodes with per-step subtask-level instructions."""
+    api = _env_api(_env_api_override)
+    dyns = train_dynamics(cfg, api)
+    cids = config_ids(cfg, api)
+    tids = train_task_ids(cfg, api)
+    tasks = task_list(cfg, api)
+    base = int(_get(cfg, "data", "seed", default=0))
+    n = int(_get(cfg, "data", "annotated_episodes"))
+    specs = []
+    for i in range(n):
+        tid, cid = tids[i % len(tids)], cids[i % len(cids)]
+        specs.append(_Spec(task_id=tid, subtasks=tasks[tid], dynamics=dyns[cid],
+                           seed=derive_seed(base, "annotated", cid, tid, i),
+                           env_seed=derive_seed(base, "annotated", cid, tid, -1),
+                           key=(tid, cid)))
+    return _write(cfg, api, out_path, "annotated", specs, -1, None, True,
+                  hash_extra={"config_ids": cids}, desc="annotated")
+
+
+def generate_eval_demos(cfg: Any, out_path: str, *, _env_api_override: Any = None
+                        ) -> Dict[str, Any]:
+    """Demonstrations of the eval tasks in stationary dynamics (m = b = l = 0)."""
+    api = _env_api(_env_api_override)
+    tasks = task_list(cfg, api)
+    base = int(_get(cfg, "data", "seed", default=0))
+    n = int(_get(cfg, "data", "eval_demos_per_task"))
+    dyn = api.DynamicsParams(m=0.0, b=0.0, l=0.0)
+    specs = [
+        _Spec(task_id=int(tid), subtasks=tasks[int(tid)], dynamics=dyn,
+              seed=derive_seed(base, "eval_demos", -1, int(tid), e),
+              env_seed=derive_seed(base, "eval_demos", -1, int(tid), -1), key=(int(tid),))
+        for tid in api.EVAL_TASK_IDS for e in range(n)
+    ]
+    return _write(cfg, api, out_path, "eval_demos", specs, -1, _dyn_dict(dyn), False,
+                  desc="eval demos")

@@ -1,0 +1,43 @@
+"""Seeding: one integer seed in params.yaml, derived sub-seeds per purpose.
+
+``derive_seed(base, "generate_data", config_id, task_id)`` gives a stable 32-bit seed
+(independent of Python's hash randomisation), so that each job of the pipeline gets
+its own reproducible stream no matter the order or parallelism jobs run in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import random
+from typing import Any
+
+
+def derive_seed(base: int, *keys: Any) -> int:
+    """Stable 32-bit seed from ``base`` and any str/int keys."""
+    h = hashlib.sha256(repr((int(base),) + tuple(str(k) for k in keys)).encode())
+    return int.from_bytes(h.digest()[:4], "little")
+
+
+def make_rng(base: int, *keys: Any):
+    """``numpy.random.Generator`` seeded with ``derive_seed(base, *keys)``."""
+    import numpy as np
+
+    return np.random.default_rng(derive_seed(base, *keys))
+
+
+def seed_everything(seed: int) -> None:
+    """Seed ``random``, numpy's global RNG and torch (if installed)."""
+    os.environ["PYTHONHASHSEED"] = str(seed)
+    random.seed(seed)
+    try:
+        import numpy as np
+
+        np.random.seed(seed % (2**32))
+    except ImportError:  # pragma: no cover
+        pass
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        return
+    torch.manual_seed(seed)

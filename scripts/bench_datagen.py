@@ -1,0 +1,168 @@
+#!/usr/bin/env python
+"""Data-generation throughput vs the raw env loop, in one process.
+
+    python scripts/bench_datagen.py --profile quick [--tasks 2] [--episodes 1] [--config-id 6]
+
+Three loops over the same episodes (same seeds, same number of steps, same render stride):
+
+1. ``raw env``      : env.reset(seed); env.step(recorded expert action); env.render() every
+                      ``frame_stride`` steps; nothing is kept.
+2. ``raw + expert`` : the same with the expert computing the actions (what any generator
+                      has to pay).
+3. ``generate``     : ``onis.data.generate.generate_config_dataset`` (expert, render,
+                      deflate, HDF5 write, atomic rename).
+
+All three loops include constructing one env per task.
+
+Prints steps/s for each and the ratios generate / raw (target >= 0.8).  Loop 1 replays the
+actions that loop 3 recorded, so it runs exactly the same trajectories.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+import h5py
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from onis.data import generate  # noqa: E402
+
+
+def _load_cfg(profile: str, params: str) -> dict:
+    try:
+        from onis.config import load_config
+
+        return load_config(params, profile=profile).to_dict()
+    except Exception as e:  # pragma: no cover - config module absent
+        print(f"[bench] could not load {params} profile {profile} ({e}); using defaults",
+              file=sys.stderr)
+        return {"env": {"max_steps_per_subtask": 150, "w_scale": 0.5, "jitter": 0.02,
+                        "camera": "scene"},
+                "dynamics": {}, "data": {"render_size": 112, "frame_stride": 5, "seed": 0,
+                                         "episodes_per_task": 1}}
+
+
+def _raw_loop(api, cfg, specs, stride, actions=None):
+    """specs: list of (task_subtasks, dynamics, seed, env_seed). Returns (steps, seconds)."""
+    steps = 0
+    t_total = 0.0
+    envs = {}
+    for i, (subs, dyn, seed, env_seed) in enumerate(specs):
+        t0 = time.perf_counter()
+        if (subs, env_seed) not in envs:  # one env per task, as the generator does (timed)
+            envs[(subs, env_seed)] = generate.make_env(api, cfg, subs, dyn, env_seed)
+        env = envs[(subs, env_seed)]
+        obs, info = env.reset(seed=seed)
+        expert = None if actions is not None else api.Expert(env)
+        t = 0
+        while True:
+            if t % stride == 0:
+                env.render()
+            a = actions[i][t] if actions is not None else expert.act(obs, info)
+            obs, r, term, trunc, info = env.step(a)
+            t += 1
+            if term or trunc:
+                break
+        t_total += time.perf_counter() - t0
+        steps += t
+    for env in envs.values():
+        if hasattr(env, "close"):
+            env.close()
+    return steps, t_total
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
+    ap.add_argument("--profile", default="quick")
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--tasks", type=int, default=2, help="number of train tasks")
+    ap.add_argument("--episodes", type=int, default=1, help="episodes per task")
+    ap.add_argument("--config-id", type=int, default=6)
+    ap.add_argument("--render-size", type=int, default=None)
+    ap.add_argument("--frame-stride", type=int, default=None)
+    ap.add_argument("--repeat", type=int, default=1,
+                    help="time each loop this many times and keep the best (noisy machines)")
+    ap.add_argument("--json", default=None, help="also write the result here")
+    args = ap.parse_args(argv)
+
+    import onis.envs as api
+
+    cfg = _load_cfg(args.profile, args.params)
+    d = cfg.setdefault("data", {})
+    if args.render_size:
+        d["render_size"] = args.render_size
+    if args.frame_stride:
+        d["frame_stride"] = args.frame_stride
+    d["episodes_per_task"] = args.episodes
+    tids = generate.train_task_ids(cfg, api)[: args.tasks]
+    d["task_ids"] = tids
+    stride = int(d.get("frame_stride", 1))
+    os.environ.setdefault("ONIS_NO_PROGRESS", "1")
+
+    # warm up (GL context, MuJoCo model compile, imports)
+    wcfg = json.loads(json.dumps(cfg))
+    wcfg["data"]["task_ids"] = tids[:1]
+    wcfg["data"]["episodes_per_task"] = 1
+    with tempfile.TemporaryDirectory() as tmp:
+        generate.generate_config_dataset(wcfg, args.config_id, os.path.join(tmp, "w.h5"))
+
+        out = os.path.join(tmp, "bench.h5")
+        t_gen = float("inf")
+        for _ in range(max(1, args.repeat)):
+            t0 = time.perf_counter()
+            info = generate.generate_config_dataset(cfg, args.config_id, out)
+            t_gen = min(t_gen, time.perf_counter() - t0)
+        size = os.path.getsize(out)
+        actions, specs = [], []
+        dyn = generate.train_dynamics(cfg, api)[args.config_id]
+        tasks = generate.task_list(cfg, api)
+        base = int(d.get("seed", 0))
+        with h5py.File(out, "r") as f:
+            n = int(f["data"].attrs["n_episodes"])
+            for i in range(n):
+                g = f[f"data/demo_{i}"]
+                tid = int(g.attrs["task_id"])
+                specs.append((tasks[tid], dyn, int(g.attrs["seed"]),
+                              generate.derive_seed(base, "train", args.config_id, tid, -1)))
+                actions.append(g["actions"][()])
+    steps_gen = info["steps"]
+
+    runs_raw = [_raw_loop(api, cfg, specs, stride, actions) for _ in range(max(1, args.repeat))]
+    runs_exp = [_raw_loop(api, cfg, specs, stride, None) for _ in range(max(1, args.repeat))]
+    steps_raw, t_raw = min(runs_raw, key=lambda r: r[1])
+    steps_exp, t_exp = min(runs_exp, key=lambda r: r[1])
+    res = {
+        "profile": args.profile, "render_size": d.get("render_size"), "frame_stride": stride,
+        "episodes": info["episodes"], "repeat": args.repeat, "steps": steps_gen, "file_bytes": size,
+        "generate_steps_per_s": steps_gen / t_gen,
+        "raw_env_steps_per_s": steps_raw / t_raw,
+        "raw_env_expert_steps_per_s": steps_exp / t_exp,
+        "steps_match": steps_raw == steps_gen,
+        "expert_steps_match": steps_exp == steps_gen,
+    }
+    res["ratio_vs_raw_env"] = res["generate_steps_per_s"] / res["raw_env_steps_per_s"]
+    res["ratio_vs_raw_env_expert"] = (res["generate_steps_per_s"]
+                                      / res["raw_env_expert_steps_per_s"])
+    print(f"render {res['render_size']}px, stride {stride}, {res['episodes']} episodes, "
+          f"{steps_gen} steps, file {size / 1e6:.1f} MB")
+    print(f"  raw env (replayed actions): {res['raw_env_steps_per_s']:8.1f} steps/s"
+          f"{'' if res['steps_match'] else '  (step count differs: env not deterministic?)'}")
+    print(f"  raw env + expert          : {res['raw_env_expert_steps_per_s']:8.1f} steps/s")
+    print(f"  generate (expert+write)   : {res['generate_steps_per_s']:8.1f} steps/s")
+    ok = res["ratio_vs_raw_env_expert"] >= 0.8
+    print(f"  ratio generate / raw env          = {res['ratio_vs_raw_env']:.2f}")
+    print(f"  ratio generate / raw env + expert = {res['ratio_vs_raw_env_expert']:.2f} "
+          f"(target >= 0.8: {'OK' if ok else 'BELOW'})")
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(res, fh, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

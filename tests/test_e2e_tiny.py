@@ -1,0 +1,92 @@
+"""End to end: the whole DAG on the tiny profile with the real commands (Snakemake, DVC)."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+
+import pytest
+import yaml
+
+from conftest import copy_repo, run, sm_env, tool
+
+try:  # the data stages need the real dataset code
+    import onis.data.generate  # noqa: F401
+    HAVE_DATA = True
+except Exception:  # pragma: no cover
+    HAVE_DATA = False
+
+pytestmark = [pytest.mark.e2e, pytest.mark.slow,
+              pytest.mark.skipif(not HAVE_DATA, reason="onis.data.generate cannot be imported")]
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    """A copy of the repo after `snakemake -j2 all --config profile=tiny`."""
+    tmp = tmp_path_factory.mktemp("e2e")
+    repo = copy_repo(tmp / "repo")
+    env = sm_env(tmp, PYTHONPATH=repo)  # the copy's code, not the checkout's
+    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=900)
+    return repo, env, p
+
+
+def test_tiny_pipeline_outputs(tiny_run):
+    repo, env, _ = tiny_run
+    tables = (repo / "results" / "tables.md").read_text()
+    assert "| profile | `tiny` |" in tables
+    for c, m in ((0, "-0.30"), (6, "+0.00"), (12, "+0.30")):
+        assert f"| config {c} | {m} | 16 |" in tables
+    for f in ("multistage_task.png", "expert_success.png"):
+        assert (repo / "paper_figures" / f).stat().st_size > 1000
+    index = json.loads((repo / "results" / "data" / "index.json").read_text())
+    assert len(index["files"]) == 5
+    for log in ("generate_data/cfg0.log", "generate_data/cfg12.log", "index_data.log", "report.log"):
+        assert "profile=tiny" in (repo / "results" / "logs" / log).read_text()
+
+
+def test_second_run_has_nothing_to_do(tiny_run):
+    repo, env, _ = tiny_run
+    p = run([tool("snakemake"), "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env)
+    assert "Nothing to be done" in p.stdout + p.stderr
+
+
+def test_mlflow_runs_recorded(tiny_run):
+    repo, _, _ = tiny_run
+    con = sqlite3.connect(repo / "mlflow.db")
+    rows = con.execute("select r.status, t.value from runs r join tags t on t.run_uuid = r.run_uuid "
+                       "where t.key = 'stage'").fetchall()
+    stages = sorted(v for _, v in rows)
+    assert stages == sorted(["generate_data"] * 3 + ["generate_annotated", "generate_eval_demos",
+                                                     "index_data", "report"])
+    assert {s for s, _ in rows} == {"FINISHED"}
+
+
+def test_params_change_reruns_data(tiny_run, tmp_path):
+    repo, env, _ = tiny_run
+    raw = yaml.safe_load((repo / "params.yaml").read_text())
+    raw["profiles"]["tiny"]["data"]["frame_stride"] = 7
+    alt = repo / "params.yaml"
+    orig = alt.read_text()
+    try:
+        alt.write_text(yaml.safe_dump(raw, sort_keys=False))
+        p = run([tool("snakemake"), "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env)
+        out = p.stdout
+        assert "generate_data" in out and "report" in out and "Nothing to be done" not in out
+    finally:
+        alt.write_text(orig)
+
+
+def test_dvc_and_snakemake_agree_after_sync(tiny_run):
+    """`onis sync`: dvc commit -f, then snakemake --touch: both report up to date."""
+    repo, env, _ = tiny_run
+    run(["git", "init", "-q"], cwd=repo, env=env)
+    if not (repo / ".dvc").exists():
+        run([tool("dvc"), "init", "-q"], cwd=repo, env=env)
+    run([tool("onis"), "dvc-yaml", "--profile", "tiny", "--out", "dvc.yaml"], cwd=repo, env=env)
+    run([tool("onis"), "sync", "--profile", "tiny"], cwd=repo, env=env, timeout=300)
+    st = run([tool("dvc"), "status"], cwd=repo, env=env)
+    assert "up to date" in st.stdout, st.stdout
+    p = run([tool("snakemake"), "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env)
+    assert "Nothing to be done" in p.stdout + p.stderr
+    dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
+    assert "didn't change" in dry.stdout or "up to date" in dry.stdout, dry.stdout

@@ -1,0 +1,132 @@
+"""One stage graph (onis/pipeline.py) -> Snakemake rules and dvc.yaml agree."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from conftest import ROOT, run, sm_env, tool
+from onis.cli import COMMANDS
+from onis.config import read_params
+from onis.pipeline import GROUPS, STAGES, Pipeline, dvc_jobs, render_dvc_yaml
+
+RAW = read_params(ROOT / "params.yaml")
+
+
+def snakemake_jobs(tmp_path, profile: str) -> dict:
+    """{(rule, outputs): shell command} from a forced dry run."""
+    p = run([tool("snakemake"), "-n", "--forceall", "-p", "all", "--config", f"profile={profile}"],
+            cwd=ROOT, env=sm_env(tmp_path), timeout=300)
+    jobs, rule, outs = {}, None, ()
+    for line in p.stdout.splitlines():
+        m = re.match(r"^(?:local)?rule (\w+):$", line)
+        if m:
+            rule, outs = m.group(1), ()
+            continue
+        m = re.match(r"^\s+output: (.*)$", line)
+        if m and rule:
+            outs = tuple(sorted(s.strip() for s in m.group(1).split(",")))
+            continue
+        m = re.match(r"^Shell command: (.*)$", line)
+        if m and rule:
+            if m.group(1).strip() != "None":  # target rules (all, aggregates) have no command
+                jobs[(rule, outs)] = m.group(1).strip()
+            rule = None
+    assert jobs, p.stdout[-3000:]
+    return jobs
+
+
+def test_committed_dvc_yaml_is_the_rendering():
+    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile=RAW["profile"], params_arg="params.yaml")
+    have = (ROOT / "dvc.yaml").read_text()
+    assert have == render_dvc_yaml(pipe, RAW), "dvc.yaml is stale: run `onis dvc-yaml --out dvc.yaml`"
+    rc = subprocess.run([sys.executable, "-m", "onis.cli", "dvc-yaml", "--check", "dvc.yaml"], cwd=ROOT).returncode
+    assert rc == 0
+
+
+@pytest.mark.parametrize("profile", ["tiny", "quick"])
+def test_snakemake_and_dvc_have_the_same_jobs_and_commands(tmp_path, profile):
+    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile=profile, params_arg="params.yaml")
+    dvc = yaml.safe_load(render_dvc_yaml(pipe, RAW))
+    want = {(j.stage, tuple(sorted(j.outs))): j.cmd for j in dvc_jobs(dvc) if j.cmd}
+    got = snakemake_jobs(tmp_path, profile)
+    assert got == want
+    # and both are the pipeline's own job list
+    assert want == {(j.stage, tuple(sorted(j.outs))): j.cmd for j in pipe.jobs() if j.cmd}
+    n_cfg = len(pipe.config_ids)
+    assert sum(1 for (s, _) in got if s == "generate_data") == n_cfg
+    # deps agree too (DVC deps minus source dirs == Snakemake inputs == the stage's inputs)
+    for j, d in zip(pipe.jobs(), dvc_jobs(dvc)):
+        assert (j.stage, j.cfg, set(j.inputs)) == (d.stage, d.cfg, set(d.inputs))
+
+
+def test_list_rules_are_the_stages(tmp_path):
+    p = run([tool("snakemake"), "--list-rules"], cwd=ROOT, env=sm_env(tmp_path))
+    rules = set(p.stdout.split())
+    assert rules == {s.name for s in STAGES} | {"all"}
+    assert "ablations" in rules
+
+
+def test_every_stage_has_a_cli_subcommand_and_explicit_paths():
+    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile="tiny", params_arg="params.yaml")
+    for st in STAGES:
+        if st.is_aggregate:
+            continue
+        cmd = pipe.command(st, 3)
+        assert cmd.startswith("onis ")
+        assert cmd.split()[1] in COMMANDS, f"{st.name}: no `onis {cmd.split()[1]}` subcommand"
+        for o in pipe.outputs(st, 3 if st.wildcard else None):
+            if o.endswith(".png"):
+                o = o.rsplit("/", 1)[0]  # figures: the command names their directory
+            assert o in cmd, f"{st.name}: output {o} not explicit in `{cmd}`"
+        for i in pipe.inputs(st, 3):
+            assert i in cmd, f"{st.name}: input {i} not explicit in `{cmd}`"
+        assert "--profile tiny" in cmd and "--params params.yaml" in cmd
+        assert f"--threads {st.threads}" in cmd and f"--log {st.log.replace('{cfg}', '3')}" in cmd
+
+
+def test_rule_files_include_every_group_with_stages():
+    snakefile = (ROOT / "Snakefile").read_text()
+    for g in {s.group for s in STAGES}:
+        assert g in GROUPS
+        smk = ROOT / "workflow" / "rules" / f"{g}.smk"
+        assert smk.exists(), f"missing {smk}"
+        assert f'PIPE.group("{g}")' in smk.read_text()
+        assert f'include: "workflow/rules/{g}.smk"' in snakefile
+
+
+def test_dvc_yaml_details():
+    dvc = yaml.safe_load((ROOT / "dvc.yaml").read_text())["stages"]
+    assert dvc["generate_data"]["foreach"] == list(range(13))
+    assert "results/data/cfg${item}.h5" in dvc["generate_data"]["do"]["outs"]
+    assert {"results/tables.md": {"cache": False}} in dvc["report"]["outs"]
+    assert "ablations" in dvc
+    assert "profiles.quick.data" in dvc["generate_data"]["do"]["params"]
+    # params listed for DVC exist in params.yaml
+    for body in dvc.values():
+        for key in (body.get("do", body)).get("params", []):
+            d = RAW
+            for part in key.split("."):
+                assert part in d, key
+                d = d[part]
+
+
+def test_changing_params_reruns_only_dependent_rules(tmp_path):
+    """Snakemake's params trigger follows the keys each stage reads (like DVC's params)."""
+    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile="tiny")
+    a = {st.name: pipe.params_hash(st) for st in STAGES if not st.is_aggregate}
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["skills"]["decoder"]["lr"] = 3e-4
+    p = tmp_path / "params.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    pipe2 = Pipeline.from_params(str(p), profile="tiny")
+    assert a == {st.name: pipe2.params_hash(st) for st in STAGES if not st.is_aggregate}
+    raw["profiles"]["tiny"]["data"]["frame_stride"] = 7
+    p.write_text(yaml.safe_dump(raw))
+    pipe3 = Pipeline.from_params(str(p), profile="tiny")
+    changed = {st.name for st in STAGES if not st.is_aggregate and pipe3.params_hash(st) != a[st.name]}
+    assert changed == {"generate_data", "generate_annotated", "generate_eval_demos", "index_data", "report"}

@@ -1,0 +1,123 @@
+"""results/tables.md and figures from (fake) artifacts (onis/report)."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+
+from conftest import FAKE_STATS, ROOT, write_fake_demos
+from onis.config import load_config
+from onis.report import write_report
+from onis.report.figures import stage_frames
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_stage_frames_are_at_subtask_boundaries(tmp_path):
+    h5 = tmp_path / "eval_demos.h5"
+    write_fake_demos(h5, K=4, T=40, stride=4)
+    demo, attrs, panels = stage_frames(str(h5))
+    assert demo == "demo_0" and attrs["task_id"] == 10
+    titles = [t for t, _ in panels]
+    assert titles == ["start", "1. slide puck", "2. close drawer", "3. push button", "4. open door"]
+    # stage k ends at step 10k+9; nearest rendered steps (stride 4): 8, 20, 28, 36 (ties -> first)
+    steps = [int(fr[0, 0, 0]) for _, fr in panels]
+    assert steps == [0, 8, 20, 28, 36]
+
+
+def test_write_report(tmp_path):
+    cfg = load_config(ROOT / "params.yaml", profile="tiny")
+    h5 = tmp_path / "eval_demos.h5"
+    write_fake_demos(h5)
+    out = tmp_path / "results" / "tables.md"
+    figs = tmp_path / "paper_figures"
+    info = write_report(cfg, index_path="results/data/index.json", eval_demos_path=str(h5), out_path=str(out),
+                        figures_dir=str(figs), stats=copy.deepcopy(FAKE_STATS))
+    text = out.read_text()
+    for f in ("multistage_task.png", "expert_success.png"):
+        assert (figs / f).read_bytes()[:8] == PNG
+        assert f in text
+    assert len(info["figures"]) == 2
+    # header
+    assert "| profile | `tiny` |" in text
+    assert "| CLIP backbone | n/a yet |" in text
+    assert "| git commit |" in text and "| date |" in text
+    assert f"| params hash | `{cfg.hash[:16]}` |" in text
+    # dataset table: our numbers from the stats, the paper's only in the paper column
+    assert "| config 0 | -0.30 | 16 | 8,000 | 800 | 93.8% | 87.5% | 240 |" in text
+    assert "| config 6 | +0.00 | 16 | 7,000 | 700 | 100.0% | 100.0% | 240 |" in text
+    assert "| **train total** (2 configs) |  | 32 | 15,000 | 1,500 | 96.9% | 93.8% | 3,120 |" in text
+    assert "| annotated | mixed | 4 | 2,000 | 200 | 100.0% | 100.0% | 24 |" in text
+    assert "eval demos" not in text  # None in the stats: no row
+    header = [ln for ln in text.splitlines() if ln.startswith("| set |")][0]
+    assert header.split("|")[-2].strip() == "paper episodes"
+    # no temp files left behind
+    assert not [p for p in tmp_path.rglob("*") if ".tmp-" in p.name]
+
+
+def test_report_without_demos_and_empty_stats(tmp_path):
+    cfg = load_config(ROOT / "params.yaml", profile="tiny")
+    out = tmp_path / "tables.md"
+    info = write_report(cfg, index_path="idx.json", out_path=str(out), figures_dir=str(tmp_path / "f"),
+                        stats={"configs": []})
+    assert out.exists() and len(info["figures"]) == 1
+
+
+def test_atomic_writes(tmp_path):
+    import pytest
+
+    from onis.utils.io import atomic_path, atomic_write_json, read_json
+
+    p = tmp_path / "a" / "x.json"
+    atomic_write_json(p, {"b": np.int64(3), "a": np.arange(2)})
+    assert read_json(p) == {"a": [0, 1], "b": 3}
+    with pytest.raises(RuntimeError):
+        with atomic_path(p) as tmp:
+            open(tmp, "w").write("half")
+            raise RuntimeError
+    assert read_json(p) == {"a": [0, 1], "b": 3}
+    assert sorted(x.name for x in p.parent.iterdir()) == ["x.json"]
+
+
+def test_seeding_is_stable():
+    from onis.utils.seeding import derive_seed, make_rng
+
+    assert derive_seed(0, "generate_data", 3) == derive_seed(0, "generate_data", 3)
+    assert derive_seed(0, "generate_data", 3) != derive_seed(0, "generate_data", 4)
+    assert make_rng(1, "x").integers(1 << 30) == make_rng(1, "x").integers(1 << 30)
+
+
+def test_tracking_records_a_run(tmp_path, monkeypatch):
+    """MLflow: params (flattened), metrics, tags git_commit/profile/stage, artifacts."""
+    from onis import tracking
+
+    monkeypatch.setenv("ONIS_MLFLOW", "1")
+    monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
+    (tmp_path / "params.yaml").write_text((ROOT / "params.yaml").read_text())
+    cfg = load_config(tmp_path / "params.yaml", profile="tiny")
+    art = tmp_path / "a.txt"
+    art.write_text("hi")
+    with tracking.run("unit_stage", cfg, tags={"config_id": 3}) as rec:
+        rec.log_metrics({"episodes": 16, "note": "x"})
+        rec.log_artifact(str(art))
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path / 'mlflow.db'}")
+    (run,) = client.search_runs([client.get_experiment_by_name("onis").experiment_id])
+    assert run.data.tags["stage"] == "unit_stage" and run.data.tags["profile"] == "tiny"
+    assert "git_commit" in run.data.tags and run.data.tags["config_id"] == "3"
+    assert run.data.params["data.render_size"] == "64"
+    assert run.data.metrics == {"episodes": 16.0}
+    assert run.info.status == "FINISHED"
+    assert [a.path for a in client.list_artifacts(run.info.run_id)] == ["a.txt"]
+
+
+def test_tracking_disabled(tmp_path, monkeypatch):
+    from onis import tracking
+
+    monkeypatch.setenv("ONIS_MLFLOW", "0")
+    monkeypatch.chdir(tmp_path)
+    with tracking.run("x") as rec:
+        rec.log_metric("a", 1)
+    assert not (tmp_path / "mlflow.db").exists()

@@ -1,0 +1,26 @@
+# Turns an onis.pipeline.Stage into a Snakemake rule.  Do not write rules by hand for
+# pipeline stages: add a Stage to onis/pipeline.py and call onis_stage_rule for it.
+#
+# threads: set explicitly from the stage; Snakemake exports OMP_NUM_THREADS etc. = threads
+# for the job, and the command passes the same number as `--threads` so that `onis`
+# behaves the same when DVC or a person runs it.  params.onis_params_hash makes
+# Snakemake's "params" rerun trigger fire when the params.yaml keys the stage reads
+# change (DVC's `params:` does the same).
+
+
+def onis_stage_rule(st):
+    if st.is_aggregate:
+        rule:
+            name: st.name
+            localrule: True
+            input: PIPE.sm_inputs(st)
+        return
+    rule:
+        name: st.name
+        localrule: st.local
+        input: PIPE.sm_inputs(st)
+        output: PIPE.sm_outputs(st)
+        log: PIPE.sm_log(st)
+        threads: st.threads
+        params: onis_params_hash=PIPE.params_hash(st)
+        shell: PIPE.sm_shell(st)
