@@ -18,6 +18,7 @@ import numpy as np
 __all__ = ["Expert"]
 
 RETREAT_Y = 0.52
+RELEASE_STEPS = 8
 SAFE_Z = 0.25
 
 
@@ -45,6 +46,10 @@ class Expert:
     def _begin_stage(self, stage):
         self._stage = stage
         self._phase = "retreat" if stage > 0 else "approach"
+        # a carried object (box lid, stick) is let go first: hold still with the gripper open
+        prev = self.env.task_specs[stage - 1] if 0 < stage <= self.env.K else None
+        self._release = RELEASE_STEPS if prev is not None and prev.release else 0
+        self._open_retreat = self._release > 0
 
     def act(self, obs, info) -> np.ndarray:
         env = self.env
@@ -59,10 +64,18 @@ class Expert:
         else:
             spec = env.task_specs[stage]
             a = np.zeros(4)
-            target, p = self._target(spec, hand)
-            a[:3] = _move(hand, target, p)
-            a[3] = spec.gripper if spec.gripper_fn is None or self._phase != "skill" \
-                else spec.gripper_fn(env, hand)
+            if self._release > 0:
+                self._release -= 1
+                a[3] = -1.0
+            else:
+                target, p = self._target(spec, hand)
+                a[:3] = _move(hand, target, p)
+                if self._phase == "retreat" and self._open_retreat:
+                    a[3] = -1.0
+                elif self._phase == "skill" and spec.gripper_fn is not None:
+                    a[3] = spec.gripper_fn(env, hand)
+                else:
+                    a[3] = spec.gripper
         if self.compensate:
             a[:3] = np.clip(a[:3] - env.w_scale * float(info["w"]), -1.0, 1.0)
         return a.astype(np.float32)

@@ -54,6 +54,7 @@ class ObjectSpec:
     success_fn: Callable | None = None   # env -> bool
     skill_fn: Callable | None = None     # (env, hand_pos) -> desired hand position
     gripper_fn: Callable | None = None   # (env, hand_pos) -> grab effort; None: the constant `gripper`
+    release: bool = False                # the skill carries the object: open the gripper before retreating
 
     @property
     def root(self) -> str:

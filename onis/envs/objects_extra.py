@@ -191,11 +191,11 @@ _Q_Z180 = (0.0, 0.0, 0.0, 1.0)
 EXTRA_OBJECTS: dict[str, ObjectSpec] = {
     "box": ObjectSpec(
         name="box", subtask="close box", slot=0,
-        parts=(BodyPart("boxlid", "boxtop.xml", (0.08, 0.50, -0.059), extra=_slides("boxlid"), quat=_Q_Z90),
+        parts=(BodyPart("boxlid", "boxtop.xml", (0.08, 0.57, -0.059), extra=_slides("boxlid"), quat=_Q_Z90),
                BodyPart("boxbin", "box.xml", (0.10, 0.92, 0.0))),
         dependencies=("box_dependencies.xml",),
         renames={"box": "box_bin"},
-        joint="boxlid_z", gripper=0.5, gripper_fn=_box_grip, gain=25.0, approach=(0.0, 0.0, 0.26),
+        joint="boxlid_z", gripper=0.5, release=True, gripper_fn=_box_grip, gain=25.0, approach=(0.0, 0.0, 0.26),
         pos_fn=_box_pos, quat_fn=_body_quat("top_link"), goal_fn=_box_goal,
         success_fn=_box_success, skill_fn=_box_skill,
     ),
@@ -225,7 +225,7 @@ EXTRA_OBJECTS: dict[str, ObjectSpec] = {
                BodyPart("pegblock", "peg_block.xml", (-0.38, 0.62, 0.0), quat=_Q_Z90)),
         dependencies=("stick_dependencies.xml", "peg_block_dependencies.xml"),
         renames={"objGeom": "stick_geom", "hole": "pegblock_hole"},
-        joint="stick_z", gripper=-1.0, gripper_fn=_stick_grip, gain=25.0, approach=(0.0, 0.0, 0.3),
+        joint="stick_z", gripper=-1.0, release=True, gripper_fn=_stick_grip, gain=25.0, approach=(0.0, 0.0, 0.3),
         pos_fn=_stick_pos, quat_fn=_body_quat("stick_link"), goal_fn=_stick_goal,
         success_fn=_stick_success, skill_fn=_stick_skill,
     ),
