@@ -210,3 +210,20 @@ def test_bad_dynamics_fail_clearly(kwargs, match):
 def test_unknown_level_names_choices():
     with pytest.raises(ValueError, match=r"unknown dynamics level 'extreme'; choose one of \['stationary'"):
         sample_eval_dynamics("extreme", np.random.default_rng(0))
+
+
+def test_params_defaults_match_env_constants():
+    # params.yaml is what the pipeline passes; it must say what the env documents
+    from onis.config import load_config
+    from onis.envs import EVAL_M_RANGE, LEVEL_B_RANGES
+
+    cfg = load_config("params.yaml", profile="paper")
+    assert list(cfg["dynamics"]["train_m"]) == list(TRAIN_M_VALUES)
+    assert tuple(cfg["dynamics"]["eval_m"]) == EVAL_M_RANGE
+    for level, (lo, hi) in LEVEL_B_RANGES.items():
+        assert np.allclose(cfg["dynamics"]["levels"][level], (lo, hi), atol=1e-3), level
+    import inspect
+
+    defaults = inspect.signature(MultiStageMetaWorld).parameters
+    for key in ("w_scale", "jitter", "max_steps_per_subtask", "camera"):
+        assert cfg["env"][key] == defaults[key].default, key

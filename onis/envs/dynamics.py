@@ -70,12 +70,18 @@ def training_configs(m_values=TRAIN_M_VALUES) -> list[DynamicsParams]:
 
 
 def sample_eval_dynamics(level: str, rng: np.random.Generator,
-                         m_range: tuple[float, float] = EVAL_M_RANGE) -> DynamicsParams:
-    """Sample (m, b) for one evaluation episode at a non-stationarity level."""
-    if level not in LEVEL_B_RANGES:
-        raise ValueError(f"unknown dynamics level {level!r}; choose one of {list(LEVELS)}")
+                         m_range: tuple[float, float] = EVAL_M_RANGE,
+                         levels: dict | None = None) -> DynamicsParams:
+    """Sample (m, b) for one evaluation episode at a non-stationarity level.
+
+    ``m_range`` and ``levels`` (level -> (b_lo, b_hi)) default to the paper's values; the
+    pipeline passes ``dynamics.eval_m`` and ``dynamics.levels`` from params.yaml.
+    """
+    levels = LEVEL_B_RANGES if levels is None else levels
+    if level not in levels:
+        raise ValueError(f"unknown dynamics level {level!r}; choose one of {list(levels)}")
     m = float(rng.uniform(*m_range))
-    lo, hi = LEVEL_B_RANGES[level]
+    lo, hi = levels[level]
     b = float(rng.uniform(lo, hi)) if hi > 0 else 0.0
     return DynamicsParams(m=m, b=b)
 

@@ -99,6 +99,7 @@ class MultiStageMetaWorld(gym.Env):
         render_size: side of the square RGB frames returned by ``render()``.
         camera: one of ``CAMERAS``.
         max_steps: episode limit; default ``max_steps_per_subtask * K``.
+        max_steps_per_subtask: default: the scene's ``max_steps_per_subtask`` (150 if it has none).
         w_scale: units of w_t on the action (see :mod:`onis.envs.dynamics`).
         jitter: half-width (m) of the uniform per-episode jitter of object positions.
     """
@@ -109,7 +110,7 @@ class MultiStageMetaWorld(gym.Env):
                  dynamics: DynamicsParams | None = None, objects: Sequence[str] | None = None,
                  scene: str = "standard",
                  render_size: int = 64, camera: str = "scene", max_steps: int | None = None,
-                 max_steps_per_subtask: int = 150, w_scale: float = 0.8, jitter: float = 0.02,
+                 max_steps_per_subtask: int | None = None, w_scale: float = 0.8, jitter: float = 0.02,
                  seed: int | None = None, render_mode: str = "rgb_array"):
         super().__init__()
         if scene not in SCENES:
@@ -119,6 +120,8 @@ class MultiStageMetaWorld(gym.Env):
         if scene != "standard" or objects is None:
             objects = layout["objects"]
         objects = tuple(objects)
+        if max_steps_per_subtask is None:
+            max_steps_per_subtask = layout.get("max_steps_per_subtask", 150)
         self._validate(subtasks, objects, scene, render_size, camera, max_steps, max_steps_per_subtask,
                        w_scale, jitter, dynamics)
         self.objects = objects
@@ -138,8 +141,9 @@ class MultiStageMetaWorld(gym.Env):
         shift = placement_shifts(objects, layout)   # per object (dx, dy, dz), objects_extra.py
         for spec in self.specs:
             d = shift[spec.name]
-            for p in spec.parts:
-                parts.append((replace(p, pos=tuple(np.asarray(p.pos) + d)), spec.renames))
+            for i, p in enumerate(spec.parts):
+                extra = p.extra + (layout.get("extra", {}).get(spec.name, "") if i == 0 else "")   # e.g. a stand
+                parts.append((replace(p, pos=tuple(np.asarray(p.pos) + d), extra=extra), spec.renames))
             deps.extend(spec.dependencies)
         self.model = build_model(compose_xml(parts, deps))
         self.data = mujoco.MjData(self.model)
@@ -156,6 +160,7 @@ class MultiStageMetaWorld(gym.Env):
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.state_dim,), np.float64)
         self.action_space = gym.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
         self._seed = seed
+        self._episodes = 0
         self._needs_reset = True
 
     # ------------------------------------------------------------------ validation
@@ -208,10 +213,10 @@ class MultiStageMetaWorld(gym.Env):
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        if seed is None and self._seed is not None and self._needs_reset and not hasattr(self, "_episodes"):
-            seed = self._seed
+        if seed is None and self._episodes == 0:
+            seed = self._seed            # the constructor's seed seeds the first episode
         super().reset(seed=seed)
-        self._episodes = getattr(self, "_episodes", 0) + 1
+        self._episodes += 1
         ep_seed = int(self.np_random.integers(2**63 - 1)) if seed is None else int(seed)
         rng_layout = np.random.default_rng([ep_seed, 0])
         rng_w = np.random.default_rng([ep_seed, 1])
