@@ -1,0 +1,211 @@
+"""Joint training of psi_enc, psi_dec and pi_tr: the paper's Algorithm 1.
+
+Per batch of (tau_t, z_t) drawn from the dataset:
+
+    loss_bc  = || a_t - pi_tr(s_t, z_t, psi_enc(tau_t)) ||^2                  (equ:L_BC)
+    loss_con = contrastive loss on psi_enc of positive pairs (tau_tj, tau_tk) (equ:L_CON)
+    loss_rec = mean_{t-H0 <= i < t} || a_i - psi_dec(s_i, s_{i+1}, psi_enc(tau_t)) ||^2 (equ:L_REC)
+
+    psi_enc <- grad(loss_bc + loss_con + loss_rec)   (+ the VQ codebook/commitment terms)
+    psi_dec <- grad(loss_rec)
+    pi_tr   <- grad(loss_bc)
+
+One backward pass of the sum gives exactly these updates: each module only appears in the
+losses Algorithm 1 updates it with.  Each module has its own Adam optimizer and learning
+rate (Appendix B: psi_enc 5.55e-4, psi_dec 1e-4, pi_tr 1e-4).  The ablation switches
+``contrastive``, ``vq`` and ``recon`` drop the respective term (Table `tbl: ablation_contrastive`).
+
+Input of psi_enc (our decision, ``encoder_dims``): the proprioceptive part of the state
+(hand xyz and gripper, the first 4 dims) with the actions.  The object dims hold each
+episode's layout (initial positions, goals), constant within an episode: with them the
+contrastive loss, whose positives are two windows of one trajectory, is solved by
+recognising the episode instead of its dynamics.  The hand displacement against the
+action is what reveals w_t, and it is all in the proprioceptive dims.
+
+Padding: steps of tau_t before the episode start (t < H0) repeat the first state with a
+zero action; their transitions are left out of loss_rec.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from onis.nn import paired_info_nce
+
+from .dynamics_encoder import DynamicsEncoder, InverseDynamicsDecoder
+from .sampling import PairSampler, subtrajectories
+from .skill_transfer import SkillTransfer
+
+
+@dataclass
+class Episode:
+    states: np.ndarray     # (T, S) float32
+    actions: np.ndarray    # (T, A) float32
+    skills: np.ndarray     # (T, Dz) float32: the semantic skill z_t of every step
+
+
+@dataclass
+class TransferConfig:
+    subtraj_len: int = 3               # H0
+    batch_size: int = 1024
+    steps: int = 2000
+    hidden: int = 128
+    code_dim: int = 10
+    n_codes: int = 20
+    dec_layers: int = 5
+    dec_hidden: int = 128
+    tr_layers: int = 5
+    tr_hidden: int = 128
+    lr_enc: float = 5.55e-4
+    lr_dec: float = 1e-4
+    lr_tr: float = 1e-4
+    contrastive: bool = True
+    vq: bool = True
+    recon: bool = True
+    pair_strategy: str = "episode"     # Random+-T
+    pair_n: int = 10
+    encoder_dims: int = 4              # psi_enc reads the first 4 state dims (hand xyz, gripper)
+    alpha: float = 1.0
+    seed: int = 0
+    log_every: int = 50
+
+
+@dataclass
+class TransferModel:
+    """The trained modules plus the state normalisation they expect."""
+
+    encoder: DynamicsEncoder
+    decoder: InverseDynamicsDecoder
+    policy: SkillTransfer
+    state_mean: np.ndarray
+    state_std: np.ndarray
+    config: TransferConfig
+    history: dict = field(default_factory=dict)
+
+    def norm(self, s):
+        return (s - self.state_mean) / self.state_std
+
+    def state_dict(self) -> dict:
+        first = self.policy.net.net[0]
+        dims = {"state": int(self.state_mean.shape[-1]), "action": int(self.policy.net.net[-1].out_features)}
+        dims["skill"] = int(first.in_features) - dims["state"] - self.config.code_dim
+        return {"encoder": self.encoder.state_dict(), "decoder": self.decoder.state_dict(),
+                "policy": self.policy.state_dict(), "state_mean": self.state_mean, "dims": dims,
+                "state_std": self.state_std, "config": dict(self.config.__dict__), "history": self.history}
+
+
+def build_modules(cfg: TransferConfig, state_dim: int, action_dim: int, skill_dim: int):
+    enc = DynamicsEncoder(cfg.encoder_dims, action_dim, cfg.hidden, cfg.code_dim, cfg.n_codes, vq=cfg.vq)
+    dec = InverseDynamicsDecoder(state_dim, action_dim, cfg.code_dim, cfg.dec_hidden, cfg.dec_layers)
+    pol = SkillTransfer(state_dim, skill_dim, cfg.code_dim, action_dim, cfg.tr_hidden, cfg.tr_layers)
+    return enc, dec, pol
+
+
+def load_model(blob: dict) -> TransferModel:
+    cfg = TransferConfig(**blob["config"])
+    d = blob["dims"]
+    enc, dec, pol = build_modules(cfg, d["state"], d["action"], d["skill"])
+    enc.load_state_dict(blob["encoder"]); dec.load_state_dict(blob["decoder"]); pol.load_state_dict(blob["policy"])
+    return TransferModel(enc, dec, pol, blob["state_mean"], blob["state_std"], cfg, blob.get("history", {}))
+
+
+class _Batcher:
+    def __init__(self, episodes: list[Episode], cfg: TransferConfig, mean, std):
+        self.eps, self.cfg = episodes, cfg
+        self.lengths = np.array([len(e.states) for e in episodes])
+        self.p = self.lengths / self.lengths.sum()
+        self.norm_states = [((e.states - mean) / std).astype(np.float32) for e in episodes]
+        self.sampler = PairSampler(cfg.pair_strategy, cfg.pair_n)
+
+    def sample(self, rng: np.random.Generator):
+        cfg, h0 = self.cfg, self.cfg.subtraj_len
+        ep = rng.choice(len(self.eps), size=cfg.batch_size, p=self.p)
+        out = {k: [] for k in ("tau", "tau_pos", "s", "z", "a", "rec_s", "rec_s1", "rec_a", "rec_mask")}
+        for e in np.unique(ep):
+            rows = np.flatnonzero(ep == e)
+            T = self.lengths[e]
+            t = rng.integers(0, T, size=len(rows))
+            tp = self.sampler.partner(t, T, rng)
+            S, A, Z = self.norm_states[e], self.eps[e].actions.astype(np.float32), self.eps[e].skills
+            P = S[:, :cfg.encoder_dims]
+            out["tau"].append(subtrajectories(P, A, t, h0))
+            out["tau_pos"].append(subtrajectories(P, A, tp, h0))
+            out["s"].append(S[t]); out["z"].append(Z[t]); out["a"].append(A[t])
+            i = t[:, None] - h0 + np.arange(h0)[None]          # transitions i -> i+1 inside tau_t
+            valid = i >= 0
+            ic = np.clip(i, 0, T - 1)
+            out["rec_s"].append(S[ic]); out["rec_s1"].append(S[np.clip(i + 1, 0, T - 1)])
+            out["rec_a"].append(A[ic]); out["rec_mask"].append(valid)
+        return {k: torch.as_tensor(np.concatenate(v, 0)) for k, v in out.items()}
+
+
+def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool = True,
+                   on_log=None) -> TransferModel:
+    """Algorithm 1 on the given episodes; returns the trained modules and the loss history."""
+    if not episodes:
+        raise ValueError("no episodes to train on")
+    torch.manual_seed(cfg.seed)
+    rng = np.random.default_rng(cfg.seed)
+    all_s = np.concatenate([e.states for e in episodes], 0)
+    mean = all_s.mean(0).astype(np.float32)
+    std = all_s.std(0).astype(np.float32)
+    std[std < 1e-3] = 1.0                                  # constant dims (absent objects)
+    s_dim, a_dim, z_dim = all_s.shape[1], episodes[0].actions.shape[1], episodes[0].skills.shape[1]
+    enc, dec, pol = build_modules(cfg, s_dim, a_dim, z_dim)
+    opts = [torch.optim.Adam(enc.parameters(), lr=cfg.lr_enc),
+            torch.optim.Adam(dec.parameters(), lr=cfg.lr_dec),
+            torch.optim.Adam(pol.parameters(), lr=cfg.lr_tr)]
+    batcher = _Batcher(episodes, cfg, mean, std)
+    hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
+    bar = tqdm(range(cfg.steps), desc="skill transfer (Alg. 1)", disable=not progress)
+    for step in bar:
+        b = batcher.sample(rng)
+        out = enc(b["tau"])
+        loss_bc = F.mse_loss(pol(b["s"], b["z"], out.z_q), b["a"])
+        loss = loss_bc + out.loss
+        loss_con = loss_rec = torch.zeros(())
+        if cfg.contrastive:
+            pos = enc(b["tau_pos"])
+            loss_con = paired_info_nce(out.z_q, pos.z_q, alpha=cfg.alpha)
+            loss = loss + loss_con + pos.loss
+        if cfg.recon:
+            h = out.z_q[:, None].expand(-1, cfg.subtraj_len, -1)
+            err = (dec(b["rec_s"], b["rec_s1"], h) - b["rec_a"]).pow(2).mean(-1)
+            m = b["rec_mask"].float()
+            loss_rec = (err * m).sum() / m.sum().clamp(min=1.0)
+            loss = loss + loss_rec
+        for o in opts:
+            o.zero_grad(set_to_none=True)
+        loss.backward()
+        for o in opts:
+            o.step()
+        if step % cfg.log_every == 0 or step == cfg.steps - 1:
+            used = int((enc.vq.usage(out.indices) > 0).sum()) if cfg.vq else 0
+            rec = {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
+                   "vq": out.loss.item(), "codes_used": used}
+            for k, v in rec.items():
+                hist[k].append(v)
+            bar.set_postfix(bc=f"{rec['bc']:.4f}", con=f"{rec['con']:.3f}", rec=f"{rec['rec']:.4f}")
+            if on_log:
+                on_log(rec)
+    return TransferModel(enc, dec, pol, mean, std, cfg, hist)
+
+
+@torch.no_grad()
+def dynamics_codes(model: TransferModel, episodes: list[Episode], max_per_episode: int = 200,
+                   seed: int = 0) -> list[np.ndarray]:
+    """Code index (or continuous h) of psi_enc at sampled steps of each episode."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for e in episodes:
+        S = model.norm(e.states).astype(np.float32)
+        t = np.sort(rng.choice(len(S), size=min(max_per_episode, len(S)), replace=False))
+        P = S[:, :model.config.encoder_dims]
+        tau = torch.as_tensor(subtrajectories(P, e.actions.astype(np.float32), t, model.config.subtraj_len))
+        o = model.encoder(tau)
+        out.append(o.indices.numpy() if model.config.vq else o.z_q.numpy())
+    return out

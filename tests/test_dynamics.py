@@ -1,0 +1,83 @@
+"""Dynamics encoder, samplers and Algorithm 1 (issue 5 building blocks)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from onis.dynamics import DynamicsEncoder, PairSampler, subtrajectories
+from onis.dynamics.train import Episode, TransferConfig, load_model, train_transfer
+
+
+@pytest.mark.parametrize("strategy,n", [("fixed", 1), ("fixed", 10), ("random", 10), ("episode", 10)])
+def test_positive_pairs_are_within_the_stated_offsets(strategy, n):
+    rng = np.random.default_rng(0)
+    T = 200
+    t = rng.integers(0, T, size=5000)
+    k = PairSampler(strategy, n).partner(t, T, rng)
+    assert np.all(k != t) and np.all((0 <= k) & (k < T))
+    if strategy == "fixed":
+        assert set(np.abs(k - t)) == {n}
+    elif strategy == "random":
+        assert np.abs(k - t).max() <= n and len(set(np.abs(k - t))) == n
+    else:
+        assert np.abs(k - t).max() > T // 2
+
+
+def test_bad_strategy_named():
+    with pytest.raises(ValueError, match=r"unknown positive-pair strategy 'near'; choose one of"):
+        PairSampler("near")
+
+
+def test_subtrajectory_is_the_h0_steps_before_t_with_padding():
+    s = np.arange(20, dtype=float).reshape(10, 2)
+    a = np.arange(10, dtype=float)[:, None] + 100
+    tau = subtrajectories(s, a, np.array([0, 5]), 3)
+    np.testing.assert_array_equal(tau[1, :, :2], s[2:5])
+    np.testing.assert_array_equal(tau[1, :, 2], a[2:5, 0])
+    np.testing.assert_array_equal(tau[0, :, :2], np.repeat(s[:1], 3, 0))      # padding
+    assert not tau[0, :, 2].any()
+
+
+def test_vq_switch_removes_quantization():
+    torch.manual_seed(0)
+    tau = torch.randn(16, 3, 8)
+    on, off = DynamicsEncoder(4, 4, vq=True), DynamicsEncoder(4, 4, vq=False)
+    off.load_state_dict(on.state_dict())
+    z_on, z_off = on(tau), off(tau)
+    assert len(torch.unique(z_on.z_q, dim=0)) <= 20 and (z_on.indices >= 0).all()
+    torch.testing.assert_close(z_off.z_q, off.continuous(tau))                 # identity
+    assert (z_off.indices == -1).all() and float(z_off.loss) == 0.0
+
+
+def _episodes(n=6, T=60, seed=0):
+    """Synthetic episodes whose hand moves by (a + w) like the env: w differs per episode."""
+    rng = np.random.default_rng(seed)
+    eps = []
+    for i in range(n):
+        w = (-0.3, 0.3)[i % 2]
+        a = rng.uniform(-1, 1, size=(T, 4)).astype(np.float32)
+        s = np.zeros((T, 10), np.float32)
+        for t in range(1, T):
+            s[t, :3] = s[t - 1, :3] + (a[t - 1, :3] + w) / 10
+        z = np.tile(np.eye(2, dtype=np.float32)[i % 2], (T, 1))
+        eps.append(Episode(s, a, z))
+    return eps
+
+
+def test_algorithm1_losses_fall_and_model_reloads():
+    torch.set_num_threads(1)
+    cfg = TransferConfig(steps=120, batch_size=64, log_every=20, lr_dec=1e-3, lr_tr=1e-3)
+    model = train_transfer(_episodes(), cfg, progress=False)
+    h = model.history
+    assert h["bc"][-1] < h["bc"][0] and h["rec"][-1] < h["rec"][0]
+    again = load_model(model.state_dict())
+    tau = torch.randn(5, 3, cfg.encoder_dims + 4)
+    torch.testing.assert_close(again.encoder(tau).z_q, model.encoder(tau).z_q)
+
+
+def test_ablation_switches_drop_their_losses():
+    torch.set_num_threads(1)
+    cfg = TransferConfig(steps=5, batch_size=32, log_every=1, contrastive=False, recon=False, vq=False)
+    h = train_transfer(_episodes(), cfg, progress=False).history
+    assert set(h["con"]) == {0.0} and set(h["rec"]) == {0.0} and set(h["vq"]) == {0.0}
