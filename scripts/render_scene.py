@@ -26,6 +26,20 @@ def main(out_dir="docs", size=320):
     env.close()
     imageio.imwrite(os.path.join(out_dir, "scene.png"), np.concatenate(frames, axis=1))
 
+    from onis.envs.objects import OBJECTS, SCENES
+
+    if "long_horizon" in SCENES:   # the 10-object scene: scene, top and front cameras, no jitter
+        objs = SCENES["long_horizon"]["objects"]
+        env = MultiStageMetaWorld(scene="long_horizon", subtasks=[OBJECTS[o].subtask for o in objs],
+                                  render_size=size, jitter=0.0)
+        env.reset(seed=0)
+        frames = []
+        for cam in ("scene", "top", "front"):
+            env.camera = cam
+            frames.append(env.render())
+        env.close()
+        imageio.imwrite(os.path.join(out_dir, "long_horizon.png"), np.concatenate(frames, axis=1))
+
 
 if __name__ == "__main__":
     main(*sys.argv[1:])

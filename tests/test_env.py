@@ -225,5 +225,25 @@ def test_params_defaults_match_env_constants():
     import inspect
 
     defaults = inspect.signature(MultiStageMetaWorld).parameters
+    from onis.envs.multistage import MAX_STEPS_PER_SUBTASK
+
     for key in ("w_scale", "jitter", "max_steps_per_subtask", "camera"):
-        assert cfg["env"][key] == defaults[key].default, key
+        default = defaults[key].default
+        if key == "max_steps_per_subtask" and default is None:   # None: the scene's budget, else this
+            default = MAX_STEPS_PER_SUBTASK
+        assert cfg["env"][key] == default, key
+
+
+def test_rendering_then_torch_training_does_not_crash(tmp_path):
+    # llvmpipe and triton (torch's CUDA builds) each bring an LLVM: triton imported after a
+    # GL context segfaulted; the env preloads it (multistage._preload_llvm_users)
+    import subprocess
+    import sys
+
+    code = ("from onis.envs import MultiStageMetaWorld\n"
+            "e = MultiStageMetaWorld(render_size=32); e.reset(seed=0); e.render()\n"
+            "import torch\n"
+            "opt = torch.optim.Adam(torch.nn.Linear(2, 2).parameters())\n"
+            "print('ok')\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]

@@ -51,9 +51,27 @@ HAND_HIGH = np.array([0.525, 1.025, 0.7])
 HAND_INIT = np.array([0.0, 0.5, 0.25])
 ACTION_SCALE = 1.0 / 100
 FRAME_SKIP = 5
+MAX_STEPS_PER_SUBTASK = 150   # default step budget per subtask (scenes may set their own)
 
 _LIVE_ENVS: "weakref.WeakSet[MultiStageMetaWorld]" = weakref.WeakSet()
 _ATEXIT_REGISTERED = False
+
+
+def _preload_llvm_users():
+    """Import triton (a dependency of CUDA builds of torch) before the first GL context.
+
+    Software OpenGL (Mesa llvmpipe) and triton each load their own LLVM; triton loaded
+    *after* llvmpipe crashes the process (seen here: a segfault when torch's optimizer
+    imports triton after a frame was rendered).  Loaded in the other order both work.
+    """
+    import importlib.util
+    import sys
+
+    if "triton" not in sys.modules and importlib.util.find_spec("triton") is not None:
+        try:
+            import triton  # noqa: F401
+        except Exception:   # pragma: no cover - a broken triton must not stop rendering
+            pass
 
 
 def _close_renderers():   # free GL contexts before the interpreter tears EGL down
@@ -99,7 +117,7 @@ class MultiStageMetaWorld(gym.Env):
         render_size: side of the square RGB frames returned by ``render()``.
         camera: one of ``CAMERAS``.
         max_steps: episode limit; default ``max_steps_per_subtask * K``.
-        max_steps_per_subtask: default: the scene's ``max_steps_per_subtask`` (150 if it has none).
+        max_steps_per_subtask: default: the scene's ``max_steps_per_subtask``, else ``MAX_STEPS_PER_SUBTASK`` (150).
         w_scale: units of w_t on the action (see :mod:`onis.envs.dynamics`).
         jitter: half-width (m) of the uniform per-episode jitter of object positions.
     """
@@ -121,7 +139,7 @@ class MultiStageMetaWorld(gym.Env):
             objects = layout["objects"]
         objects = tuple(objects)
         if max_steps_per_subtask is None:
-            max_steps_per_subtask = layout.get("max_steps_per_subtask", 150)
+            max_steps_per_subtask = layout.get("max_steps_per_subtask", MAX_STEPS_PER_SUBTASK)
         self._validate(subtasks, objects, scene, render_size, camera, max_steps, max_steps_per_subtask,
                        w_scale, jitter, dynamics)
         self.objects = objects
@@ -340,6 +358,7 @@ class MultiStageMetaWorld(gym.Env):
     # ------------------------------------------------------------------ rendering
     def render(self) -> np.ndarray:
         if self._renderer is None:
+            _preload_llvm_users()
             self._renderer = mujoco.Renderer(self.model, self.render_size, self.render_size)
             _LIVE_ENVS.add(self)
             global _ATEXIT_REGISTERED

@@ -235,3 +235,10 @@ from .objects_extra import EXTRA_OBJECTS, EXTRA_SCENES  # noqa: E402
 
 OBJECTS.update(EXTRA_OBJECTS)
 SCENES.update(EXTRA_SCENES)
+
+# the long-horizon scene and its extra objects (onis/envs/long_horizon.py); registered here,
+# before multistage.py derives SUBTASKS and its extra state blocks from OBJECTS
+from .long_horizon import LONG_HORIZON_OBJECTS, LONG_HORIZON_SCENES  # noqa: E402
+
+OBJECTS.update(LONG_HORIZON_OBJECTS)
+SCENES.update(LONG_HORIZON_SCENES)

@@ -1,0 +1,174 @@
+"""One-shot evaluation harness: eval tasks x K x non-stationarity levels x episodes.
+
+Every policy (OnIS, the baselines, the scripted expert as an oracle) acts through one
+interface, :class:`BatchPolicy`: at the start of a batch of episodes it gets one
+demonstration context per environment, then it is asked for the actions of all live
+environments at once (batched inference), so that evaluation costs close to the
+simulator alone.  Environments of one cell (task, K, level) step in lockstep.
+
+Episode seeds and dynamics are a pure function of (seed, task, K, level, episode), so
+every policy meets exactly the same episodes.  The score of an episode is the paper's
+success rate: subtasks completed in order / K (the env counts only in-order subtasks).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+from tqdm import tqdm
+
+from onis.envs import EVAL_TASK_IDS, TASKS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
+
+__all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
+           "summarise", "mean_ci"]
+
+
+@dataclass(frozen=True)
+class EpisodeSpec:
+    task_id: int
+    K: int
+    level: str
+    episode: int
+    seed: int
+    m: float
+    b: float
+
+    @property
+    def subtasks(self) -> tuple[str, ...]:
+        return TASKS[self.task_id][: self.K]
+
+
+@dataclass
+class EpisodeResult:
+    task_id: int
+    K: int
+    level: str
+    episode: int
+    seed: int
+    m: float
+    b: float
+    completed: int
+    score: float          # completed / K
+    success: bool         # all K done
+    steps: int
+
+
+class BatchPolicy:
+    """Interface of every evaluated policy.
+
+    ``reset(envs, specs)`` starts a batch of episodes (one demonstration per env is the
+    policy's business: it reads what it needs from the spec, e.g. the eval task's video
+    demonstration or instruction); ``act(obs, infos, alive)`` returns actions (n, 4) for
+    all envs (rows of finished envs are ignored).
+    """
+
+    def reset(self, envs: Sequence[MultiStageMetaWorld], specs: Sequence[EpisodeSpec]) -> None:
+        raise NotImplementedError
+
+    def act(self, obs: np.ndarray, infos: Sequence[dict], alive: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+def _cell_seed(seed: int, task_id: int, K: int, level: str) -> np.random.SeedSequence:
+    return np.random.SeedSequence([seed, task_id, K, ("stationary", "low", "medium", "high").index(level)])
+
+
+def episode_specs(task_ids: Sequence[int] = EVAL_TASK_IDS, Ks: Sequence[int] = (1, 2, 4),
+                  levels: Sequence[str] = ("stationary", "low", "medium", "high"), episodes: int = 10,
+                  seed: int = 0, m_range=(-0.45, 0.45), level_b: dict | None = None) -> list[EpisodeSpec]:
+    """The evaluation episodes, deterministic in their arguments."""
+    out = []
+    for tid in task_ids:
+        for K in Ks:
+            for level in levels:
+                ss = _cell_seed(seed, tid, K, level)
+                rng = np.random.default_rng(ss)
+                for e in range(episodes):
+                    d = sample_eval_dynamics(level, rng, m_range=tuple(m_range), levels=level_b)
+                    out.append(EpisodeSpec(tid, K, level, e, int(rng.integers(2**31 - 1)), d.m, d.b))
+    return out
+
+
+def run_cell(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
+             envs: list | None = None) -> list[EpisodeResult]:
+    """Run the episodes of one (task, K) group in lockstep with batched policy calls."""
+    env_kwargs = dict(env_kwargs or {})
+    if not specs:
+        return []
+    subtasks = specs[0].subtasks
+    if any(s.subtasks != subtasks for s in specs):
+        raise ValueError("run_cell: all episodes of a batch must share the task and K")
+    if envs is None:
+        envs = [MultiStageMetaWorld(subtasks=subtasks, **env_kwargs) for _ in specs]
+    obs, infos = [], []
+    for env, sp in zip(envs, specs):
+        o, i = env.reset(seed=sp.seed, options={"dynamics": DynamicsParams(m=sp.m, b=sp.b)})
+        obs.append(o)
+        infos.append(i)
+    obs = np.stack(obs)
+    alive = np.ones(len(envs), dtype=bool)
+    policy.reset(envs, specs)
+    while alive.any():
+        actions = np.asarray(policy.act(obs, infos, alive), dtype=np.float32)
+        for k in np.flatnonzero(alive):
+            o, _, term, trunc, info = envs[k].step(actions[k])
+            obs[k], infos[k] = o, info
+            if term or trunc:
+                alive[k] = False
+    return [EpisodeResult(task_id=sp.task_id, K=sp.K, level=sp.level, episode=sp.episode, seed=sp.seed,
+                          m=sp.m, b=sp.b, completed=int(i["n_completed"]), score=i["n_completed"] / sp.K,
+                          success=bool(i["success"]), steps=int(env.t))
+            for sp, i, env in zip(specs, infos, envs)]
+
+
+def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
+             batch: int = 16, progress: bool = True, on_result: Callable | None = None) -> list[EpisodeResult]:
+    """All episodes, grouped by (task, K) into lockstep batches of at most ``batch`` envs."""
+    groups: dict[tuple, list[EpisodeSpec]] = {}
+    for s in specs:
+        groups.setdefault((s.task_id, s.K), []).append(s)
+    results: list[EpisodeResult] = []
+    bar = tqdm(total=len(specs), desc="evaluate", disable=not progress)
+    for (tid, K), group in groups.items():
+        envs = [MultiStageMetaWorld(subtasks=group[0].subtasks, **dict(env_kwargs or {}))
+                for _ in range(min(batch, len(group)))]
+        for i in range(0, len(group), batch):
+            chunk = group[i:i + batch]
+            res = run_cell(policy, chunk, env_kwargs, envs[:len(chunk)])
+            results.extend(res)
+            if on_result:
+                for r in res:
+                    on_result(r)
+            bar.update(len(chunk))
+    bar.close()
+    return results
+
+
+def mean_ci(scores: Sequence[float], z: float = 1.96) -> tuple[float, float, float]:
+    """Mean and normal-approximation 95% interval (clipped to [0, 1]) of per-episode scores."""
+    x = np.asarray(scores, dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan, math.nan
+    m = float(x.mean())
+    half = z * float(x.std(ddof=1)) / math.sqrt(len(x)) if len(x) > 1 else math.nan
+    return m, max(0.0, m - half), min(1.0, m + half)
+
+
+def summarise(results: Sequence[EpisodeResult], keys=("K", "level")) -> list[dict[str, Any]]:
+    """Rows of mean score, 95% interval, full-completion rate per group of ``keys``."""
+    groups: dict[tuple, list[EpisodeResult]] = {}
+    for r in results:
+        groups.setdefault(tuple(getattr(r, k) for k in keys), []).append(r)
+    rows = []
+    for key, rs in sorted(groups.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
+        m, lo, hi = mean_ci([r.score for r in rs])
+        rows.append({**dict(zip(keys, key)), "episodes": len(rs), "score": m, "ci_low": lo, "ci_high": hi,
+                     "full_completion": float(np.mean([r.success for r in rs])),
+                     "mean_steps": float(np.mean([r.steps for r in rs]))})
+    return rows
+
+
+def results_to_records(results: Sequence[EpisodeResult]) -> list[dict]:
+    return [asdict(r) for r in results]
