@@ -22,6 +22,8 @@ wildcard_constraints:
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
+include: "workflow/rules/clip.smk"
+include: "workflow/rules/skills.smk"
 include: "workflow/rules/ablations.smk"
 include: "workflow/rules/report.smk"
 

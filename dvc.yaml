@@ -81,16 +81,253 @@ stages:
     - profiles.quick.data
     outs:
     - results/data/index.json
+  domain_corpus:
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus.log --out results/clip/domain_corpus.h5
+    deps:
+    - onis/clip
+    - onis/envs
+    - onis/data
+    params:
+    - profile
+    - env
+    - dynamics.train_m
+    - data.seed
+    - data.render_size
+    - clip.domain.clips_per_subtask
+    - clip.domain.heldout_fraction
+    - clip.domain.max_prefix
+    - clip.domain.frame_stride
+    - profiles.quick.data.render_size
+    - profiles.quick.clip.domain.clips_per_subtask
+    - profiles.quick.clip.domain.frame_stride
+    outs:
+    - results/clip/domain_corpus.h5
+  train_domain_clip:
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip.log --corpus results/clip/domain_corpus.h5 --out results/clip/domain.pt --metrics results/clip/domain_metrics.json
+    deps:
+    - onis/clip
+    - results/clip/domain_corpus.h5
+    params:
+    - profile
+    - clip.domain
+    - skills.s_onis.clip_frames
+    - profiles.quick.clip.domain
+    outs:
+    - results/clip/domain.pt
+    - results/clip/domain_metrics.json
+  resolve_backbone:
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone.log --domain results/clip/domain.pt --out results/clip/backbone.json
+    deps:
+    - onis/clip
+    - results/clip/domain.pt
+    params:
+    - profile
+    - clip
+    - profiles.quick.clip
+    outs:
+    - results/clip/backbone.json
+  embed_frames:
+    foreach:
+    - 0
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    do:
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames/cfg${item}.log --backbone results/clip/backbone.json --data results/data/cfg${item}.h5 --out results/clip/emb_cfg${item}.h5
+      deps:
+      - onis/clip
+      - results/clip/backbone.json
+      - results/data/cfg${item}.h5
+      params:
+      - profile
+      - clip.precision
+      - clip.embed_batch
+      outs:
+      - results/clip/emb_cfg${item}.h5
+  embed_annotated:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated.log --backbone results/clip/backbone.json --data results/data/annotated.h5 --out results/clip/emb_annotated.h5
+    deps:
+    - onis/clip
+    - results/clip/backbone.json
+    - results/data/annotated.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/clip/emb_annotated.h5
+  embed_eval_demos:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
+    deps:
+    - onis/clip
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/clip/emb_eval_demos.h5
+  train_s_onis:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis.log --out results/skills/s_onis.pt results/data/index.json results/clip/backbone.json results/clip/emb_annotated.h5
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/skills/s_onis.pt
+  train_u_onis:
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis.log --out results/skills/u_onis.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.u_onis
+    - profiles.quick.skills.u_onis
+    outs:
+    - results/skills/u_onis.pt
+  label_skills_s_onis:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis.log --encoder s_onis --out results/skills/labels_s_onis.h5 results/data/index.json results/skills/s_onis.pt results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/skills/s_onis.pt
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/skills/labels_s_onis.h5
+  label_skills_u_onis:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis.log --encoder u_onis --out results/skills/labels_u_onis.h5 results/data/index.json results/skills/u_onis.pt
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/skills/u_onis.pt
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/skills/labels_u_onis.h5
+  train_skill_decoder_s_onis:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis.log --encoder s_onis --out results/skills/decoder_s_onis.pt results/data/index.json results/skills/labels_s_onis.h5
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/skills/decoder_s_onis.pt
+  train_skill_decoder_u_onis:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis.log --encoder u_onis --out results/skills/decoder_u_onis.pt results/data/index.json results/skills/labels_u_onis.h5
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/skills/labels_u_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/skills/decoder_u_onis.pt
+  eval_skills:
+    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --out results/skills/semantic_eval.json results/data/index.json results/clip/emb_eval_demos.h5 results/skills/s_onis.pt results/skills/u_onis.pt results/skills/labels_u_onis.h5 results/skills/decoder_s_onis.pt results/skills/decoder_u_onis.pt
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/u_onis.pt
+    - results/skills/labels_u_onis.h5
+    - results/skills/decoder_s_onis.pt
+    - results/skills/decoder_u_onis.pt
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    - skills.u_onis.codebook_size
+    outs:
+    - results/skills/semantic_eval.json
   ablations:
     cmd: onis aggregate ablations
     deps:
     - results/data/index.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --out results/tables.md --figures paper_figures
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --out results/tables.md --figures paper_figures
     deps:
     - onis/report
     - results/data/index.json
     - results/data/eval_demos.h5
+    - results/clip/backbone.json
+    - results/skills/semantic_eval.json
     params:
     - profile
     - data

@@ -38,14 +38,47 @@ data:
   seed: 0
   config_ids: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]   # which train_m configs to build
 
+# CLIP backbones and frame embeddings (onis/clip; README "CLIP backbones").
+clip:
+  backbone: auto              # auto: openai where its weights can be had, else domain | openai | domain | random
+  openai_model: ViT-B-32      # the paper's CLIP (QuickGELU, OpenAI weights)
+  openai_hf_hub: timm/vit_base_patch32_clip_224.openai
+  # openai_path: /path/to/ViT-B-32.pt   # optional: local checkpoint file or folder
+  precision: auto             # image tower on CPU: auto (bf16 for openai) | fp32 | bf16
+  embed_batch: 256
+  domain:                     # the in-pipeline backbone (onis/clip/domain.py): corpus + model + training
+    clips_per_subtask: 200    # single-subtask clips per subtask, own seeds (never OnIS episodes)
+    heldout_fraction: 0.2     # clips held out for the zero-shot retrieval metric
+    max_prefix: 3             # other subtasks run (unrendered) before the clip's subtask
+    frame_stride: 5           # render every n-th step of a clip (same camera and size as the datasets)
+    seed: 0
+    vision_arch: resnet       # resnet (open_clip ModifiedResNet) | vit; a conv stem learns far faster from scratch on CPU
+    image_size: 96            # frames are resized to this
+    patch_size: 16            # vit only
+    vision_width: 64          # resnet: stem width; vit: transformer width
+    vision_layers: 2          # resnet: bottlenecks per stage; vit: blocks
+    text_width: 256
+    text_layers: 4
+    embed_dim: 256
+    epochs: 20
+    batch_size: 256
+    lr: 1.0e-3
+    weight_decay: 0.1
+    warmup_steps: 50
+
 # Semantic skill sequence encoders (Phi_enc) and semantic skill decoder (Phi_dec).
 skills:
+  seed: 0                     # ours: base seed of the skills stages (derived per stage)
   s_onis:                     # Table "Hyperparameters for S-OnIS"
     batch_size: 1024
     prompt_tokens: 16         # prompt theta_p: 16 vectors ...
-    prompt_dim: 512           # ... in 512-dim
-    clip_frames: 30           # H, frames of a video clip
+    prompt_dim: 512           # ... in 512-dim (the text width of ViT-B-32; other backbones: their width)
+    clip_frames: 30           # H, frames of a video clip (steps t .. t+H-1)
     contrastive_alpha: 1.0    # alpha in the prompt loss
+    # not in the paper (ours):
+    lr: 2.0e-3                # Adam; CoOp's rate (the paper gives none for theta_p)
+    steps: 2000
+    label_at: start           # pair v_{t:t+H} with l_t as the paper writes (middle: l at the window's middle)
   u_onis:                     # Table "Hyperparameters for U-OnIS"
     batch_size: 1024
     encoder: causal_transformer   # theta_v, theta_l
@@ -56,12 +89,22 @@ skills:
     lr: 5.0e-5
     subtraj_len: 20           # H
     contrastive_alpha: 1.0
+    # not in the paper (ours):
+    d_model: 64               # transformer width
+    video_tokens: 8           # Phi_V(v_{0:T'}) as 8 ordered chunk embeddings
+    bc_layers: 3              # action reconstruction f(s_t, z_l): 3 FC ...
+    bc_hidden: 128            # ... with 128 units
+    vq_beta: 0.25             # commitment weight (VQ-VAE's)
+    negatives: 0              # loss:unsup negatives per row: 0 = every other instruction of L (the paper); k = k drawn
+    steps: 20000
   decoder:                    # semantic skill decoder Phi_dec (both variants)
     n_layers: 4
     hidden: 128
     activation: leaky_relu
     lr: 1.0e-4
     done_window: 5            # skill-done label on [t-5, t+5] (Appendix B.1)
+    batch_size: 1024          # ours (the paper's batch size of the other modules)
+    steps: 20000              # ours
 
 # Dynamics encoder psi_enc and inverse dynamics decoder psi_dec (both variants).
 dynamics_encoder:
@@ -130,9 +173,13 @@ profiles:
       render_size: 64
       frame_stride: 10
       config_ids: [0, 6, 12]
+    clip:
+      domain: {clips_per_subtask: 8, frame_stride: 10, image_size: 64, vision_width: 16, vision_layers: 1,
+               text_width: 64, text_layers: 1, embed_dim: 64, epochs: 4, batch_size: 64, lr: 3.0e-3, warmup_steps: 5}
     skills:
-      s_onis: {batch_size: 64}
-      u_onis: {batch_size: 64}
+      s_onis: {batch_size: 64, steps: 40}
+      u_onis: {batch_size: 64, steps: 40, negatives: 4}
+      decoder: {batch_size: 64, steps: 100}
     dynamics_encoder: {batch_size: 64}
     skill_transfer: {batch_size: 64}
     baselines:
@@ -147,5 +194,12 @@ profiles:
       annotated_episodes: 24
       render_size: 112
       frame_stride: 5
+    skills:
+      s_onis: {steps: 300}
+      u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
+      decoder: {steps: 2000}
+    clip:
+      domain: {clips_per_subtask: 40, frame_stride: 10, image_size: 64, vision_width: 32, vision_layers: 1,
+               text_width: 128, text_layers: 2, embed_dim: 128, epochs: 10, batch_size: 64, lr: 3.0e-3, warmup_steps: 10}
   # the paper's scale: the base values above
   paper: {}

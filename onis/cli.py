@@ -29,7 +29,7 @@ log = logging.getLogger("onis")
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS")
 # modules that register more subcommands with @command when imported (if they exist)
-COMMAND_MODULES: tuple[str, ...] = ()
+COMMAND_MODULES: tuple[str, ...] = ("onis.cli_clip", "onis.cli_skills")
 
 
 @dataclass
@@ -202,14 +202,23 @@ def cmd_validate_data(args, cfg):
 @command("report", "write results/tables.md and paper_figures/*.png from the artifacts",
          arg("--index", required=True, help="dataset index JSON"),
          arg("--eval-demos", default=None, help="eval demos HDF5 (for the multi-stage figure)"),
+         arg("--backbone", default=None, help="CLIP backbone record, e.g. results/clip/backbone.json"),
+         arg("--semantic-eval", default=None, help="semantic skills results, e.g. results/skills/semantic_eval.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
 def cmd_report(args, cfg):
     from onis.report import write_report
 
+    kw = {}
+    if getattr(args, "backbone", None):
+        from onis.clip.backbone import record_label
+
+        kw["backbone"] = record_label(args.backbone)
+    if getattr(args, "semantic_eval", None):
+        kw["semantic_eval_path"] = args.semantic_eval
     with _tracked("report", cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
-                            out_path=args.out, figures_dir=args.figures)
+                            out_path=args.out, figures_dir=args.figures, **kw)
         rec.log_artifact(args.out)
         for f in info.get("figures", []):
             rec.log_artifact(f, "figures")
@@ -232,6 +241,33 @@ def cmd_aggregate(args, cfg):
 
 
 # --------------------------------------------------------------------------- tooling
+@command("env-info", "describe the multi-stage Meta-world env: GL backend, scenes, subtasks, tasks",
+         arg("--render", default=None, help="also render the default scene to this PNG"), config=False)
+def cmd_env_info(args, cfg):
+    import mujoco
+
+    from onis import envs
+    from onis.envs.objects import SCENES
+
+    print(f"mujoco {mujoco.__version__}, GL backend MUJOCO_GL={os.environ.get('MUJOCO_GL')}")
+    for name, layout in SCENES.items():
+        print(f"scene {name}: objects {list(layout['objects'])}")
+    print(f"subtasks: {sorted(envs.SUBTASKS)}")
+    print(f"cameras: {list(envs.CAMERAS)}; state dim {envs.STATE_DIM}, action dim {envs.ACTION_DIM}")
+    print("train tasks:", ", ".join(f"{i}={'/'.join(envs.TASKS[i])}" for i in envs.TRAIN_TASK_IDS))
+    print("eval tasks: ", ", ".join(f"{i}={'/'.join(envs.TASKS[i])}" for i in envs.EVAL_TASK_IDS))
+    print(f"training m: {list(envs.TRAIN_M_VALUES)}; levels (b): {envs.LEVEL_B_RANGES}")
+    if args.render:
+        import imageio.v2 as imageio
+
+        env = envs.MultiStageMetaWorld(render_size=224)
+        env.reset(seed=0)
+        imageio.imwrite(args.render, env.render())
+        env.close()
+        print(f"wrote {args.render}")
+    return 0
+
+
 @command("config", "print the resolved config (YAML) and its hash",
          arg("--params", default="params.yaml"), arg("--profile", default=None),
          arg("--hash", action="store_true", help="print only the hash"), config=False)

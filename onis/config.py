@@ -230,6 +230,22 @@ def _check_dynamics(sec: dict, key: str) -> None:
     _ordered_interval(sec["eval_m"], _join(key, "eval_m"))
 
 
+def _check_u_onis(sec: dict, key: str) -> None:
+    if sec["d_model"] % sec["n_heads"]:
+        _fail(_join(key, "d_model"), sec["d_model"], f"must be a multiple of n_heads = {sec['n_heads']}")
+
+
+def _check_domain_clip(sec: dict, key: str) -> None:
+    resnet = sec["vision_arch"] == "resnet"
+    for w in ("text_width",) + (() if resnet else ("vision_width",)):
+        if sec[w] % 64:
+            _fail(_join(key, w), sec[w], "must be a multiple of 64 (64-dim attention heads)")
+    if resnet and (sec["vision_width"] % 2 or sec["image_size"] % 32):
+        _fail(_join(key, "image_size"), sec["image_size"], "resnet: must be a multiple of 32 (and vision_width even)")
+    if not resnet and sec["image_size"] % sec["patch_size"]:
+        _fail(_join(key, "patch_size"), sec["patch_size"], f"must divide image_size = {sec['image_size']}")
+
+
 _lr = Float(0.0, 1.0, min_exclusive=True)
 _batch = Int(1, 1 << 16)
 _layers = Int(1, 64)
@@ -262,13 +278,45 @@ SCHEMA = Section({
         # optional: restrict the train tasks (ids into onis.envs.TASKS, subset of TRAIN_TASK_IDS)
         "task_ids": Opt(List(Int(0, 23), min_len=1, unique=True)),
     }),
+    "clip": Section({  # onis/clip: backbones, embeddings, the domain backbone's pretraining
+        "backbone": Str(("auto", "openai", "domain", "random")),
+        "openai_model": Str(),                 # open_clip config of the openai backbone
+        "openai_hf_hub": Str(),                # Hugging Face repo of its weights
+        "openai_path": Opt(Str()),             # local checkpoint file or folder (optional)
+        "precision": Str(("auto", "fp32", "bf16")),
+        "embed_batch": _batch,
+        "domain": Section({
+            "clips_per_subtask": Int(1, 100_000),
+            "heldout_fraction": Float(0.0, 0.9),
+            "max_prefix": Int(0, 9),
+            "frame_stride": Int(1, 100),
+            "seed": Int(0, 2**31 - 1),
+            "vision_arch": Str(("vit", "resnet")),
+            "image_size": Int(choices=(32, 48, 64, 96, 112, 128, 160, 224)),
+            "patch_size": Int(2, 64),
+            "vision_width": Int(8, 2048),
+            "vision_layers": _layers,
+            "text_width": Int(64, 2048),
+            "text_layers": _layers,
+            "embed_dim": Int(16, 2048),
+            "epochs": Int(1, 10_000),
+            "batch_size": _batch,
+            "lr": _lr,
+            "weight_decay": Float(0.0, 1.0),
+            "warmup_steps": Int(0, 1_000_000),
+        }, validator=_check_domain_clip),
+    }),
     "skills": Section({
+        "seed": Int(0, 2**31 - 1),
         "s_onis": Section({
             "batch_size": _batch,
             "prompt_tokens": Int(1, 77),
             "prompt_dim": Int(1, 4096),
             "clip_frames": Int(1, 1000),
-            "contrastive_alpha": Float(0.0, 100.0),
+            "contrastive_alpha": Float(0.0, 100.0, min_exclusive=True),
+            "lr": _lr,
+            "steps": Int(1, 10_000_000),
+            "label_at": Str(("start", "middle")),
         }),
         "u_onis": Section({
             "batch_size": _batch,
@@ -279,9 +327,16 @@ SCHEMA = Section({
             "codebook_dim": Int(1, 4096),
             "lr": _lr,
             "subtraj_len": Int(1, 1000),
-            "contrastive_alpha": Float(0.0, 100.0),
-        }),
-        "decoder": _mlp(done_window=Int(0, 100)),
+            "contrastive_alpha": Float(0.0, 100.0, min_exclusive=True),
+            "d_model": Int(4, 4096),
+            "video_tokens": Int(1, 256),
+            "bc_layers": _layers,
+            "bc_hidden": _hidden,
+            "vq_beta": Float(0.0, 10.0),
+            "negatives": Int(0, 100_000),
+            "steps": Int(1, 10_000_000),
+        }, validator=_check_u_onis),
+        "decoder": _mlp(done_window=Int(0, 100), batch_size=_batch, steps=Int(1, 10_000_000)),
     }),
     "dynamics_encoder": Section({
         "batch_size": _batch,

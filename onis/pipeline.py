@@ -93,6 +93,21 @@ EVAL_DEMOS_H5 = "results/data/eval_demos.h5"
 INDEX_JSON = "results/data/index.json"
 TABLES_MD = "results/tables.md"
 FIGURES_DIR = "paper_figures"
+DOMAIN_CORPUS_H5 = "results/clip/domain_corpus.h5"
+DOMAIN_PT = "results/clip/domain.pt"
+DOMAIN_METRICS_JSON = "results/clip/domain_metrics.json"
+BACKBONE_JSON = "results/clip/backbone.json"
+EMB_CFG_H5 = "results/clip/emb_cfg{cfg}.h5"
+EMB_ANNOTATED_H5 = "results/clip/emb_annotated.h5"
+EMB_EVAL_DEMOS_H5 = "results/clip/emb_eval_demos.h5"
+_CLIP_CODE = ("onis/clip",)
+S_ONIS_PT = "results/skills/s_onis.pt"
+U_ONIS_PT = "results/skills/u_onis.pt"
+SKILL_LABELS_H5 = "results/skills/labels_{enc}.h5"
+SKILL_DECODER_PT = "results/skills/decoder_{enc}.pt"
+SEMANTIC_EVAL_JSON = "results/skills/semantic_eval.json"
+_SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
+_EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
@@ -121,6 +136,88 @@ STAGES: tuple[Stage, ...] = (
         outs=(Out(INDEX_JSON),), params=("data",), code=("onis/data",),
         doc="validate every dataset file and write the index",
     ),
+    # ---------------------------------------------------------------- clip
+    Stage(
+        name="domain_corpus", group="clip",
+        cmd=f"onis domain-corpus {_COMMON} --out {{out}}",
+        outs=(Out(DOMAIN_CORPUS_H5),),
+        params=("env", "dynamics.train_m", "data.seed", "data.render_size",
+                "clip.domain.clips_per_subtask", "clip.domain.heldout_fraction", "clip.domain.max_prefix",
+                "clip.domain.frame_stride"),
+        code=_CLIP_CODE + _DATA_CODE,
+        doc="the domain CLIP corpus: single-subtask clips with their own seeds (never OnIS episodes)",
+    ),
+    Stage(
+        name="train_domain_clip", group="clip", threads=2,
+        cmd=f"onis train-domain-clip {_COMMON} --corpus {DOMAIN_CORPUS_H5} --out {{out}} --metrics {DOMAIN_METRICS_JSON}",
+        inputs=(DOMAIN_CORPUS_H5,), outs=(Out(DOMAIN_PT), Out(DOMAIN_METRICS_JSON)),
+        params=("clip.domain", "skills.s_onis.clip_frames"), code=_CLIP_CODE,
+        doc="contrastive pretraining of the domain backbone; held-out zero-shot retrieval metrics",
+    ),
+    Stage(
+        name="resolve_backbone", group="clip", local=True,
+        cmd=f"onis resolve-backbone {_COMMON} --domain {DOMAIN_PT} --out {{out}}",
+        inputs=(DOMAIN_PT,), outs=(Out(BACKBONE_JSON),), params=("clip",), code=_CLIP_CODE,
+        doc="clip.backbone (auto: openai where its weights can be had, else domain) -> backbone.json",
+    ),
+    Stage(
+        name="embed_frames", group="clip", wildcard=True,
+        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {CFG_H5} --out {{out}}",
+        inputs=(BACKBONE_JSON, CFG_H5), outs=(Out(EMB_CFG_H5),), params=_EMBED_PARAMS, code=_CLIP_CODE,
+        doc="CLIP embedding of every frame of one dynamics config's dataset",
+    ),
+    Stage(
+        name="embed_annotated", group="clip",
+        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {ANNOTATED_H5} --out {{out}}",
+        inputs=(BACKBONE_JSON, ANNOTATED_H5), outs=(Out(EMB_ANNOTATED_H5),), params=_EMBED_PARAMS,
+        code=_CLIP_CODE, doc="CLIP embedding of the annotated subset's frames",
+    ),
+    Stage(
+        name="embed_eval_demos", group="clip",
+        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {EVAL_DEMOS_H5} --out {{out}}",
+        inputs=(BACKBONE_JSON, EVAL_DEMOS_H5), outs=(Out(EMB_EVAL_DEMOS_H5),), params=_EMBED_PARAMS,
+        code=_CLIP_CODE, doc="CLIP embedding of the eval demonstrations' frames",
+    ),
+    # ---------------------------------------------------------------- skills (S-OnIS, U-OnIS, Phi_dec)
+    Stage(
+        name="train_s_onis", group="skills",
+        cmd=f"onis train-s-onis {_COMMON} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, BACKBONE_JSON, EMB_ANNOTATED_H5), outs=(Out(S_ONIS_PT),),
+        params=("env.subtasks", "skills.seed", "skills.s_onis"), code=_SKILLS_CODE,
+        doc="S-OnIS: CoOp prompt theta_p by loss:prompt on the annotated subset -> theta_p, z_L",
+    ),
+    Stage(
+        name="train_u_onis", group="skills",
+        cmd=f"onis train-u-onis {_COMMON} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, BACKBONE_JSON, EMB_CFG_H5), outs=(Out(U_ONIS_PT),),
+        params=("skills.seed", "skills.u_onis"), code=_SKILLS_CODE,
+        doc="U-OnIS: theta_v (loss:unsup), theta_l + VQ + f (BC) on episode-level instructions",
+    ),
+    *(Stage(
+        name=f"label_skills_{enc}", group="skills",
+        cmd=f"onis label-skills {_COMMON} --encoder {enc} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, model, *((EMB_CFG_H5,) if enc == "s_onis" else ())),
+        outs=(Out(SKILL_LABELS_H5.format(enc=enc)),),
+        params=("env.subtasks", "skills.seed", "skills.decoder.done_window"), code=_SKILLS_CODE,
+        doc=f"{enc}: inferred skill z_t and skill-done label (+-w) for every train step",
+    ) for enc, model in (("s_onis", S_ONIS_PT), ("u_onis", U_ONIS_PT))),
+    *(Stage(
+        name=f"train_skill_decoder_{enc}", group="skills",
+        cmd=f"onis train-skill-decoder {_COMMON} --encoder {enc} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, SKILL_LABELS_H5.format(enc=enc)), outs=(Out(SKILL_DECODER_PT.format(enc=enc)),),
+        params=("skills.seed", "skills.decoder"), code=_SKILLS_CODE,
+        doc=f"{enc}: semantic skill decoder Phi_dec(s_t0, s_t, z_t), BCE on the skill-done labels",
+    ) for enc in ("s_onis", "u_onis")),
+    Stage(
+        name="eval_skills", group="skills",
+        cmd=f"onis eval-skills {_COMMON} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, EMB_EVAL_DEMOS_H5, S_ONIS_PT, U_ONIS_PT, SKILL_LABELS_H5.format(enc="u_onis"),
+                SKILL_DECODER_PT.format(enc="s_onis"), SKILL_DECODER_PT.format(enc="u_onis")),
+        outs=(Out(SEMANTIC_EVAL_JSON),),
+        params=("env.subtasks", "skills.seed", "skills.decoder.done_window", "skills.u_onis.codebook_size"),
+        code=_SKILLS_CODE,
+        doc="skill accuracy / sequence match / decoder boundaries on the eval-task demonstrations",
+    ),
     # ---------------------------------------------------------------- ablations (aggregate for now)
     Stage(
         name="ablations", group="ablations", cmd=None, local=True, inputs=(INDEX_JSON,),
@@ -130,8 +227,8 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="report", group="report", local=True,
         cmd=(f"onis report {_COMMON} --index {INDEX_JSON} --eval-demos {EVAL_DEMOS_H5} "
-             f"--out {TABLES_MD} --figures {FIGURES_DIR}"),
-        inputs=(INDEX_JSON, EVAL_DEMOS_H5),
+             f"--backbone {BACKBONE_JSON} --semantic-eval {SEMANTIC_EVAL_JSON} --out {TABLES_MD} --figures {FIGURES_DIR}"),
+        inputs=(INDEX_JSON, EVAL_DEMOS_H5, BACKBONE_JSON, SEMANTIC_EVAL_JSON),
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", cache=False)),
         params=("data", "dynamics"), code=("onis/report",),

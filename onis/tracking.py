@@ -64,9 +64,23 @@ class Recorder:
         self.params: dict[str, Any] = {}
         self.tags: dict[str, str] = {}
         self.artifacts: list[tuple[str, str | None]] = []
+        self.history: dict[str, list[tuple[int, float]]] = {}  # per-step series (loss curves)
 
-    def log_metric(self, key: str, value: float) -> None:
-        self.metrics[key] = float(value)
+    def log_metric(self, key: str, value: float, step: int | None = None) -> None:
+        """``step=None``: one final value; with ``step``: a point of a curve (MLflow history)."""
+        if step is None:
+            self.metrics[key] = float(value)
+        else:
+            self.history.setdefault(key, []).append((int(step), float(value)))
+
+    def log_curve(self, key: str, steps, values, max_points: int = 500) -> None:
+        """A whole curve at once (thinned to at most ``max_points`` evenly spaced points)."""
+        pts = list(zip(steps, values))
+        if len(pts) > max_points:
+            idx = sorted({round(i * (len(pts) - 1) / (max_points - 1)) for i in range(max_points)})
+            pts = [pts[i] for i in idx]
+        for st, v in pts:
+            self.log_metric(key, v, step=st)
 
     def log_metrics(self, metrics: Mapping[str, Any], prefix: str = "") -> None:
         for k, v in metrics.items():
@@ -116,6 +130,9 @@ def _flush(stage: str, cfg, rec: Recorder, status: str, start_ms: int, root: Pat
     for i in range(0, max(len(params), 1), 100):  # MLflow caps a batch at 100 params
         client.log_batch(rid, params=params[i:i + 100],
                          metrics=metrics if i == 0 else [], tags=[RunTag(k, v) for k, v in rec.tags.items()] if i == 0 else [])
+    series = [Metric(k, v, now, st) for k, pts in rec.history.items() for st, v in pts]
+    for i in range(0, len(series), 1000):  # MLflow caps a batch at 1000 metrics
+        client.log_batch(rid, metrics=series[i:i + 1000])
     for path, apath in rec.artifacts:
         if os.path.isfile(path):
             client.log_artifact(rid, path, apath)

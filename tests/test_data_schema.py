@@ -225,7 +225,7 @@ def test_determinism_byte_identical(tmp_path, monkeypatch):
 def test_seeds_distinct_across_kinds_and_configs():
     s = {generate.derive_seed(0, k, c, t, e) for k in generate.KIND_CODES
          for c in (-1, 0, 1) for t in (0, 1) for e in (0, 1)}
-    assert len(s) == 3 * 3 * 2 * 2
+    assert len(s) == len(generate.KIND_CODES) * 3 * 2 * 2
 
 
 def test_failed_episodes_are_kept(tmp_path):

@@ -36,6 +36,12 @@ def test_tiny_pipeline_outputs(tiny_run):
     assert "| profile | `tiny` |" in tables
     for c, m in ((0, "-0.30"), (6, "+0.00"), (12, "+0.30")):
         assert f"| config {c} | {m} | 16 |" in tables
+    assert "## Semantic skills" in tables and "| S-OnIS | video |" in tables
+    bb = json.loads((repo / "results" / "clip" / "backbone.json").read_text())
+    assert bb["name"] in ("openai", "domain") and f"| CLIP backbone | `{bb['name']}` (" in tables
+    assert json.loads((repo / "results" / "clip" / "domain_metrics.json").read_text())["training"]["steps"] > 0
+    ev = json.loads((repo / "results" / "skills" / "semantic_eval.json").read_text())
+    assert set(ev["encoders"]) == {"s_onis", "u_onis"}
     for f in ("multistage_task.png", "expert_success.png"):
         assert (repo / "paper_figures" / f).stat().st_size > 1000
     index = json.loads((repo / "results" / "data" / "index.json").read_text())
@@ -56,8 +62,11 @@ def test_mlflow_runs_recorded(tiny_run):
     rows = con.execute("select r.status, t.value from runs r join tags t on t.run_uuid = r.run_uuid "
                        "where t.key = 'stage'").fetchall()
     stages = sorted(v for _, v in rows)
-    assert stages == sorted(["generate_data"] * 3 + ["generate_annotated", "generate_eval_demos",
-                                                     "index_data", "report"])
+    from onis.pipeline import Pipeline
+
+    # one run per job of the pipeline (the label / decoder commands name their stage per encoder)
+    want = [j.stage for j in Pipeline.from_params(str(repo / "params.yaml"), profile="tiny").jobs() if j.cmd]
+    assert stages == sorted(want)
     assert {s for s, _ in rows} == {"FINISHED"}
 
 

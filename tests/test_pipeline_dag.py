@@ -72,6 +72,9 @@ def test_list_rules_are_the_stages(tmp_path):
 
 
 def test_every_stage_has_a_cli_subcommand_and_explicit_paths():
+    from onis.cli import _load_command_modules
+
+    _load_command_modules()  # subcommands of onis.cli_clip, onis.cli_skills, ...
     pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile="tiny", params_arg="params.yaml")
     for st in STAGES:
         if st.is_aggregate:
@@ -124,7 +127,9 @@ def test_changing_params_reruns_only_dependent_rules(tmp_path):
     p = tmp_path / "params.yaml"
     p.write_text(yaml.safe_dump(raw))
     pipe2 = Pipeline.from_params(str(p), profile="tiny")
-    assert a == {st.name: pipe2.params_hash(st) for st in STAGES if not st.is_aggregate}
+    changed = {st.name for st in STAGES if not st.is_aggregate and pipe2.params_hash(st) != a[st.name]}
+    assert changed == {"train_skill_decoder_s_onis", "train_skill_decoder_u_onis"}
+    raw["skills"]["decoder"]["lr"] = RAW["skills"]["decoder"]["lr"]
     raw["profiles"]["tiny"]["data"]["frame_stride"] = 7
     p.write_text(yaml.safe_dump(raw))
     pipe3 = Pipeline.from_params(str(p), profile="tiny")

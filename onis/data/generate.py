@@ -53,7 +53,8 @@ __all__ = [
     "EpisodeRecord", "make_env", "params_hash",
 ]
 
-KIND_CODES = {"train": 0, "annotated": 1, "eval_demos": 2}
+# 3: the domain CLIP corpus (onis.clip.domain): its own episodes, never an OnIS dataset's
+KIND_CODES = {"train": 0, "annotated": 1, "eval_demos": 2, "domain_corpus": 3}
 _MISSING = object()
 
 

@@ -23,13 +23,14 @@ explicitly.  Each item is an ``EpisodeRef``; ``ref.load(fields)`` reads its arra
 """
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 from dataclasses import dataclass
 from typing import Any, Dict, Iterable, Iterator, List, Optional, Sequence
 
 import h5py
+
+from onis.utils.io import file_sha256
 
 from . import schema
 
@@ -38,15 +39,6 @@ __all__ = ["INDEX_VERSION", "build_index", "DatasetIndex", "EpisodeRef", "file_s
 INDEX_VERSION = 1
 
 
-def file_sha256(path: str, bufsize: int = 1 << 20) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        while True:
-            b = fh.read(bufsize)
-            if not b:
-                break
-            h.update(b)
-    return h.hexdigest()
 
 
 def _s(v: Any) -> Any:

@@ -97,7 +97,8 @@ def dataset_table(stats: dict, index_path: str) -> str:
 
 
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
-                 stats: dict | None = None, backbone: str = BACKBONE_NA) -> dict:
+                 stats: dict | None = None, backbone: str = BACKBONE_NA,
+                 semantic_eval_path: str | None = None) -> dict:
     """Write tables.md and the figures; returns ``{"tables": path, "figures": [...]}``."""
     from onis.utils.io import atomic_write_text
 
@@ -112,6 +113,10 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if eval_demos_path:
         figs.append(figures.multistage_task_figure(eval_demos_path, os.path.join(figures_dir, "multistage_task.png")))
     text = header(cfg, backbone) + "\n" + dataset_table(stats, index_path)
+    if semantic_eval_path:
+        from onis.report.skills_table import semantic_skills_table
+
+        text += "\n" + semantic_skills_table(semantic_eval_path)
     text += "\n## Figures\n\n" + "\n".join(f"![{os.path.basename(f)}]({os.path.relpath(f, os.path.dirname(out_path) or '.')})" for f in figs) + "\n"
     atomic_write_text(out_path, text)
     log.info("report: wrote %s and %d figures", out_path, len(figs))

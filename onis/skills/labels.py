@@ -1,0 +1,137 @@
+"""Skill labelling (Appendix B): every step of the train data gets its inferred skill and
+the skill-done label.
+
+* S-OnIS: ``z_t = Phi_enc(v_{t:t+H})`` (video path; the paper's "we assign the inferred
+  skill z_t = Phi_enc(v_{t:t+H}) to each tuple (s_t, v_t, l_t, a_t)").
+* U-OnIS: ``z_t = theta_l(Phi_L(l), s_{t-H:t})``, the quantized skill of the episode's own
+  instruction (the code the BC objective shaped; theta_v is trained to reproduce it).
+* ``done_t = 1`` iff the inferred skill changes at some i in [t-w, t+w] (``skills.decoder.done_window``).
+
+File ``results/skills/labels_<enc>.h5``::
+
+    /            attrs: encoder, n_skills, skill_dim, done_window, backbone, skill_names (JSON; S-OnIS),
+                        episodes, steps
+    /skill_set   float32 (n_skills, D)  the skill embeddings (S-OnIS z_L, U-OnIS the codebook)
+    /data/cfg<c>/demo_<i>/skill        int16 (T,)   index into /skill_set
+                         /skill_emb    float16 (T, D) = skill_set[skill] (gzip)
+                         /done         uint8 (T,)
+                         /skill_start  int32 (T,)   t0: first step of the current skill run
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+
+import numpy as np
+import torch
+
+from onis.skills import common
+
+log = logging.getLogger(__name__)
+
+ENCODERS = ("s_onis", "u_onis")
+
+
+class _Labeller:
+    def __init__(self, encoder: str, path: str):
+        self.encoder = encoder
+        if encoder == "s_onis":
+            from onis.skills.s_onis import SOnIS
+
+            self.enc = SOnIS.load(path)
+            self.skill_set = self.enc.z_L.astype(np.float32)
+            self.H = self.enc.H
+            self.names = self.enc.skill_names
+            self.backbone = self.enc.backbone
+        else:
+            from onis.skills import u_onis
+
+            self.model, self.ck = u_onis.load(path)
+            self.skill_set = self.model.vq.codebook.weight.detach().numpy().astype(np.float32)
+            self.H = self.model.H
+            self.names = None
+            self.backbone = self.ck.get("backbone", "?")
+            self.text_of = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
+            self.text_of.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
+
+    def label(self, ep, d: dict, emb: "common.Embeddings") -> np.ndarray:
+        if self.encoder == "s_onis":
+            fe, fi = emb.frames(ep.key)
+            return self.enc.encode_video(common.clip_window_embeddings(fe, fi, ep.length, self.H))
+        text = self.text_of.get(ep.instruction)
+        if text is None:
+            raise ValueError(f"instruction {ep.instruction!r} has no stored text embedding")
+        return self.model.encode_language(text, torch.from_numpy(d["states"].astype(np.float32))).numpy()
+
+
+def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+    import h5py
+
+    from onis.data.index import DatasetIndex
+    from onis.utils.io import atomic_path
+    from onis.utils.seeding import derive_seed
+
+    t_start = time.time()
+    common.setup_torch(threads, derive_seed(cfg.skills.seed, "label_skills", encoder))
+    model_path = inputs.s_onis if encoder == "s_onis" else inputs.u_onis
+    lab = _Labeller(encoder, model_path)
+    w = int(cfg.skills.decoder.done_window)
+    idx = DatasetIndex(inputs.index)
+    embs: dict[str, common.Embeddings] = {}
+    n_ep = n_steps = n_done = n_changes = 0
+    used = np.zeros(len(lab.skill_set), np.int64)
+    with atomic_path(out) as tmp, h5py.File(tmp, "w", track_order=True) as f:
+        f.create_dataset("skill_set", data=lab.skill_set)
+        for ep in common._tqdm(list(idx), desc=f"label {encoder}", unit="ep"):
+            key = common.emb_key(ep.kind, ep.config_id)
+            if encoder == "s_onis" and key not in embs:
+                embs[key] = common.Embeddings(inputs.emb[key])
+            d = ep.load(["states"]) if encoder == "u_onis" else {}
+            z = np.asarray(lab.label(ep, d, embs.get(key)), np.int64)
+            done = common.done_labels(z, w)
+            g = f.require_group(f"data/cfg{ep.config_id}").create_group(ep.key)
+            g.create_dataset("skill", data=z.astype(np.int16))
+            e = lab.skill_set[z].astype(np.float16)
+            g.create_dataset("skill_emb", data=e, compression="gzip", compression_opts=4,
+                             chunks=(min(len(z), 1024), e.shape[1]))
+            g.create_dataset("done", data=done)
+            g.create_dataset("skill_start", data=common.segment_starts(z).astype(np.int32))
+            n_ep += 1
+            n_steps += len(z)
+            n_done += int(done.sum())
+            n_changes += int((z[1:] != z[:-1]).sum())
+            used += np.bincount(z, minlength=len(used))
+        a = f.attrs
+        a["encoder"] = encoder
+        a["n_skills"] = int(len(lab.skill_set))
+        a["skill_dim"] = int(lab.skill_set.shape[1])
+        a["done_window"] = w
+        a["backbone"] = str(lab.backbone)
+        a["skill_names"] = json.dumps(lab.names)
+        a["episodes"] = n_ep
+        a["steps"] = n_steps
+    for e in embs.values():
+        e.close()
+    stats = {"episodes": n_ep, "steps": n_steps, "done_fraction": n_done / max(1, n_steps),
+             "changes_per_episode": n_changes / max(1, n_ep), "skills_used": int((used > 0).sum()),
+             "seconds": time.time() - t_start}
+    log.info("label %s: %s -> %s", encoder, stats, out)
+    return stats
+
+
+def read_labels(path: str):
+    """{(config_id, demo key): {"skill", "done", "skill_start"}} and the skill set, attrs."""
+    import h5py
+
+    out = {}
+    with h5py.File(path, "r") as f:
+        skill_set = f["skill_set"][()]
+        attrs = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+        for cname, cg in f["data"].items():
+            c = int(cname[3:])
+            for key, g in cg.items():
+                out[(c, key)] = {"skill": g["skill"][()].astype(np.int64), "done": g["done"][()],
+                                 "skill_start": g["skill_start"][()].astype(np.int64)}
+    return out, skill_set, attrs

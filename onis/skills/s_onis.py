@@ -1,0 +1,195 @@
+"""S-OnIS: the semantic skill sequence encoder with a learned language prompt.
+
+Paper Sec. 3.2, ``eqn:semantic_skill_encoder_forward``, ``loss:prompt``, ``loss:sup``:
+
+* ``z_L = Phi_L(L; theta_p)``: the CoOp-prompted text embeddings of the instruction set
+  ``L`` = the subtask-level instructions of the scene's subtasks (``env.subtasks``).
+* video: ``Phi_enc(v_{t:t+H}) = argmax_{z in z_L} sim(z, Phi_V(v_{t:t+H}))`` per step
+  (sim is monotone in the cosine, so the argmax of the cosine).
+* language: ``Phi_enc(l) = {Phi_L(l_k; theta_p)}``: the prompted embeddings of the subtask
+  instructions of ``l`` (``parse_instruction``), i.e. rows of ``z_L``.
+* ``theta_p`` (``prompt_tokens`` context vectors at the text width) is trained with
+  ``loss:prompt``: ``-log(sim(Phi_V(v), Phi_L(l_t)) / sum_{l != l_t in L} sim(Phi_V(v), Phi_L(l)))``,
+  ``onis.nn.info_nce`` with the positive left out of the denominator, temperature alpha,
+  on the pairs ``(Phi_V(v_{t:t+H}), l_t)`` of the ANNOTATED subset only (the one place that
+  reads ``subtask_instructions``).  ``label_at: start`` pairs the window with ``l_t`` as the
+  paper writes it; ``middle`` with the instruction at the window's middle step.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from onis.data.instructions import parse_instruction, subtask_instruction
+from onis.nn import cosine_logits, info_nce
+from onis.skills import common
+from onis.skills.train import fit
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class SOnIS:
+    """The trained encoder: the prompted skill embeddings ``z_L`` (n_skills, D)."""
+
+    z_L: np.ndarray
+    skill_names: list
+    instructions: list
+    H: int
+    backbone: str = "?"
+    train_accuracy: float | None = None
+    probe_accuracy: float | None = None
+
+    # -- Phi_enc
+    def encode_video(self, phi: np.ndarray) -> np.ndarray:
+        """Skill index per step from Phi_V(v_{t:t+H}) (T, D)."""
+        zl = self.z_L / np.linalg.norm(self.z_L, axis=1, keepdims=True)
+        ph = phi / np.maximum(np.linalg.norm(phi, axis=1, keepdims=True), 1e-8)
+        return (ph @ zl.T).argmax(1).astype(np.int64)
+
+    def encode_language(self, instruction: str, allow_variants: bool = True) -> list[int]:
+        """The skill sequence of an (episode-level) instruction: one skill per subtask."""
+        names = parse_instruction(instruction, allow_variants=allow_variants)
+        return [self.skill_names.index(n) for n in names]
+
+    def embedding(self, idx) -> np.ndarray:
+        return self.z_L[np.asarray(idx, np.int64)]
+
+    @property
+    def dim(self) -> int:
+        return int(self.z_L.shape[1])
+
+    @classmethod
+    def load(cls, path: str) -> "SOnIS":
+        ck = torch.load(path, map_location="cpu", weights_only=False)
+        if ck.get("kind") != "s_onis":
+            raise ValueError(f"{path}: not an S-OnIS checkpoint")
+        return cls(z_L=ck["z_L"].numpy().astype(np.float32), skill_names=list(ck["skill_names"]),
+                   instructions=list(ck["instructions"]), H=int(ck["H"]), backbone=ck.get("backbone", "?"),
+                   train_accuracy=ck.get("train_accuracy"), probe_accuracy=ck.get("probe_accuracy"))
+
+
+def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, label_at: str = "start"):
+    """(Phi_V(v_{t:t+H}) (N, D) float32, skill index of l_t (N,)) over the annotated episodes."""
+    cache: dict[str, int] = {}
+    X, Y = [], []
+    for ep in index.episodes(kind="annotated"):
+        d = ep.load(["subtask_instructions"])
+        fe, fi = emb.frames(ep.key)
+        T = ep.length
+        X.append(common.clip_window_embeddings(fe, fi, T, H))
+        lab = []
+        for s in d["subtask_instructions"]:
+            if s not in cache:
+                names = parse_instruction(s)
+                if len(names) != 1:
+                    raise ValueError(f"subtask instruction {s!r} names {len(names)} subtasks")
+                cache[s] = skill_names.index(names[0])
+            lab.append(cache[s])
+        lab = np.asarray(lab, np.int64)
+        if label_at == "middle":
+            lab = lab[common.window_middle(T, H)]
+        Y.append(lab)
+    if not X:
+        raise ValueError("no annotated episodes in the index")
+    return np.concatenate(X), np.concatenate(Y)
+
+
+def train(cfg, backbone, X: np.ndarray, Y: np.ndarray, seed: int, desc: str = "S-OnIS prompt"):
+    """Learn theta_p on the pairs (X, Y); returns (prompt learner, curves)."""
+    from onis.clip.prompt import PromptLearner
+
+    p = cfg.skills.s_onis
+    names = common.skill_names(cfg)
+    L = [subtask_instruction(n) for n in names]
+    torch.manual_seed(seed)
+    pl = PromptLearner(backbone, L, n_ctx=int(p.prompt_tokens))
+    return pl, _fit_prompt(pl, X, Y, batch=int(p.batch_size), steps=int(p.steps), lr=float(p.lr),
+                           alpha=float(p.contrastive_alpha), seed=seed, desc=desc)
+
+
+def _fit_prompt(pl, X, Y, batch, steps, lr, alpha, seed, desc):
+    Xt, Yt = torch.from_numpy(np.ascontiguousarray(X, np.float32)), torch.from_numpy(Y)
+    gen = torch.Generator().manual_seed(seed)
+    n = Xt.shape[0]
+
+    def step(i):
+        b = torch.randint(0, n, (min(batch, n),), generator=gen) if batch < n else torch.arange(n)
+        zL = pl()
+        logits = cosine_logits(Xt[b], zL, alpha)
+        loss = info_nce(logits, Yt[b], exclude_positive=True)
+        acc = (logits.argmax(1) == Yt[b]).float().mean()
+        return loss, {"acc": float(acc)}
+
+    return fit([q for q in pl.parameters() if q.requires_grad], step, steps, lr, desc)
+
+
+def linear_probe_accuracy(X: np.ndarray, Y: np.ndarray, seed: int, steps: int = 300) -> float:
+    """Diagnostic of the backbone, not of S-OnIS: training accuracy of a softmax regression on
+    the centred window embeddings (how well Phi_V separates the subtasks at all)."""
+    g = torch.Generator().manual_seed(seed)
+    Xc = torch.from_numpy(X - X.mean(0))
+    Xc = Xc / Xc.norm(dim=1, keepdim=True).clamp_min(1e-8)
+    Yt = torch.from_numpy(Y)
+    W = (torch.randn(X.shape[1], int(Y.max()) + 1, generator=g) * 0.01).requires_grad_()
+    opt = torch.optim.Adam([W], 1e-2)
+    for _ in range(steps):
+        loss = torch.nn.functional.cross_entropy(Xc @ W * 10, Yt)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    return float(((Xc @ W).argmax(1) == Yt).float().mean())
+
+
+def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+    """The ``train_s_onis`` stage."""
+    import time
+
+    from onis.data.index import DatasetIndex
+    from onis.skills.train import log_curves
+    from onis.utils.io import atomic_path
+    from onis.utils.seeding import derive_seed
+
+    t_start = time.time()
+    p = cfg.skills.s_onis
+    seed = derive_seed(cfg.skills.seed, "train_s_onis")
+    common.setup_torch(threads, seed)
+    bb = common.load_backbone(inputs.backbone or {"name": "random"})
+    names = common.skill_names(cfg)
+    H = int(p.clip_frames)
+    idx = DatasetIndex(inputs.index)
+    emb = common.Embeddings(inputs.emb["annotated"])
+    X, Y = annotated_pairs(idx, emb, names, H, str(p.label_at))
+    emb.close()
+    log.info("S-OnIS: %d annotated pairs (window H=%d), skills %s, backbone %s", len(Y), H, names,
+             common.backbone_name(bb))
+    pl, curves = train(cfg, bb, X, Y, seed)
+    with torch.no_grad():
+        zL = pl().detach().float()
+    enc = SOnIS(z_L=zL.numpy(), skill_names=names, instructions=[subtask_instruction(n) for n in names], H=H)
+    pred = enc.encode_video(X)
+    train_acc = float((pred == Y).mean())
+    probe = linear_probe_accuracy(X, Y, seed)
+    theta_p = {k: v.detach().clone() for k, v in pl.named_parameters() if v.requires_grad}
+    ck = {
+        "kind": "s_onis", "theta_p": theta_p, "z_L": zL, "skill_names": names,
+        "instructions": enc.instructions, "H": H, "n_ctx": int(p.prompt_tokens),
+        "backbone": common.backbone_name(bb), "embed_dim": int(zL.shape[1]), "seed": seed,
+        "n_pairs": int(len(Y)), "params": cfg.get("skills.s_onis"), "curves": curves,
+        "train_accuracy": train_acc, "probe_accuracy": probe,
+    }
+    with atomic_path(out) as tmp:
+        torch.save(ck, tmp)
+    log_curves(rec, "s_onis", curves)
+    shapes = {k: list(v.shape) for k, v in theta_p.items()}
+    stats = {"pairs": int(len(Y)), "train_accuracy": train_acc, "probe_accuracy": probe, "seed": seed, "seconds": time.time() - t_start,
+             "loss_first": curves["loss"][0], "loss_last": curves["loss"][-1]}
+    rec.set_tag("backbone", common.backbone_name(bb))
+    rec.set_tag("theta_p_shapes", shapes)
+    log.info("S-OnIS: theta_p %s, train accuracy %.3f (linear probe of the backbone %.3f) -> %s", shapes, train_acc,
+             probe, out)
+    return stats

@@ -1,0 +1,210 @@
+"""Semantic skills (onis.skills): losses, gradients, VQ, labels, decoder -- offline, small."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from onis.nn import VectorQuantizer
+from onis.skills import common
+from onis.skills.decoder import SkillDecoder
+from onis.skills.decoder import train as train_decoder
+from onis.skills.u_onis import TrainData, UOnISModel
+from onis.skills.u_onis import train as train_u
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Small ops: one thread is faster (and never oversubscribes a busy 2-core machine)."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
+
+
+def _first_last(curve, k=5):
+    return float(np.mean(curve[:k])), float(np.mean(curve[-k:]))
+
+
+# --------------------------------------------------------------------------- labels
+def test_done_labels_on_a_hand_made_sequence():
+    z = np.array([0] * 20 + [1] * 20 + [2] * 10)
+    done = common.done_labels(z, 5)
+    # changes between i and i+1 at i = 19 and i = 39 -> done on [14, 24] and [34, 44]
+    want = np.zeros(50, np.uint8)
+    want[14:25] = 1
+    want[34:45] = 1
+    np.testing.assert_array_equal(done, want)
+    # a change near the ends is clipped to the episode
+    np.testing.assert_array_equal(common.done_labels(np.array([0, 1, 1, 1, 1, 1, 1, 1]), 2),
+                                  [1, 1, 1, 0, 0, 0, 0, 0])
+    assert common.done_labels(np.zeros(7), 5).sum() == 0
+    np.testing.assert_array_equal(common.segment_starts(np.array([3, 3, 1, 1, 1, 3])), [0, 0, 2, 2, 2, 5])
+    assert common.collapse([0, 0, 1, 1, 0]) == [0, 1, 0]
+
+
+def test_ground_truth_windows_and_boundary_matching():
+    sid = np.array([0] * 10 + [1] * 10)
+    # S-OnIS: middle step of v_{t:t+H}, H = 4 -> t + 1 (truncated at the end)
+    gt = common.ground_truth(sid, ["b", "a"], ["a", "b"], "s_onis", 4)
+    assert gt[8] == 1 and gt[9] == 0 and gt[19] == 0  # subtask "b" is skill 1, "a" skill 0
+    assert common.true_boundaries(gt) == [8]
+    np.testing.assert_array_equal(common.ground_truth(sid, ["b", "a"], ["a", "b"], "u_onis", 4), [1] * 10 + [0] * 10)
+    assert common.predicted_boundaries(np.array([0, 1, 1, 1, 0, 0, 1, 0], bool)) == [2, 6]
+    assert common.match_boundaries([2, 6, 30], [3, 20], 5) == 1
+    assert common.match_boundaries([2, 4], [3], 5) == 1  # one to one
+    w = common.state_windows(np.arange(5, dtype=np.float32)[:, None], 3)
+    np.testing.assert_array_equal(w[0, :, 0], [0, 0, 0])
+    np.testing.assert_array_equal(w[4, :, 0], [2, 3, 4])
+
+
+# --------------------------------------------------------------------------- VQ
+def test_vq_straight_through_passes_gradients_and_uses_several_codes():
+    torch.manual_seed(0)
+    vq = VectorQuantizer(20, 10)
+    z = torch.randn(256, 10, requires_grad=True)
+    out = vq(z)
+    (out.z_q * torch.arange(10.0)).sum().backward()
+    np.testing.assert_allclose(z.grad.numpy(), np.tile(np.arange(10.0), (256, 1)))  # identity gradient
+    assert torch.unique(out.indices).numel() >= 5
+    vq.zero_grad()
+    vq(z.detach()).loss.backward()
+    assert vq.codebook.weight.grad.abs().sum() > 0  # the codebook term reaches the codes
+
+
+# --------------------------------------------------------------------------- S-OnIS
+def _prompt_learner():
+    """The real CoOp prompt learner on the `random` backbone (tiny open_clip model)."""
+    clip = pytest.importorskip("onis.clip")
+    from onis.clip.prompt import PromptLearner
+
+    bb = clip.load_backbone({"name": "random"})
+    texts = ["slide puck", "close drawer", "push button", "open door"]
+    torch.manual_seed(0)
+    return bb, PromptLearner(bb, texts, n_ctx=4)
+
+
+def test_s_onis_prompt_loss_falls_and_only_theta_p_learns():
+    from onis.skills.s_onis import SOnIS, _fit_prompt
+
+    bb, pl = _prompt_learner()
+    g = np.random.default_rng(0)
+    D = bb.embed_dim
+    centres = g.normal(size=(4, D))
+    Y = np.repeat(np.arange(4), 50)
+    X = centres[Y] + 0.3 * g.normal(size=(200, D))
+    X = (X / np.linalg.norm(X, axis=1, keepdims=True)).astype(np.float32)
+    frozen = {k: v.clone() for k, v in bb.model.state_dict().items()}
+    ctx0 = pl.ctx.detach().clone()
+    curves = _fit_prompt(pl, X, Y, batch=64, steps=60, lr=2e-2, alpha=1.0, seed=0, desc="test")
+    first, last = _first_last(curves["loss"])
+    assert last < first - 0.05, (first, last)
+    assert not torch.equal(pl.ctx.detach(), ctx0)
+    for k, v in bb.model.state_dict().items():
+        assert torch.equal(v, frozen[k]), f"backbone parameter {k} changed"
+    enc = SOnIS(z_L=pl().detach().numpy(), skill_names=["slide puck", "close drawer", "push button", "open door"],
+                instructions=[], H=30)
+    assert enc.encode_language("open the door, then slide puck") == [3, 0]
+    assert (enc.encode_video(X) == Y).mean() > 0.4
+
+
+# --------------------------------------------------------------------------- U-OnIS
+def _toy_episodes(n_instr=3, n_ep=12, T=40, S=6, D=8, seed=0):
+    """Each instruction has its own action rule; video tokens identify the instruction."""
+    g = np.random.default_rng(seed)
+    rules = g.normal(size=(n_instr, S, 2))
+    vids = g.normal(size=(n_instr, 4, D))
+    eps = []
+    for e in range(n_ep):
+        k = e % n_instr
+        s = g.normal(size=(T, S)).astype(np.float32)
+        eps.append({"states": s, "actions": np.tanh(s @ rules[k]).astype(np.float32),
+                    "video": vids[k] + 0.05 * g.normal(size=(4, D)), "instr": k})
+    texts = torch.from_numpy(g.normal(size=(n_instr, 5)).astype(np.float32))
+    return eps, texts
+
+
+def _toy_model(S=6, D=8, A=2, H=5):
+    torch.manual_seed(0)
+    return UOnISModel(text_dim=5, video_dim=D, state_dim=S, action_dim=A, H=H, n_video_tokens=4, d_model=16,
+                      n_heads=4, n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2)
+
+
+def test_u_onis_losses_fall():
+    eps, texts = _toy_episodes()
+    data = TrainData(eps, H=5)
+    model = _toy_model()
+    curves = train_u(model, data, texts, batch=64, steps=150, lr=3e-3, alpha=1.0, seed=0, desc="test")
+    for k in ("bc", "con"):
+        first, last = _first_last(curves[k], 10)
+        assert last < first, (k, first, last)
+    assert max(curves["codes_used"]) >= 2
+
+
+def test_contrastive_loss_gives_no_gradient_to_theta_l():
+    eps, texts = _toy_episodes()
+    data = TrainData(eps, H=5)
+    model = _toy_model()
+    model.state_mean.copy_(data.mean)
+    model.state_std.copy_(data.std)
+    # spread the codebook so that several codes (hence valid negatives) occur
+    with torch.no_grad():
+        model.vq.codebook.weight.normal_()
+    idx = torch.arange(0, len(data), 3)
+    video, S, s_t, a_t, pos = data.batch(idx, model)
+    out = model.losses(texts, pos, video, S, s_t, a_t)
+    assert float(out.con.detach()) != 0.0
+    out.con.backward()
+    gl = [p.grad for p in model.theta_l.parameters()]
+    assert all(g is None or float(g.abs().sum()) == 0.0 for g in gl)
+    assert model.vq.codebook.weight.grad is None or float(model.vq.codebook.weight.grad.abs().sum()) == 0.0
+    assert sum(float(p.grad.abs().sum()) for p in model.theta_v.parameters() if p.grad is not None) > 0
+    # ... while the BC loss does train theta_l through the straight-through VQ
+    model.zero_grad()
+    model.losses(texts, pos, video, S, s_t, a_t).bc.backward()
+    assert sum(float(p.grad.abs().sum()) for p in model.theta_l.parameters() if p.grad is not None) > 0
+    assert all(p.grad is None or float(p.grad.abs().sum()) == 0.0 for p in model.theta_v.parameters())
+
+
+def test_u_onis_inference_shapes():
+    eps, texts = _toy_episodes()
+    model = _toy_model()
+    st = torch.from_numpy(eps[0]["states"])
+    codes = model.encode_language(texts[0], st)
+    assert codes.shape == (40,) and int(codes.min()) >= 0 and int(codes.max()) < 20
+    v = torch.from_numpy(eps[0]["video"].astype(np.float32))
+    assert model.encode_video(v, st, texts).shape == (40,)
+
+
+# --------------------------------------------------------------------------- decoder
+def test_decoder_bce_falls():
+    g = np.random.default_rng(0)
+    N, S, D = 1000, 6, 4
+    states = torch.from_numpy(g.normal(size=(N, S)).astype(np.float32))
+    t0 = torch.from_numpy(g.integers(0, N, N))
+    z = torch.from_numpy(g.normal(size=(N, D)).astype(np.float32))
+    y = ((states - states[t0]).norm(dim=1) > 3.2).long()
+    torch.manual_seed(0)
+    dec = SkillDecoder(S, D, hidden=32, n_layers=4)
+    curves = train_decoder(dec, states, t0, z, y, batch=128, steps=200, lr=5e-3, seed=0, desc="test")
+    first, last = _first_last(curves["loss"], 10)
+    assert last < first - 0.1, (first, last)
+    with torch.no_grad():
+        assert ((dec(states[t0], states, z) > 0).long() == y).float().mean() > 0.8
+
+
+def test_same_seed_same_numbers():
+    eps, texts = _toy_episodes()
+    runs = []
+    threads = torch.get_num_threads()
+    try:
+        for _ in range(2):
+            common.setup_torch(1, 123)
+            model = _toy_model()
+            runs.append(train_u(model, TrainData(eps, H=5), texts, batch=32, steps=10, lr=1e-3, alpha=1.0, seed=1,
+                                desc="det", negatives=1)["loss"])
+    finally:
+        torch.use_deterministic_algorithms(False)
+        torch.set_num_threads(threads)
+    assert runs[0] == runs[1]
