@@ -19,7 +19,10 @@ def _git(*args: str, cwd: str | None = None) -> str | None:
 def git_info(cwd: str | None = None) -> dict:
     """``{"commit": sha or "unknown", "short": ..., "dirty": bool | None, "branch": ...}``."""
     commit = _git("rev-parse", "HEAD", cwd=cwd)
-    status = _git("status", "--porcelain", "--untracked-files=no", cwd=cwd)
+    # "dirty" = the sources differ from the commit; the pipeline's own git-tracked outputs
+    # (results/, paper_figures/, dvc.lock) are rewritten by every run and do not count
+    status = _git("status", "--porcelain", "--untracked-files=no", "--", ".", ":(exclude)results",
+                  ":(exclude)paper_figures", ":(exclude)dvc.lock", cwd=cwd)
     branch = _git("rev-parse", "--abbrev-ref", "HEAD", cwd=cwd)
     return {
         "commit": commit or "unknown",
