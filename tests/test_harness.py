@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import torch
 
 from onis.envs import EVAL_TASK_IDS
 from onis.evaluate import ExpertPolicy, ZeroPolicy, episode_specs, evaluate, mean_ci, summarise
@@ -64,3 +65,39 @@ def test_summary_and_interval():
     rows = summarise(evaluate(ExpertPolicy(), specs, progress=False))
     assert [(r["K"], r["level"]) for r in rows] == [(1, "low"), (1, "stationary")]
     assert all(r["episodes"] == 2 and r["score"] == 1.0 for r in rows)
+
+
+class _StepDecoder(torch.nn.Module):
+    """Fires (p = 1) on the steps listed, counting calls: a stand-in for Phi_dec."""
+
+    def __init__(self, fire_at):
+        super().__init__()
+        self.fire_at, self.calls = set(fire_at), 0
+
+    def prob(self, s0, st, z):
+        p = torch.tensor([1.0 if self.calls in self.fire_at else 0.0] * len(st))
+        self.calls += 1
+        return p
+
+
+def test_onis_policy_follows_algorithm2_switching_and_acts():
+    from onis.dynamics.train import TransferConfig, train_transfer
+    from onis.evaluate.onis_policy import OnISPolicy
+    from onis.evaluate.harness import run_cell
+    from tests.test_dynamics import _episodes
+
+    torch.set_num_threads(1)
+    eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions, e.skills)
+           for e in _episodes()]
+    model = train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)
+    skill_set = np.eye(2, dtype=np.float32)
+    # decoder on at calls 5-8 (one rising edge after min_steps=3) and 20-21
+    pol = OnISPolicy(model, _StepDecoder(list(range(5, 9)) + [20, 21]), skill_set,
+                     demo_skills=lambda sp: [0, 1, 0], min_steps=3)
+    specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(2,), levels=("low",), episodes=1)
+    res = run_cell(pol, specs, env_kwargs={"max_steps": 30})
+    skills = [t["skill"] for t in pol.trace[0]]
+    assert len(skills) == 30 and res[0].steps == 30
+    assert skills[:5] == [0] * 5 and skills[5] == 1        # one switch on the rising edge ...
+    assert skills[6:20] == [1] * 14                          # ... not again while it stays on
+    assert skills[20] == 0 and skills[-1] == 0               # next edge: the last skill, kept
