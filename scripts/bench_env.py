@@ -24,23 +24,19 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from onis.envs import (LEVELS, TASKS, TRAIN_M_VALUES, DynamicsParams, Expert,  # noqa: E402
+from onis.envs import (LEVELS, TASKS, TRAIN_M_VALUES, DynamicsParams,  # noqa: E402
                        MultiStageMetaWorld, sample_eval_dynamics)
+from onis.envs.experts import run_expert  # noqa: E402
 
 
 def _episodes(job):
     """Run the expert on one task for a list of (seed, dynamics) pairs."""
     task_id, runs, compensate = job
     env = MultiStageMetaWorld(subtasks=TASKS[task_id])
-    expert = Expert(env, compensate=compensate)
     out = []
     for seed, dyn in runs:
-        obs, info = env.reset(seed=seed, options={"dynamics": DynamicsParams(**dyn)})
-        while True:
-            obs, _, term, trunc, info = env.step(expert.act(obs, info))
-            if term or trunc:
-                break
-        out.append((info["n_completed"], env.K, env.t))
+        _, infos = run_expert(env, seed, compensate, options={"dynamics": DynamicsParams(**dyn)})
+        out.append((infos[-1]["n_completed"], env.K, env.t))
     return out
 
 

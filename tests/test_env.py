@@ -11,30 +11,24 @@ from onis.envs import (ACTION_DIM, DEFAULT_SUBTASKS, ENV_ID, EVAL_TASK_IDS, STAT
                        TRAIN_M_VALUES, TRAIN_TASK_IDS, DynamicsParams, Expert, MultiStageMetaWorld,
                        sample_eval_dynamics, state_layout, training_configs)
 from onis.envs.dynamics import WProcess
+from onis.envs.experts import run_expert
 
 
-def rollout(env, expert, seed, max_steps=None):
-    obs, info = env.reset(seed=seed)
-    infos = [info]
-    while True:
-        obs, r, term, trunc, info = env.step(expert.act(obs, info))
-        infos.append(info)
-        if term or trunc or (max_steps and env.t >= max_steps):
-            return infos
+def rollout(env, seed):
+    return run_expert(env, seed)[1]
 
 
 @pytest.mark.parametrize("subtask", DEFAULT_SUBTASKS)
 def test_expert_solves_each_subtask_alone(subtask):
     env = MultiStageMetaWorld(subtasks=[subtask], dynamics=DynamicsParams(m=0.2))
-    expert = Expert(env)
     for seed in range(2):
-        info = rollout(env, expert, seed)[-1]
+        info = rollout(env, seed)[-1]
         assert info["success"] and info["n_completed"] == 1, (subtask, seed, info)
 
 
 def test_four_stage_task_completes_and_counts_in_order():
     env = MultiStageMetaWorld(subtasks=TASKS[5], dynamics=DynamicsParams(m=-0.3))
-    infos = rollout(env, Expert(env), seed=3)
+    infos = rollout(env, seed=3)
     counts = [i["n_completed"] for i in infos]
     assert counts[-1] == 4 and infos[-1]["success"]
     assert all(b - a in (0, 1) for a, b in zip(counts, counts[1:]))      # one stage at a time

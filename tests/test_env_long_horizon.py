@@ -2,18 +2,15 @@
 import numpy as np
 import pytest
 
-from onis.envs import Expert, MultiStageMetaWorld
+from onis.envs import MultiStageMetaWorld
+from onis.envs.experts import run_expert
 from onis.envs.multistage import BLOCK_DIM, EXTRA_BLOCK_OBJECTS, SLOTS, _block_index
 from onis.envs.objects import OBJECTS, SCENES
 
 
 def _run(env, seed):
-    ex = Expert(env)
-    obs, info = env.reset(seed=seed)
-    while True:
-        obs, _, term, trunc, info = env.step(ex.act(obs, info))
-        if term or trunc:
-            return obs, info
+    obs, infos = run_expert(env, seed)
+    return obs, infos[-1]
 
 
 def test_scene_builds_with_ten_objects():

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from onis.envs import Expert, MultiStageMetaWorld
+from onis.envs import MultiStageMetaWorld
+from onis.envs.experts import run_expert
 from onis.envs.objects import OBJECTS, SCENES
 from onis.envs.objects_extra import INCOMPATIBLE, compatible_choices
 
@@ -20,12 +21,8 @@ def _with(obj: str) -> tuple[str, ...]:
 
 
 def _run(env, seed):
-    ex = Expert(env)
-    obs, info = env.reset(seed=seed)
-    while True:
-        obs, _, term, trunc, info = env.step(ex.act(obs, info))
-        if term or trunc:
-            return info
+    obs, infos = run_expert(env, seed)
+    return infos[-1]
 
 
 @pytest.mark.parametrize("obj", sorted(ALTERNATES))

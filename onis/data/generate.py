@@ -315,31 +315,12 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
 # ----------------------------------------------------------------------------- files
 @contextlib.contextmanager
 def _atomic_h5(out_path: str) -> Iterator[h5py.File]:
-    """Write an HDF5 file at a temp path beside ``out_path``; rename on success only.
-    Uses ``onis.utils.io.atomic_path``; a private fallback keeps this module standalone."""
-    try:
-        from onis.utils.io import atomic_path
-    except Exception:  # pragma: no cover - utils not available
-        atomic_path = None
-    if atomic_path is not None:
-        with atomic_path(out_path) as tmp:
-            with h5py.File(tmp, "w") as f:
-                yield f
-        return
-    out_path = os.fspath(out_path)
-    d = os.path.dirname(os.path.abspath(out_path))
-    os.makedirs(d, exist_ok=True)
-    tmp = f"{out_path}.{os.getpid()}.tmp"
-    try:
+    """Write an HDF5 file at a temp path beside ``out_path``; rename on success only."""
+    from onis.utils.io import atomic_path
+
+    with atomic_path(out_path) as tmp:
         with h5py.File(tmp, "w") as f:
             yield f
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.replace(tmp, out_path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.remove(tmp)
-        raise
 
 
 @dataclass

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["Expert"]
+__all__ = ["Expert", "run_expert"]
 
 RETREAT_Y = 0.52
 RELEASE_STEPS = 8
@@ -100,3 +100,15 @@ class Expert:
                 return wp, 25.0
             self._phase = "skill"
         return spec.skill_fn(self.env, hand), spec.gain
+
+
+def run_expert(env, seed: int, compensate: bool = True, options: dict | None = None):
+    """One episode of the expert on ``env``: returns (last obs, list of infos from reset on)."""
+    expert = Expert(env, compensate=compensate)
+    obs, info = env.reset(seed=seed, options=options)
+    infos = [info]
+    while True:
+        obs, _, term, trunc, info = env.step(expert.act(obs, info))
+        infos.append(info)
+        if term or trunc:
+            return obs, infos

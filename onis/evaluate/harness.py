@@ -40,19 +40,14 @@ class EpisodeSpec:
         return TASKS[self.task_id][: self.K]
 
 
-@dataclass
-class EpisodeResult:
-    task_id: int
-    K: int
-    level: str
-    episode: int
-    seed: int
-    m: float
-    b: float
-    completed: int
-    score: float          # completed / K
-    success: bool         # all K done
-    steps: int
+@dataclass(frozen=True)
+class EpisodeResult(EpisodeSpec):
+    """An evaluated episode: its spec plus the outcome."""
+
+    completed: int = 0
+    score: float = 0.0    # completed / K
+    success: bool = False  # all K done
+    steps: int = 0
 
 
 class BatchPolicy:
@@ -117,8 +112,7 @@ def run_cell(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
             obs[k], infos[k] = o, info
             if term or trunc:
                 alive[k] = False
-    return [EpisodeResult(task_id=sp.task_id, K=sp.K, level=sp.level, episode=sp.episode, seed=sp.seed,
-                          m=sp.m, b=sp.b, completed=int(i["n_completed"]), score=i["n_completed"] / sp.K,
+    return [EpisodeResult(**asdict(sp), completed=int(i["n_completed"]), score=i["n_completed"] / sp.K,
                           success=bool(i["success"]), steps=int(env.t))
             for sp, i, env in zip(specs, infos, envs)]
 
