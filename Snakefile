@@ -24,6 +24,8 @@ include: "workflow/rules/common.smk"
 include: "workflow/rules/data.smk"
 include: "workflow/rules/clip.smk"
 include: "workflow/rules/skills.smk"
+include: "workflow/rules/dynamics.smk"
+include: "workflow/rules/evaluate.smk"
 include: "workflow/rules/ablations.smk"
 include: "workflow/rules/report.smk"
 

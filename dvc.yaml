@@ -316,22 +316,141 @@ stages:
     - skills.u_onis.codebook_size
     outs:
     - results/skills/semantic_eval.json
+  train_transfer_s_onis:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis.log --encoder s_onis --out results/dynamics/transfer_s_onis.pt results/data/index.json results/skills/labels_s_onis.h5
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.skill_transfer
+    outs:
+    - results/dynamics/transfer_s_onis.pt
+  train_transfer_u_onis:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --encoder u_onis --out results/dynamics/transfer_u_onis.pt results/data/index.json results/skills/labels_u_onis.h5
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/skills/labels_u_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.skill_transfer
+    outs:
+    - results/dynamics/transfer_u_onis.pt
+  evaluate_s_onis_video:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video.log --encoder s_onis --modality video --out results/eval/onis_s_onis_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    outs:
+    - results/eval/onis_s_onis_video.json
+  evaluate_s_onis_language:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --encoder s_onis --modality language --out results/eval/onis_s_onis_language.json results/data/index.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    outs:
+    - results/eval/onis_s_onis_language.json
+  evaluate_u_onis_video:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --encoder u_onis --modality video --out results/eval/onis_u_onis_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/skills/u_onis.pt results/clip/backbone.json results/dynamics/transfer_u_onis.pt
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/skills/u_onis.pt
+    - results/clip/backbone.json
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    outs:
+    - results/eval/onis_u_onis_video.json
+  evaluate_u_onis_language:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --encoder u_onis --modality language --out results/eval/onis_u_onis_language.json results/data/index.json results/skills/u_onis.pt results/clip/backbone.json results/dynamics/transfer_u_onis.pt
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/skills/u_onis.pt
+    - results/clip/backbone.json
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    outs:
+    - results/eval/onis_u_onis_language.json
   ablations:
     cmd: onis aggregate ablations
     deps:
     - results/data/index.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --out results/tables.md --figures paper_figures
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --out results/tables.md --figures paper_figures
     deps:
     - onis/report
     - results/data/index.json
     - results/data/eval_demos.h5
     - results/clip/backbone.json
     - results/skills/semantic_eval.json
+    - results/eval/onis_s_onis_video.json
+    - results/eval/onis_s_onis_language.json
+    - results/eval/onis_u_onis_video.json
+    - results/eval/onis_u_onis_language.json
     params:
     - profile
     - data
     - dynamics
+    - evaluation
     - profiles.quick.data
     outs:
     - results/tables.md:
@@ -339,4 +458,6 @@ stages:
     - paper_figures/multistage_task.png:
         cache: false
     - paper_figures/expert_success.png:
+        cache: false
+    - paper_figures/oneshot_levels.png:
         cache: false

@@ -79,6 +79,8 @@ skills:
     lr: 2.0e-3                # Adam; CoOp's rate (the paper gives none for theta_p)
     steps: 2000
     label_at: start           # pair v_{t:t+H} with l_t as the paper writes (middle: l at the window's middle)
+    sequence: segment         # skill sequence of a video: segment (each subtask one run) | sticky | argmax (onis/skills/sequence.py)
+    switch_penalty: 0.05      # cosine units per skill switch (segment, sticky)
   u_onis:                     # Table "Hyperparameters for U-OnIS"
     batch_size: 1024
     encoder: causal_transformer   # theta_v, theta_l
@@ -116,6 +118,16 @@ dynamics_encoder:
   codebook_dim: 10
   lr: 5.55e-4
   subtraj_len: 3              # H0
+  # not in the paper (ours):
+  hidden: 128                 # width of the FC layers and the LSTM
+  input_dims: 4               # psi_enc reads the first 4 state dims (hand xyz, gripper) + actions
+  pair_strategy: episode      # positive pairs: fixed (Fixed+-N) | random (Random+-N) | episode (Random+-T, paper default)
+  pair_n: 10                  # N of Fixed+-N / Random+-N
+  contrastive_alpha: 1.0      # temperature of equ:L_CON
+  # ablation switches (Table tbl: ablation_contrastive)
+  contrastive: true
+  vq: true
+  recon: true
   decoder:
     n_layers: 5
     hidden: 128
@@ -129,6 +141,9 @@ skill_transfer:
   hidden: 128
   activation: leaky_relu
   lr: 1.0e-4
+  # not in the paper (ours):
+  steps: 20000                # Algorithm 1 iterations (joint with psi_enc, psi_dec)
+  seed: 0
 
 baselines:
   bcz:                        # Table "Hyperparameters for BC-Z"
@@ -162,6 +177,11 @@ evaluation:
   K: [1, 2, 4]
   levels: [stationary, low, medium, high]
   seed: 1000
+  # not in the paper (ours):
+  tasks: 8                    # the first n of the 8 eval tasks (onis.envs.EVAL_TASK_IDS)
+  batch: 16                   # environments stepped in lockstep (batched policy inference)
+  decoder_threshold: 0.5      # Phi_dec output above which a skill is done (Alg. 2)
+  min_skill_steps: 10         # a skill runs at least this many steps before a switch
 
 profiles:
   # CI: the whole DAG in minutes
@@ -181,12 +201,15 @@ profiles:
       u_onis: {batch_size: 64, steps: 40, negatives: 4}
       decoder: {batch_size: 64, steps: 100}
     dynamics_encoder: {batch_size: 64}
-    skill_transfer: {batch_size: 64}
+    skill_transfer: {batch_size: 64, steps: 60}
     baselines:
       bcz: {batch_size: 64}
       spirl: {batch_size: 64}
     evaluation:
       episodes_per_cell: 2
+      tasks: 2
+      K: [1, 2]
+      levels: [stationary, high]
   # default: a 2-core laptop, whole `snakemake -j2 all` in about 45 minutes
   quick:
     data:
@@ -198,6 +221,7 @@ profiles:
       s_onis: {steps: 300}
       u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
       decoder: {steps: 2000}
+    skill_transfer: {steps: 2000}
     clip:
       domain: {clips_per_subtask: 40, frame_stride: 10, image_size: 64, vision_width: 32, vision_layers: 1,
                text_width: 128, text_layers: 2, embed_dim: 128, epochs: 10, batch_size: 64, lr: 3.0e-3, warmup_steps: 10}

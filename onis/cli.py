@@ -29,7 +29,7 @@ log = logging.getLogger("onis")
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS")
 # modules that register more subcommands with @command when imported (if they exist)
-COMMAND_MODULES: tuple[str, ...] = ("onis.cli_clip", "onis.cli_skills")
+COMMAND_MODULES: tuple[str, ...] = ("onis.cli_clip", "onis.cli_skills", "onis.cli_eval")
 
 
 @dataclass
@@ -204,6 +204,7 @@ def cmd_validate_data(args, cfg):
          arg("--eval-demos", default=None, help="eval demos HDF5 (for the multi-stage figure)"),
          arg("--backbone", default=None, help="CLIP backbone record, e.g. results/clip/backbone.json"),
          arg("--semantic-eval", default=None, help="semantic skills results, e.g. results/skills/semantic_eval.json"),
+         arg("--oneshot", nargs="*", default=(), help="one-shot evaluation results, e.g. results/eval/onis_s_onis_video.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
 def cmd_report(args, cfg):
@@ -216,6 +217,8 @@ def cmd_report(args, cfg):
         kw["backbone"] = record_label(args.backbone)
     if getattr(args, "semantic_eval", None):
         kw["semantic_eval_path"] = args.semantic_eval
+    if getattr(args, "oneshot", None):
+        kw["oneshot_paths"] = list(args.oneshot)
     with _tracked("report", cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

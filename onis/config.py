@@ -38,6 +38,7 @@ ACTIVATIONS = ("leaky_relu", "relu", "gelu", "tanh")
 # subtask names known to onis.envs (CONTRACT.md); extend together with the env.
 # choices come from the environment itself (one source of truth)
 from onis.envs import CAMERAS, SUBTASKS  # noqa: E402
+from onis.dynamics.sampling import PAIR_STRATEGIES  # noqa: E402
 
 SUBTASK_NAMES = tuple(sorted(SUBTASKS))
 
@@ -117,6 +118,17 @@ class Str(Spec):
 
     def describe(self):
         return f"one of {list(self.choices)}" if self.choices else "string"
+
+
+@dataclass
+class Bool(Spec):
+    def check(self, value, key):
+        if not isinstance(value, bool):
+            _fail(key, value, "must be true or false")
+        return value
+
+    def describe(self):
+        return "true | false"
 
 
 @dataclass
@@ -317,6 +329,8 @@ SCHEMA = Section({
             "lr": _lr,
             "steps": Int(1, 10_000_000),
             "label_at": Str(("start", "middle")),
+            "sequence": Str(("segment", "sticky", "argmax")),
+            "switch_penalty": Float(0.0, 1000.0),
         }),
         "u_onis": Section({
             "batch_size": _batch,
@@ -347,10 +361,19 @@ SCHEMA = Section({
         "codebook_dim": Int(1, 4096),
         "lr": _lr,
         "subtraj_len": Int(1, 1000),
+        "hidden": _hidden,
+        "input_dims": Int(1, 1000),
+        "contrastive": Bool(),
+        "vq": Bool(),
+        "recon": Bool(),
+        "pair_strategy": Str(PAIR_STRATEGIES),
+        "pair_n": Int(1, 100_000),
+        "contrastive_alpha": Float(0.0, 100.0, min_exclusive=True),
         "decoder": _mlp(),
     }),
     "skill_transfer": Section({"batch_size": _batch, "n_layers": _layers, "hidden": _hidden,
-                               "activation": _act, "lr": _lr}),
+                               "activation": _act, "lr": _lr, "steps": Int(1, 10_000_000),
+                               "seed": Int(0, 2**31 - 1)}),
     "baselines": Section({
         "bcz": Section({"batch_size": _batch, "n_layers": _layers, "hidden": _hidden,
                         "subtraj_len": Int(1, 1000), "lr": _lr}),
@@ -365,6 +388,10 @@ SCHEMA = Section({
         "K": List(Int(1, 10), min_len=1, unique=True),
         "levels": List(Str(LEVELS), min_len=1, unique=True),
         "seed": Int(0, 2**31 - 1),
+        "tasks": Int(1, 8),
+        "batch": Int(1, 4096),
+        "decoder_threshold": Float(0.0, 1.0, min_exclusive=True),
+        "min_skill_steps": Int(0, 10_000),
     }),
 })
 # `profiles` is handled separately (a mapping name -> partial override of SCHEMA).

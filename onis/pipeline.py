@@ -107,7 +107,22 @@ SKILL_LABELS_H5 = "results/skills/labels_{enc}.h5"
 SKILL_DECODER_PT = "results/skills/decoder_{enc}.pt"
 SEMANTIC_EVAL_JSON = "results/skills/semantic_eval.json"
 _SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
+TRANSFER_PT = "results/dynamics/transfer_{enc}.pt"
+ONESHOT_JSON = "results/eval/onis_{enc}_{mod}.json"
+ENCODERS = ("s_onis", "u_onis")
+MODALITIES = ("video", "language")
+_EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn")
+_EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
+
+
+def _eval_inputs(enc: str, mod: str) -> tuple[str, ...]:
+    """What the deployed agent of ``enc`` needs for a ``mod`` demonstration."""
+    own = (S_ONIS_PT, SKILL_DECODER_PT.format(enc=enc)) if enc == "s_onis" else (U_ONIS_PT, BACKBONE_JSON)
+    demo = (EMB_EVAL_DEMOS_H5,) if mod == "video" else ()
+    return (INDEX_JSON, *demo, *own, TRANSFER_PT.format(enc=enc))
 _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
+
+_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES)
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
@@ -218,6 +233,22 @@ STAGES: tuple[Stage, ...] = (
         code=_SKILLS_CODE,
         doc="skill accuracy / sequence match / decoder boundaries on the eval-task demonstrations",
     ),
+    # ---------------------------------------------------------------- dynamics (Algorithm 1)
+    *(Stage(
+        name=f"train_transfer_{enc}", group="dynamics",
+        cmd=f"onis train-transfer {_COMMON} --encoder {enc} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, SKILL_LABELS_H5.format(enc=enc)), outs=(Out(TRANSFER_PT.format(enc=enc)),),
+        params=("dynamics_encoder", "skill_transfer"), code=("onis/dynamics", "onis/nn"),
+        doc=f"{enc}: psi_enc + q, psi_dec, pi_tr jointly (Algorithm 1) on the {enc}-labelled train data",
+    ) for enc in ENCODERS),
+    # ---------------------------------------------------------------- evaluate (Algorithm 2, Tables 1-2)
+    *(Stage(
+        name=f"evaluate_{enc}_{mod}", group="evaluate",
+        cmd=f"onis evaluate {_COMMON} --encoder {enc} --modality {mod} --out {{out}} {{inputs}}",
+        inputs=_eval_inputs(enc, mod), outs=(Out(ONESHOT_JSON.format(enc=enc, mod=mod)),),
+        params=_EVAL_PARAMS, code=_EVAL_CODE,
+        doc=f"{enc}, {mod} demonstrations: one-shot imitation of the eval tasks, K x levels x episodes",
+    ) for enc in ENCODERS for mod in MODALITIES),
     # ---------------------------------------------------------------- ablations (aggregate for now)
     Stage(
         name="ablations", group="ablations", cmd=None, local=True, inputs=(INDEX_JSON,),
@@ -227,11 +258,13 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="report", group="report", local=True,
         cmd=(f"onis report {_COMMON} --index {INDEX_JSON} --eval-demos {EVAL_DEMOS_H5} "
-             f"--backbone {BACKBONE_JSON} --semantic-eval {SEMANTIC_EVAL_JSON} --out {TABLES_MD} --figures {FIGURES_DIR}"),
-        inputs=(INDEX_JSON, EVAL_DEMOS_H5, BACKBONE_JSON, SEMANTIC_EVAL_JSON),
+             f"--backbone {BACKBONE_JSON} --semantic-eval {SEMANTIC_EVAL_JSON} "
+             f"--oneshot {' '.join(_ONESHOT)} --out {TABLES_MD} --figures {FIGURES_DIR}"),
+        inputs=(INDEX_JSON, EVAL_DEMOS_H5, BACKBONE_JSON, SEMANTIC_EVAL_JSON, *_ONESHOT),
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", cache=False),
-              Out(f"{FIGURES_DIR}/expert_success.png", cache=False)),
-        params=("data", "dynamics"), code=("onis/report",),
+              Out(f"{FIGURES_DIR}/expert_success.png", cache=False),
+              Out(f"{FIGURES_DIR}/oneshot_levels.png", cache=False)),
+        params=("data", "dynamics", "evaluation"), code=("onis/report",),
         doc="results/tables.md and paper_figures/*.png, from artifacts only",
     ),
 )

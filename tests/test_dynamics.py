@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import torch
 
-from onis.dynamics import DynamicsEncoder, PairSampler, subtrajectories
+from onis.dynamics.dynamics_encoder import DynamicsEncoder
+from onis.dynamics.sampling import PairSampler, subtrajectories
 from onis.dynamics.train import Episode, TransferConfig, load_model, train_transfer
 
 

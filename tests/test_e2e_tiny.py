@@ -42,7 +42,16 @@ def test_tiny_pipeline_outputs(tiny_run):
     assert json.loads((repo / "results" / "clip" / "domain_metrics.json").read_text())["training"]["steps"] > 0
     ev = json.loads((repo / "results" / "skills" / "semantic_eval.json").read_text())
     assert set(ev["encoders"]) == {"s_onis", "u_onis"}
-    for f in ("multistage_task.png", "expert_success.png"):
+    assert "## Table 1 (`main:visual`)" in tables and "## Table 2 (`main:language`)" in tables
+    for enc in ("s_onis", "u_onis"):
+        for mod in ("video", "language"):
+            r = json.loads((repo / "results" / "eval" / f"onis_{enc}_{mod}.json").read_text())
+            assert len(r["episodes"]) == 2 * 2 * 2 and {e["K"] for e in r["episodes"]} == {1, 2}
+            assert all(0 <= e["score"] <= 1 and e["steps"] > 0 for e in r["episodes"])
+    row = next(line for line in tables.splitlines() if line.startswith("| 1 | stationary |") and "(100.0) |" in line)
+    assert row.count("[") >= 2                                # U-OnIS and S-OnIS cells have intervals
+    assert (repo / "results" / "dynamics" / "transfer_s_onis.pt").stat().st_size > 1000
+    for f in ("multistage_task.png", "expert_success.png", "oneshot_levels.png"):
         assert (repo / "paper_figures" / f).stat().st_size > 1000
     index = json.loads((repo / "results" / "data" / "index.json").read_text())
     assert len(index["files"]) == 5
@@ -99,3 +108,34 @@ def test_dvc_and_snakemake_agree_after_sync(tiny_run):
     assert "Nothing to be done" in p.stdout + p.stderr
     dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
     assert "didn't change" in dry.stdout or "up to date" in dry.stdout, dry.stdout
+
+
+def test_imitate_writes_a_playable_video_and_trace(tiny_run, tmp_path):
+    """`onis imitate` on the tiny models: an .mp4 that decodes, one trace line per step."""
+    import imageio.v3 as iio
+
+    repo, env, _ = tiny_run
+    out = tmp_path / "rollout.mp4"
+    p = run([tool("onis"), "imitate", "--profile", "tiny", "--instruction", "slide the puck, then push the button",
+             "--level", "high", "--seed", "3", "--size", "64", "--out", str(out)], cwd=repo, env=env, timeout=300)
+    assert "subtasks in order" in p.stdout
+    frames = iio.imread(out, index=None)
+    trace = [json.loads(x) for x in (tmp_path / "rollout.trace.jsonl").read_text().splitlines()]
+    assert frames.ndim == 4 and frames.shape[-1] == 3 and len(frames) == len(trace) + 1
+    assert {t["skill_name"] for t in trace} <= {"slide puck", "push button"}
+    assert all(k in trace[0] for k in ("dynamics_code", "n_completed", "w", "decoder_p"))
+    # a demonstration video (frames array) through the same front door
+    np_frames = tmp_path / "demo.npy"
+    import numpy as np
+
+    np.save(np_frames, frames[::5])
+    run([tool("onis"), "imitate", "--profile", "tiny", "--video", str(np_frames), "--task", "slide the puck",
+         "--size", "64", "--out", str(tmp_path / "v.mp4")], cwd=repo, env=env, timeout=300)
+    assert (tmp_path / "v.mp4").stat().st_size > 1000
+    # bad inputs: a clear message and exit code 2
+    bad = run([tool("onis"), "imitate", "--profile", "tiny", "--instruction", "juggle the teapot",
+               "--out", str(tmp_path / "x.mp4")], cwd=repo, env=env, check=False)
+    assert bad.returncode == 2 and "juggle" in bad.stderr
+    none = run([tool("onis"), "imitate", "--profile", "tiny", "--instruction", "open the door", "--models",
+                str(tmp_path / "nothing"), "--out", str(tmp_path / "y.mp4")], cwd=repo, env=env, check=False)
+    assert none.returncode == 2 and "train it first" in none.stderr

@@ -6,10 +6,7 @@
 * :mod:`.sampling`: sub-trajectories and the positive-pair strategies of the temporal
   contrast ablation (Fixed+-N, Random+-N, Random+-T);
 * :mod:`.train`: joint training of the three modules exactly as Algorithm 1.
-"""
-from .dynamics_encoder import DynamicsEncoder, InverseDynamicsDecoder
-from .sampling import PAIR_STRATEGIES, PairSampler, subtrajectories
-from .skill_transfer import SkillTransfer
 
-__all__ = ["DynamicsEncoder", "InverseDynamicsDecoder", "SkillTransfer", "PairSampler",
-           "PAIR_STRATEGIES", "subtrajectories"]
+Submodules are imported where used (``onis.config`` reads ``sampling.PAIR_STRATEGIES``
+without loading torch).
+"""

@@ -1,18 +1,24 @@
-"""OnIS at deployment (the paper's Algorithm 2) as a :class:`BatchPolicy`.
+"""OnIS at deployment (the paper's Algorithm 2) as :class:`BatchPolicy` objects.
 
-All modules are frozen.  For each environment:
+All modules are frozen.  Common to both variants (:class:`TransferActor`): the dynamics
+embedding h_t = psi_enc(tau_t) from the last H0 (s, a) pairs (the first state with zero
+actions before the episode has H0 steps, as in training) and a_t = pi_tr(s_t, z_t, h_t).
 
-1. the demonstration gives a skill sequence once, at reset (``demo_skills(spec)``: S-OnIS
-   Phi_enc of the eval task's video demonstration or of its language instruction);
-2. at every step t, the semantic skill decoder Phi_dec(s_start, s_t, z_t) decides whether the
-   current skill is done; if so the next skill of the sequence starts and s_start <- s_t;
-3. the dynamics embedding h_t = psi_enc(tau_t) from the last H0 (s, a) pairs (the first
-   state with zero actions before the episode has H0 steps, as in training);
-4. a_t = pi_tr(s_t, z_t, h_t).
+S-OnIS (:class:`OnISPolicy`):
 
-Skill switching fires on the decoder's rising edge (its training labels are 1 on the +-w
-steps around a change, so it stays on for several steps) and only after ``min_steps`` in
-the current skill; the last skill of the sequence is kept to the end.
+1. the demonstration gives a skill sequence once, at reset (``demo_skills(spec)``:
+   Phi_enc of the eval task's video demonstration, decoded as a sequence, or of its
+   language instruction);
+2. at every step t, the semantic skill decoder Phi_dec(s_start, s_t, z_t) decides whether
+   the current skill is done; if so the next skill of the sequence starts and
+   s_start <- s_t.  Switching fires on the decoder's rising edge (its training labels are 1
+   on the +-w steps around a change, so it stays on for several steps) and only after
+   ``min_steps`` in the current skill; the last skill is kept to the end.
+
+U-OnIS (:class:`UOnISPolicy`): its encoder reads the demonstration *and the recent states*
+(``theta_l(Phi_L(l), s_{t-H:t})`` for language, the argmax over the instruction set of
+``sim(z, theta_v(Phi_V(v), s_{t-H:t}))`` for video), so the skill z_t is inferred online at
+every step from the agent's own last H states; its code vector conditions pi_tr.
 """
 from __future__ import annotations
 
@@ -21,21 +27,88 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
-from onis.dynamics.sampling import subtrajectories
 from onis.dynamics.train import TransferModel
 
 from .harness import BatchPolicy, EpisodeSpec
 
 
-class OnISPolicy(BatchPolicy):
+class TransferActor(BatchPolicy):
+    """psi_enc + pi_tr over a batch of environments; subclasses choose z_t."""
+
+    def __init__(self, transfer: TransferModel):
+        self.tr = transfer
+        for m in (self.tr.encoder, self.tr.policy, self.tr.decoder):
+            m.eval()
+
+    def _reset_history(self, n: int) -> None:
+        self.hist_s: list[list] = [[] for _ in range(n)]
+        self.hist_a: list[list] = [[] for _ in range(n)]
+        self.trace: list[list[dict]] = [[] for _ in range(n)]
+
+    def _skills(self, rows: np.ndarray, s: np.ndarray, infos) -> tuple[torch.Tensor, np.ndarray, list[dict]]:
+        """z_t for the live rows: (skill vectors, skill ids, extra trace fields per row)."""
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def act(self, obs, infos, alive):
+        rows = np.flatnonzero(alive)
+        out = np.zeros((len(obs), 4), dtype=np.float32)
+        if len(rows) == 0:
+            return out
+        s = np.asarray(obs, np.float32)
+        z, skills, extra = self._skills(rows, s, infos)
+        a, codes = self._actions(rows, s, z)
+        for j, r in enumerate(rows):
+            out[r] = a[j]
+            self.trace[r].append({"skill": int(skills[j]), "dynamics_code": int(codes[j]),
+                                  "stage": int(infos[r]["stage"]), **extra[j]})
+        return out
+
+    def _taus(self, rows: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """tau_t of each row, normalised as in training (onis.dynamics.sampling.subtrajectories
+        on the episode so far): steps t-H0 .. t-1, padded with the first state and zero actions."""
+        cfg = self.tr.config
+        h0, d = cfg.subtraj_len, cfg.encoder_dims
+        taus = np.zeros((len(rows), h0, d + 4), np.float32)
+        for j, r in enumerate(rows):
+            hs, ha = self.hist_s[r], self.hist_a[r]
+            t = len(hs)
+            first = hs[0] if t else s[r]
+            for k, i in enumerate(range(t - h0, t)):
+                if i < 0:
+                    taus[j, k, :d] = first[:d]
+                else:
+                    taus[j, k, :d], taus[j, k, d:] = hs[i][:d], ha[i]
+        taus[..., :d] = (taus[..., :d] - self.tr.state_mean[:d]) / self.tr.state_std[:d]
+        return taus
+
+    @torch.no_grad()
+    def _actions(self, rows: np.ndarray, s: np.ndarray, z: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
+        """a_t for the given rows; returns (actions, dynamics code or -1 without VQ)."""
+        cfg = self.tr.config
+        taus = self._taus(rows, s)
+        out = self.tr.encoder(torch.as_tensor(taus))
+        a = self.tr.policy(torch.as_tensor(self.tr.norm(s[rows]).astype(np.float32)), z, out.z_q)
+        a = a.clamp(-1, 1).numpy()
+        codes = out.indices.numpy() if cfg.vq else np.full(len(rows), -1)
+        for j, r in enumerate(rows):
+            self.hist_s[r].append(s[r])
+            self.hist_a[r].append(a[j])
+        return a, codes
+
+
+class OnISPolicy(TransferActor):
+    """S-OnIS: a skill sequence from the demonstration, switched by the skill decoder."""
+
     def __init__(self, transfer: TransferModel, decoder, skill_set: np.ndarray,
                  demo_skills: Callable[[EpisodeSpec], Sequence[int]], threshold: float = 0.5,
                  min_steps: int = 10):
-        self.tr, self.dec = transfer, decoder
+        super().__init__(transfer)
+        self.dec = decoder
+        if hasattr(decoder, "eval"):
+            decoder.eval()
         self.skill_set = torch.as_tensor(np.asarray(skill_set, np.float32))
         self.demo_skills, self.threshold, self.min_steps = demo_skills, threshold, min_steps
-        for m in (self.tr.encoder, self.tr.policy, self.dec):
-            m.eval()
 
     def reset(self, envs, specs):
         self.seq = [list(self.demo_skills(sp)) for sp in specs]
@@ -46,24 +119,16 @@ class OnISPolicy(BatchPolicy):
         self.s_start: list = [None] * n
         self.in_skill = np.zeros(n, dtype=np.int64)
         self.fired = np.zeros(n, dtype=bool)
-        self.hist_s: list[list] = [[] for _ in range(n)]
-        self.hist_a: list[list] = [[] for _ in range(n)]
-        self.trace: list[list[dict]] = [[] for _ in range(n)]
+        self._reset_history(n)
 
     def current_skills(self) -> np.ndarray:
         return np.array([s[k] for s, k in zip(self.seq, self.k)])
 
-    @torch.no_grad()
-    def act(self, obs, infos, alive):
-        rows = np.flatnonzero(alive)
-        out = np.zeros((len(obs), 4), dtype=np.float32)
-        if len(rows) == 0:
-            return out
-        s = np.asarray(obs, np.float32)
+    def _skills(self, rows, s, infos):
         for r in rows:
             if self.s_start[r] is None:
                 self.s_start[r] = s[r].copy()
-        # 1) skill switching with the decoder
+        # skill switching with the decoder
         z = self.skill_set[self.current_skills()[rows]]
         p = self.dec.prob(torch.as_tensor(np.stack([self.s_start[r] for r in rows])),
                           torch.as_tensor(s[rows]), z).numpy()
@@ -75,23 +140,53 @@ class OnISPolicy(BatchPolicy):
                 self.s_start[r] = s[r].copy()
                 self.in_skill[r] = 0
             self.fired[r] = fire
-        # 2) dynamics embedding from the last H0 (s, a) pairs
-        cfg = self.tr.config
-        taus = []
-        for r in rows:
-            S = np.asarray(self.hist_s[r] + [s[r]], np.float32)
-            A = np.asarray(self.hist_a[r] + [np.zeros(4, np.float32)], np.float32)
-            P = self.tr.norm(S)[:, : cfg.encoder_dims].astype(np.float32)
-            taus.append(subtrajectories(P, A, np.array([len(S) - 1]), cfg.subtraj_len)[0])
-        h = self.tr.encoder(torch.as_tensor(np.stack(taus))).z_q
-        # 3) action from the skill transfer policy
-        z = self.skill_set[self.current_skills()[rows]]
-        a = self.tr.policy(torch.as_tensor(self.tr.norm(s[rows]).astype(np.float32)), z, h).clamp(-1, 1).numpy()
-        for j, r in enumerate(rows):
-            out[r] = a[j]
-            self.hist_s[r].append(s[r])
-            self.hist_a[r].append(a[j])
             self.in_skill[r] += 1
-            self.trace[r].append({"skill": int(self.seq[r][self.k[r]]), "decoder_p": float(p[j]),
-                                  "stage": int(infos[r]["stage"])})
-        return out
+        skills = self.current_skills()[rows]
+        return self.skill_set[skills], skills, [{"decoder_p": float(x)} for x in p]
+
+
+class UOnISPolicy(TransferActor):
+    """U-OnIS: the skill inferred online from the demonstration context and the last H states.
+
+    ``context(spec)`` returns ``("language", text_embedding (Dt,))`` or
+    ``("video", (video_tokens (n, Dv), candidate_texts (M, Dt)))``.
+    """
+
+    def __init__(self, transfer: TransferModel, model, context: Callable[[EpisodeSpec], tuple]):
+        super().__init__(transfer)
+        self.model = model.eval()
+        self.context = context
+        self.codebook = self.model.vq.codebook.weight.detach()
+
+    def reset(self, envs, specs):
+        self.ctx = [self.context(sp) for sp in specs]
+        self._reset_history(len(envs))
+
+    @torch.no_grad()
+    def _codes(self, rows, s) -> np.ndarray:
+        H = self.model.H
+        W = []
+        for r in rows:
+            S = np.asarray((self.hist_s[r] + [s[r]])[-H:], np.float32)
+            if len(S) < H:
+                S = np.concatenate([np.repeat(S[:1], H - len(S), 0), S], 0)
+            W.append(S)
+        W = self.model.norm_states(torch.as_tensor(np.stack(W)))
+        codes = np.zeros(len(rows), np.int64)
+        lang = [j for j, r in enumerate(rows) if self.ctx[r][0] == "language"]
+        if lang:
+            text = torch.stack([torch.as_tensor(self.ctx[rows[j]][1]) for j in lang])
+            codes[lang] = self.model.z_l(text, W[lang]).indices.numpy()
+        vid = [j for j, r in enumerate(rows) if self.ctx[r][0] == "video"]
+        if vid:
+            video = torch.stack([torch.as_tensor(self.ctx[rows[j]][1][0]) for j in vid])
+            texts = torch.stack([torch.as_tensor(self.ctx[rows[j]][1][1]) for j in vid])
+            cand, vecs = self.model.candidates(texts, W[vid])
+            zv = torch.nn.functional.normalize(self.model.z_v(video, W[vid]), dim=-1)
+            best = (zv[:, None] * torch.nn.functional.normalize(vecs, dim=-1)).sum(-1).argmax(1)
+            codes[vid] = cand[torch.arange(len(vid)), best].numpy()
+        return codes
+
+    def _skills(self, rows, s, infos):
+        codes = self._codes(rows, s)
+        return self.codebook[torch.as_tensor(codes)], codes, [{} for _ in rows]

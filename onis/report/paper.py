@@ -10,3 +10,30 @@ PAPER_DATASET = {
     "annotated_episodes": 24,  # Section 5: "we annotate 24 episodes (0.76% of our dataset)"
     "train_m": [-0.3, -0.25, -0.2, -0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3],
 }
+
+# Tables `main:visual` (video demonstration) and `main:language` (language instruction):
+# success rates in %, per (K, level), per method.
+_LEVELS = ("stationary", "low", "medium", "high")
+
+
+def _table(cols: tuple[str, ...], rows: dict[int, list[list[float]]]) -> dict:
+    return {(K, lv): dict(zip(cols, vals)) for K, block in rows.items() for lv, vals in zip(_LEVELS, block)}
+
+
+PAPER_VIDEO = _table(("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS"), {
+    1: [[61.48, 75.00, 95.80, 100.0], [48.23, 48.33, 86.28, 94.55], [45.22, 44.29, 84.09, 94.34],
+        [39.09, 37.63, 81.10, 90.49]],
+    2: [[61.75, 71.08, 67.50, 100.0], [41.66, 42.85, 75.75, 85.66], [43.39, 47.61, 73.07, 84.29],
+        [30.33, 22.09, 66.00, 81.62]],
+    4: [[47.44, 21.01, 64.38, 91.67], [27.31, 14.38, 50.03, 74.95], [20.82, 12.79, 49.22, 74.89],
+        [15.54, 11.13, 49.82, 70.19]],
+})
+PAPER_LANGUAGE = _table(("L-DT", "L-SPiRL", "BC-Z", "U-OnIS", "S-OnIS"), {
+    1: [[92.66, 100.0, 100.0, 87.70, 100.0], [62.49, 54.29, 96.61, 90.40, 95.00],
+        [53.84, 50.71, 75.32, 81.29, 89.04], [20.19, 47.75, 68.91, 82.19, 88.50]],
+    2: [[58.33, 60.08, 76.25, 74.50, 95.00], [47.12, 29.35, 45.27, 60.44, 83.17],
+        [33.17, 34.34, 35.00, 69.24, 78.50], [30.28, 20.51, 25.52, 66.67, 77.27]],
+    4: [[37.73, 43.16, 40.30, 67.71, 87.50], [22.11, 22.83, 20.23, 59.64, 76.60],
+        [20.43, 15.50, 20.60, 56.68, 71.39], [8.90, 16.39, 11.13, 54.82, 66.92]],
+})
+PAPER_ONESHOT = {"video": PAPER_VIDEO, "language": PAPER_LANGUAGE}

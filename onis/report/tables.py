@@ -98,7 +98,7 @@ def dataset_table(stats: dict, index_path: str) -> str:
 
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
-                 semantic_eval_path: str | None = None) -> dict:
+                 semantic_eval_path: str | None = None, oneshot_paths=()) -> dict:
     """Write tables.md and the figures; returns ``{"tables": path, "figures": [...]}``."""
     from onis.utils.io import atomic_write_text
 
@@ -117,6 +117,12 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         from onis.report.skills_table import semantic_skills_table
 
         text += "\n" + semantic_skills_table(semantic_eval_path)
+    if oneshot_paths:
+        from onis.report.oneshot import write_oneshot
+
+        t, f = write_oneshot(oneshot_paths, figures_dir)
+        text += "\n" + t
+        figs += f
     text += "\n## Figures\n\n" + "\n".join(f"![{os.path.basename(f)}]({os.path.relpath(f, os.path.dirname(out_path) or '.')})" for f in figs) + "\n"
     atomic_write_text(out_path, text)
     log.info("report: wrote %s and %d figures", out_path, len(figs))

@@ -46,11 +46,13 @@ class Inputs:
     labels: dict | None = None       # encoder -> path
     decoders: dict | None = None     # encoder -> path
     data: dict | None = None         # eval_demos -> path (direct data files)
+    transfer: dict | None = None     # encoder -> path (results/dynamics/transfer_<enc>.pt)
 
 
 _EMB_RE = re.compile(r"^emb_(cfg\d+|annotated|eval_demos)\.h5$")
 _LAB_RE = re.compile(r"^labels_(s_onis|u_onis)\.h5$")
 _DEC_RE = re.compile(r"^decoder_(s_onis|u_onis)\.pt$")
+_TR_RE = re.compile(r"^transfer_(s_onis|u_onis)\.pt$")
 
 
 def classify_inputs(paths: Iterable[str]) -> Inputs:
@@ -58,7 +60,7 @@ def classify_inputs(paths: Iterable[str]) -> Inputs:
     ``index.json``, ``backbone.json``, ``emb_{cfg<c>,annotated,eval_demos}.h5``,
     ``s_onis.pt``, ``u_onis.pt``, ``labels_<enc>.h5``, ``decoder_<enc>.pt``,
     ``eval_demos.h5``.  Anything else is an error."""
-    inp = Inputs(emb={}, labels={}, decoders={}, data={})
+    inp = Inputs(emb={}, labels={}, decoders={}, data={}, transfer={})
     for p in paths:
         b = os.path.basename(p)
         if b == "index.json":
@@ -73,6 +75,8 @@ def classify_inputs(paths: Iterable[str]) -> Inputs:
             inp.labels[_LAB_RE.match(b).group(1)] = p
         elif _DEC_RE.match(b):
             inp.decoders[_DEC_RE.match(b).group(1)] = p
+        elif _TR_RE.match(b):
+            inp.transfer[_TR_RE.match(b).group(1)] = p
         elif b == "eval_demos.h5":
             inp.data["eval_demos"] = p
         else:

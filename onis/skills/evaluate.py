@@ -19,7 +19,9 @@ in training):
 
 Modalities:
 
-* S-OnIS video: ``argmax_{z in z_L} sim(z, Phi_V(v_{t:t+H}))`` per step.
+* S-OnIS video: ``argmax_{z in z_L} sim(z, Phi_V(v_{t:t+H}))`` per step (``accuracy_argmax``),
+  and the sequence decoded from these similarities as ``skills.s_onis.sequence`` says
+  (``accuracy``, sequence match, boundaries; :mod:`onis.skills.sequence`).
 * S-OnIS language: ``Phi_enc(l)`` = the prompted embeddings of the parsed subtask
   instructions (the sequence scored by *sequence match*); per step, the skills are
   assigned online as in Alg. 2 on the demonstration's states: start with the first skill,
@@ -137,6 +139,8 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         dec, _ = decmod.load(inputs.decoders["s_onis"])
         zl = torch.from_numpy(enc.z_L)
         acc = {m: _Acc() for m in MODALITIES}
+        seq_method, seq_pen = str(cfg.skills.s_onis.sequence), float(cfg.skills.s_onis.switch_penalty)
+        argmax_correct = 0
         for ep in demos:
             d = ep.load(["states", "subtask_ids"])
             st = torch.from_numpy(d["states"].astype(np.float32))
@@ -144,12 +148,17 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
             gseq = common.collapse(gt)
             tb = common.true_boundaries(gt)
             fe, fi = emb.frames(ep.key)
-            zv = enc.encode_video(common.clip_window_embeddings(fe, fi, ep.length, enc.H))
+            phi = common.clip_window_embeddings(fe, fi, ep.length, enc.H)
+            zv = enc.encode_video(phi, seq_method, seq_pen)
+            raw = enc.encode_video(phi)
+            argmax_correct += int((raw == gt).sum())
             acc["video"].add(zv, gt, common.collapse(zv), gseq, _decoder_boundaries(dec, st, zv, zl), tb, tol)
             seq = enc.encode_language(ep.instruction)
             zlang, fired = rollout_language(dec, st, seq, zl)
             acc["language"].add(zlang, gt, common.collapse(seq), gseq, common.predicted_boundaries(fired), tb, tol)
         res["encoders"]["s_onis"] = {m: a.result() for m, a in acc.items()}
+        res["encoders"]["s_onis"]["video"]["accuracy_argmax"] = argmax_correct / max(1, acc["video"].steps)
+        res["encoders"]["s_onis"]["sequence_decoding"] = {"method": seq_method, "switch_penalty": seq_pen}
         res["encoders"]["s_onis"]["backbone"] = enc.backbone
         res["encoders"]["s_onis"]["H"] = enc.H
         res["encoders"]["s_onis"]["annotated_train_accuracy"] = enc.train_accuracy

@@ -1,7 +1,7 @@
 """Skill labelling (Appendix B): every step of the train data gets its inferred skill and
 the skill-done label.
 
-* S-OnIS: ``z_t = Phi_enc(v_{t:t+H})`` (video path; the paper's "we assign the inferred
+* S-OnIS: ``z_t = Phi_enc(v_{t:t+H})``, decoded as ``skills.s_onis.sequence`` says (video path; the paper's "we assign the inferred
   skill z_t = Phi_enc(v_{t:t+H}) to each tuple (s_t, v_t, l_t, a_t)").
 * U-OnIS: ``z_t = theta_l(Phi_L(l), s_{t-H:t})``, the quantized skill of the episode's own
   instruction (the code the BC objective shaped; theta_v is trained to reproduce it).
@@ -35,8 +35,8 @@ ENCODERS = ("s_onis", "u_onis")
 
 
 class _Labeller:
-    def __init__(self, encoder: str, path: str):
-        self.encoder = encoder
+    def __init__(self, encoder: str, path: str, sequence: str = "argmax", penalty: float = 0.0):
+        self.encoder, self.sequence, self.penalty = encoder, sequence, penalty
         if encoder == "s_onis":
             from onis.skills.s_onis import SOnIS
 
@@ -59,7 +59,8 @@ class _Labeller:
     def label(self, ep, d: dict, emb: "common.Embeddings") -> np.ndarray:
         if self.encoder == "s_onis":
             fe, fi = emb.frames(ep.key)
-            return self.enc.encode_video(common.clip_window_embeddings(fe, fi, ep.length, self.H))
+            return self.enc.encode_video(common.clip_window_embeddings(fe, fi, ep.length, self.H),
+                                         self.sequence, self.penalty)
         text = self.text_of.get(ep.instruction)
         if text is None:
             raise ValueError(f"instruction {ep.instruction!r} has no stored text embedding")
@@ -76,7 +77,8 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
     t_start = time.time()
     common.setup_torch(threads, derive_seed(cfg.skills.seed, "label_skills", encoder))
     model_path = inputs.s_onis if encoder == "s_onis" else inputs.u_onis
-    lab = _Labeller(encoder, model_path)
+    so = cfg.skills.s_onis
+    lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty))
     w = int(cfg.skills.decoder.done_window)
     idx = DatasetIndex(inputs.index)
     embs: dict[str, common.Embeddings] = {}

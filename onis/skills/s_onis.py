@@ -8,6 +8,8 @@ Paper Sec. 3.2, ``eqn:semantic_skill_encoder_forward``, ``loss:prompt``, ``loss:
   (sim is monotone in the cosine, so the argmax of the cosine).
 * language: ``Phi_enc(l) = {Phi_L(l_k; theta_p)}``: the prompted embeddings of the subtask
   instructions of ``l`` (``parse_instruction``), i.e. rows of ``z_L``.
+* the skill *sequence* of a video: ``skills.s_onis.sequence`` = ``segment`` (default;
+  each subtask one contiguous run, :mod:`onis.skills.sequence`), ``sticky`` or ``argmax``.
 * ``theta_p`` (``prompt_tokens`` context vectors at the text width) is trained with
   ``loss:prompt``: ``-log(sim(Phi_V(v), Phi_L(l_t)) / sum_{l != l_t in L} sim(Phi_V(v), Phi_L(l)))``,
   ``onis.nn.info_nce`` with the positive left out of the denominator, temperature alpha,
@@ -45,11 +47,18 @@ class SOnIS:
     probe_accuracy: float | None = None
 
     # -- Phi_enc
-    def encode_video(self, phi: np.ndarray) -> np.ndarray:
-        """Skill index per step from Phi_V(v_{t:t+H}) (T, D)."""
+    def scores(self, phi: np.ndarray) -> np.ndarray:
+        """sim(z, Phi_V(v_{t:t+H})) for every step and skill: cosines (T, n_skills)."""
         zl = self.z_L / np.linalg.norm(self.z_L, axis=1, keepdims=True)
         ph = phi / np.maximum(np.linalg.norm(phi, axis=1, keepdims=True), 1e-8)
-        return (ph @ zl.T).argmax(1).astype(np.int64)
+        return ph @ zl.T
+
+    def encode_video(self, phi: np.ndarray, method: str = "argmax", penalty: float = 0.0) -> np.ndarray:
+        """Skill index per step from Phi_V(v_{t:t+H}) (T, D): the per-step argmax, or the
+        sequence decoded by :func:`onis.skills.sequence.decode` (``skills.s_onis.sequence``)."""
+        from onis.skills.sequence import decode
+
+        return decode(self.scores(phi), method, penalty)
 
     def encode_language(self, instruction: str, allow_variants: bool = True) -> list[int]:
         """The skill sequence of an (episode-level) instruction: one skill per subtask."""

@@ -1,0 +1,90 @@
+"""``onis`` subcommands of skill transfer, one-shot evaluation and imitation
+(groups ``dynamics`` and ``evaluate``; ``onis imitate`` is the product's front door)."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+from onis.cli import _finish, _short, _tracked, arg, command
+
+log = logging.getLogger("onis")
+
+_ENC = arg("--encoder", required=True, choices=("s_onis", "u_onis"), help="skill sequence encoder")
+_IN = arg("inputs", nargs="+", help="input files (recognised by name, onis.skills.common.classify_inputs)")
+
+
+@command("train-transfer", "Algorithm 1: psi_enc + q, psi_dec and pi_tr on the skill-labelled train data",
+         _ENC, arg("--out", required=True, help="checkpoint, e.g. results/dynamics/transfer_s_onis.pt"), _IN)
+def cmd_train_transfer(args, cfg):
+    from onis.dynamics import stage
+    from onis.skills.common import classify_inputs
+
+    inp = classify_inputs(args.inputs)
+    if not inp.index or args.encoder not in inp.labels:
+        raise SystemExit(f"onis train-transfer: needs index.json and labels_{args.encoder}.h5 among the inputs")
+    name = f"train_transfer_{args.encoder}"
+    with _tracked(name, cfg, args, {"out": args.out}) as rec:
+        stats = stage.run_stage(cfg, args.encoder, inp.index, inp.labels[args.encoder], args.out, args.threads, rec)
+        log.info("%s: wrote %s: %s", name, args.out, _short(stats))
+        _finish(rec, stats, args)
+    return 0
+
+
+@command("evaluate", "one-shot imitation of the eval tasks (K x levels x episodes) by a trained agent",
+         _ENC, arg("--modality", required=True, choices=("video", "language"), help="demonstration modality"),
+         arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"), _IN)
+def cmd_evaluate(args, cfg):
+    from onis.evaluate import stage
+    from onis.skills.common import classify_inputs
+
+    inp = classify_inputs(args.inputs)
+    name = f"evaluate_{args.encoder}_{args.modality}"
+    with _tracked(name, cfg, args, {"out": args.out}) as rec:
+        stats = stage.run_stage(cfg, args.encoder, args.modality, inp, args.out, args.threads, rec)
+        log.info("%s: wrote %s: %s", name, args.out, _short(stats))
+        rec.log_artifact(args.out)
+        _finish(rec, stats, args)
+    return 0
+
+
+@command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",
+         arg("--instruction", default=None, help='e.g. "slide the puck, then open the door"'),
+         arg("--video", default=None, help="demonstration video (.mp4, .gif, or .npy/.npz frames (N,H,W,3))"),
+         arg("--encoder", default="s_onis", choices=("s_onis", "u_onis"), help="skill encoder (default s_onis)"),
+         arg("--task", default=None, help="the environment's subtasks (default: those of the demonstration)"),
+         arg("--level", default="stationary", choices=("stationary", "low", "medium", "high"),
+             help="non-stationarity level"),
+         arg("--m", type=float, default=None, help="override the dynamics offset m"),
+         arg("--seed", type=int, default=0, help="episode seed"),
+         arg("--models", default="results", help="artifact root (default results/: results/dynamics, skills, clip)"),
+         arg("--video-stride", type=int, default=None, help="env steps per video frame (default data.frame_stride)"),
+         arg("--size", type=int, default=224, help="rendered frame size"),
+         arg("--out", required=True, help="output .mp4"),
+         arg("--trace", default=None, help="per-step trace (JSON lines; default <out>.trace.jsonl)"),
+         stage=None)
+def cmd_imitate(args, cfg):
+    import os
+
+    from onis.data.instructions import UnknownInstructionError
+    from onis.evaluate.agent import ModelNotTrained, OnISAgent
+    from onis.evaluate.imitate import BadInput, imitate
+
+    r = args.models
+    paths = {"transfer": os.path.join(r, "dynamics", f"transfer_{args.encoder}.pt"),
+             "s_onis": os.path.join(r, "skills", "s_onis.pt"), "decoder": os.path.join(r, "skills", "decoder_s_onis.pt"),
+             "u_onis": os.path.join(r, "skills", "u_onis.pt"), "backbone": os.path.join(r, "clip", "backbone.json")}
+    try:
+        agent = OnISAgent(args.encoder, paths["transfer"], s_onis=paths["s_onis"], decoder=paths["decoder"],
+                          u_onis=paths["u_onis"], backbone=paths["backbone"],
+                          threshold=float(cfg.evaluation.decoder_threshold), min_steps=int(cfg.evaluation.min_skill_steps),
+                          sequence=str(cfg.skills.s_onis.sequence), switch_penalty=float(cfg.skills.s_onis.switch_penalty))
+        res = imitate(cfg, agent, instruction=args.instruction, video=args.video, task=args.task, level=args.level,
+                      m=args.m, seed=args.seed, out=args.out, trace_path=args.trace, video_stride=args.video_stride,
+                      render_size=args.size)
+    except (ModelNotTrained, BadInput, UnknownInstructionError) as e:
+        print(f"onis imitate: {e}", file=sys.stderr)
+        return 2
+    print(f"task {res.subtasks}: {res.completed}/{len(res.subtasks)} subtasks in order in {res.steps} steps "
+          f"(skills {res.skills}); video {res.video}, trace {res.trace}")
+    return 0

@@ -1,0 +1,166 @@
+"""A trained OnIS agent (S-OnIS or U-OnIS), loaded from the pipeline's artifacts, that
+turns one demonstration into a :class:`BatchPolicy` (used by ``onis evaluate`` and
+``onis imitate``).
+
+Artifacts: ``transfer_<enc>.pt`` (psi_enc, pi_tr), for S-OnIS ``s_onis.pt`` (z_L) and
+``decoder_s_onis.pt`` (Phi_dec), for U-OnIS ``u_onis.pt``, and ``backbone.json`` where a
+text or a video has to be embedded (U-OnIS instructions; ``onis imitate`` videos).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+
+from onis.envs import TASKS
+
+from .harness import EpisodeSpec
+from .onis_policy import OnISPolicy, UOnISPolicy
+
+ENCODERS = ("s_onis", "u_onis")
+
+
+class ModelNotTrained(FileNotFoundError):
+    pass
+
+
+@dataclass
+class DemoContext:
+    """One demonstration: an instruction, or a video as frame embeddings."""
+
+    modality: str
+    instruction: str | None = None
+    frame_emb: np.ndarray | None = None
+    frame_index: np.ndarray | None = None
+    steps: int | None = None
+    key: tuple | None = None   # identifies a recorded demonstration (skill sequences are cached by it)
+
+
+def _need(path: str | None, what: str) -> str:
+    if not path or not os.path.exists(path):
+        raise ModelNotTrained(f"{what} not found ({path!r}): train it first, e.g. `snakemake -j2 all` "
+                              f"(or the stage that writes it, see dvc.yaml)")
+    return path
+
+
+class OnISAgent:
+    def __init__(self, encoder: str, transfer: str, s_onis: str | None = None, decoder: str | None = None,
+                 u_onis: str | None = None, backbone: str | None = None, threshold: float = 0.5,
+                 min_steps: int = 10, sequence: str = "segment", switch_penalty: float = 0.05):
+        from onis.dynamics.train import load_model
+
+        if encoder not in ENCODERS:
+            raise ValueError(f"unknown encoder {encoder!r} (allowed: {list(ENCODERS)})")
+        self.encoder = encoder
+        self.transfer = load_model(torch.load(_need(transfer, "skill transfer model"), map_location="cpu",
+                                              weights_only=False))
+        self.backbone_path = backbone
+        self._bb = None
+        self.threshold, self.min_steps = threshold, min_steps
+        self.sequence, self.switch_penalty = sequence, switch_penalty
+        if encoder == "s_onis":
+            from onis.skills import decoder as decmod
+            from onis.skills.s_onis import SOnIS
+
+            self.enc = SOnIS.load(_need(s_onis, "S-OnIS encoder"))
+            self.dec, _ = decmod.load(_need(decoder, "S-OnIS skill decoder"))
+            self.H = self.enc.H
+        else:
+            from onis.skills import u_onis as umod
+
+            self.model, self.ck = umod.load(_need(u_onis, "U-OnIS encoder"))
+            self.H = self.model.H
+            self._text_cache = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
+            self._text_cache.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
+            self._candidates = None
+
+    @classmethod
+    def from_inputs(cls, cfg, encoder: str, inputs) -> "OnISAgent":
+        ev = cfg.evaluation
+        return cls(encoder, transfer=(inputs.transfer or {}).get(encoder), s_onis=inputs.s_onis,
+                   decoder=(inputs.decoders or {}).get(encoder), u_onis=inputs.u_onis, backbone=inputs.backbone,
+                   threshold=float(ev.decoder_threshold), min_steps=int(ev.min_skill_steps),
+                   sequence=str(cfg.skills.s_onis.sequence), switch_penalty=float(cfg.skills.s_onis.switch_penalty))
+
+    # ---------------------------------------------------------------- backbone (lazy)
+    @property
+    def backbone(self):
+        if self._bb is None:
+            from onis.skills.common import load_backbone
+
+            if not self.backbone_path:
+                raise ModelNotTrained("this needs the CLIP backbone (backbone.json): pass it among the inputs")
+            self._bb = load_backbone(_need(self.backbone_path, "CLIP backbone spec"))
+        return self._bb
+
+    def text_embedding(self, text: str) -> np.ndarray:
+        if text not in self._text_cache:
+            with torch.no_grad():
+                self._text_cache[text] = self.backbone.encode_text([text]).float()[0]
+        return np.asarray(self._text_cache[text], np.float32)
+
+    def candidate_texts(self) -> np.ndarray:
+        """U-OnIS video: the instruction set L = the instructions of every task prefix."""
+        from onis.data.instructions import episode_instruction
+
+        if self._candidates is None:
+            instr = sorted({episode_instruction(t[:k]) for t in TASKS for k in range(1, len(t) + 1)})
+            self._candidates = np.stack([self.text_embedding(s) for s in instr])
+        return self._candidates
+
+    # ---------------------------------------------------------------- Phi_enc of one demonstration
+    def skill_sequence(self, demo: DemoContext) -> list[int]:
+        """S-OnIS: the skill sequence of a demonstration (indices into z_L)."""
+        from onis.skills.common import clip_window_embeddings, collapse
+
+        if demo.modality == "language":
+            return self.enc.encode_language(demo.instruction)
+        if demo.frame_emb is None or len(demo.frame_emb) == 0:
+            raise ValueError("empty video demonstration")
+        phi = clip_window_embeddings(demo.frame_emb, demo.frame_index, int(demo.steps), self.H)
+        return collapse(self.enc.encode_video(phi, self.sequence, self.switch_penalty))
+
+    def u_context(self, demo: DemoContext) -> tuple:
+        from onis.skills.common import video_tokens
+
+        if demo.modality == "language":
+            return ("language", self.text_embedding(demo.instruction))
+        return ("video", (video_tokens(demo.frame_emb, int(self.model.n_video_tokens)), self.candidate_texts()))
+
+    def policy(self, demo_of: Callable[[EpisodeSpec], DemoContext]):
+        if self.encoder == "s_onis":
+            cache: dict = {}
+
+            def demo_skills(sp):
+                d = demo_of(sp)
+                key = (d.modality, d.instruction, d.key)
+                if d.key is None and d.modality == "video":
+                    return self.skill_sequence(d)
+                if key not in cache:
+                    cache[key] = self.skill_sequence(d)
+                return cache[key]
+
+            return OnISPolicy(self.transfer, self.dec, self.enc.z_L, demo_skills, self.threshold, self.min_steps)
+        return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)))
+
+    def describe_skill(self, idx: int) -> str:
+        if self.encoder == "s_onis":
+            return self.enc.skill_names[int(idx)]
+        return f"code {int(idx)}"
+
+
+def eval_demo_source(demos, modality: str) -> Callable[[EpisodeSpec], DemoContext]:
+    """The demonstration of each evaluation episode (onis.evaluate.demos)."""
+    from .demos import instruction
+
+    def of(sp: EpisodeSpec) -> DemoContext:
+        if modality == "language":
+            return DemoContext("language", instruction=instruction(sp.subtasks))
+        v = demos.video(sp.task_id, sp.K, sp.episode)
+        return DemoContext("video", frame_emb=v.frame_emb, frame_index=v.frame_index, steps=v.steps,
+                           key=(v.key, v.K))
+
+    return of

@@ -1,0 +1,86 @@
+"""The ``evaluate_<enc>_<modality>`` stages: one-shot imitation of the eval tasks.
+
+Episodes: ``evaluation.tasks`` eval tasks x ``evaluation.K`` x ``evaluation.levels`` x
+``evaluation.episodes_per_cell`` episodes per (K, level) cell of the paper's tables, spread
+evenly over the tasks (``ceil(episodes_per_cell / tasks)`` per task).  Seeds and dynamics
+come from ``evaluation.seed`` (:func:`onis.evaluate.harness.episode_specs`), so every method
+meets the same episodes.  Output JSON::
+
+    {"method", "encoder", "modality", "profile", "params": {...},
+     "episodes": [{task_id, K, level, episode, seed, m, b, completed, score, success, steps}, ...],
+     "summary": [{K, level, episodes, score, ci_low, ci_high, full_completion, mean_steps}, ...],
+     "throughput": {env_steps, seconds, env_steps_per_s}}
+"""
+from __future__ import annotations
+
+import logging
+import math
+import time
+
+log = logging.getLogger(__name__)
+
+METHOD_NAMES = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
+
+
+def specs_from_config(cfg):
+    from onis.envs import EVAL_TASK_IDS
+
+    from .harness import episode_specs
+
+    ev = cfg.evaluation
+    tasks = EVAL_TASK_IDS[: int(ev.tasks)]
+    per_task = max(1, math.ceil(int(ev.episodes_per_cell) / len(tasks)))
+    levels = {k: list(v) for k, v in cfg.dynamics.levels.items()}
+    return episode_specs(task_ids=tasks, Ks=list(ev.K), levels=list(ev.levels), episodes=per_task,
+                         seed=int(ev.seed), m_range=tuple(cfg.dynamics.eval_m), level_b=levels)
+
+
+def env_kwargs(cfg) -> dict:
+    return {"max_steps_per_subtask": int(cfg.env.max_steps_per_subtask), "w_scale": float(cfg.env.w_scale),
+            "jitter": float(cfg.env.jitter)}
+
+
+def evaluate_policy(cfg, policy, rec=None, desc: str = "evaluate") -> tuple[list, dict]:
+    from .harness import evaluate
+
+    specs = specs_from_config(cfg)
+    t0 = time.time()
+    results = evaluate(policy, specs, env_kwargs(cfg), batch=int(cfg.evaluation.batch))
+    dt = time.time() - t0
+    steps = sum(r.steps for r in results)
+    return results, {"env_steps": steps, "seconds": dt, "env_steps_per_s": steps / max(dt, 1e-9)}
+
+
+def write_results(out: str, cfg, method: str, modality: str, results, throughput: dict, extra: dict | None = None):
+    from onis.utils.io import atomic_write_json
+
+    from .harness import results_to_records, summarise
+
+    summary = summarise(results)
+    atomic_write_json(out, {"method": method, "modality": modality, "profile": cfg.profile,
+                            "params": {"evaluation": cfg.get("evaluation"), "env": cfg.get("env"),
+                                       "dynamics": cfg.get("dynamics")},
+                            "episodes": results_to_records(results), "summary": summary,
+                            "throughput": throughput, **(extra or {})})
+    return summary
+
+
+def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, rec) -> dict:
+    from onis.skills.common import setup_torch
+    from onis.utils.seeding import derive_seed
+
+    from .agent import OnISAgent, eval_demo_source
+    from .demos import Demonstrations
+
+    setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", encoder, modality))
+    agent = OnISAgent.from_inputs(cfg, encoder, inputs)
+    demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
+    policy = agent.policy(eval_demo_source(demos, modality))
+    results, thr = evaluate_policy(cfg, policy, rec)
+    demos.close()
+    summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder})
+    stats = {"episodes": len(results), "mean_score": sum(r.score for r in results) / max(1, len(results)), **thr}
+    for row in summary:
+        stats[f"score_K{row['K']}_{row['level']}"] = row["score"]
+    log.info("evaluate %s %s: %s", encoder, modality, {k: round(v, 3) for k, v in stats.items()})
+    return stats

@@ -1,0 +1,90 @@
+"""Decoding a skill sequence from per-step skill scores (S-OnIS video path of Phi_enc).
+
+``Phi_enc(v_{t:t+H})`` scores every skill at every step of a demonstration; its per-step
+argmax flickers where a window straddles two subtasks or shows the arm travelling, and
+the collapsed argmax is then no usable skill *sequence* for Algorithm 2.  The multi-stage
+tasks have a structure that a decoder may use: a subtask, once done, stays done, so a
+demonstration is a left-to-right sequence of distinct skills.  :func:`segment` finds
+
+    argmax_{z_1..z_T}  sum_t score[t, z_t]  -  penalty * #{t : z_t != z_{t-1}}
+
+over the sequences in which each skill forms at most one contiguous run (``unique=True``;
+exact dynamic programming over (set of used skills, current skill), 2^S x S states, fine
+for the S <= 10 skills of the scenes) or over all sequences (``unique=False``, the sticky
+Viterbi).  ``penalty = 0`` with ``unique=False`` is the per-step argmax.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["segment", "decode"]
+
+
+def _sticky(score: np.ndarray, penalty: float) -> np.ndarray:
+    T, S = score.shape
+    V = score[0].copy()
+    back = np.zeros((T, S), np.int64)
+    for t in range(1, T):
+        j = int(V.argmax())
+        switch = V[j] - penalty
+        stay = V >= switch
+        back[t] = np.where(stay, np.arange(S), j)
+        V = np.where(stay, V, switch) + score[t]
+    out = np.zeros(T, np.int64)
+    s = int(V.argmax())
+    for t in range(T - 1, -1, -1):
+        out[t] = s
+        s = back[t, s]
+    return out
+
+
+def _unique(score: np.ndarray, penalty: float) -> np.ndarray:
+    T, S = score.shape
+    if S > 12:
+        raise ValueError(f"segment(unique=True) supports at most 12 skills, got {S}")
+    nm = 1 << S
+    NEG = -np.inf
+    masks = np.arange(nm)
+    has = (masks[:, None] >> np.arange(S)[None]) & 1 == 1          # (nm, S): skill s in mask
+    V = np.full((nm, S), NEG)
+    V[1 << np.arange(S), np.arange(S)] = score[0]
+    # back pointers: previous (mask, skill); staying keeps both
+    bm = np.zeros((T, nm, S), np.int32)
+    bs = np.zeros((T, nm, S), np.int8 if S < 128 else np.int16)
+    src = masks[:, None] ^ (1 << np.arange(S))[None]               # mask before adding s: (nm, S)
+    for t in range(1, T):
+        W = V.max(1)                                               # best over the current skill
+        Wa = V.argmax(1)
+        # switch into s2 from mask m' = m without s2 (only where s2 in m)
+        sw = np.where(has, W[src] - penalty, NEG)
+        stay = V
+        use_sw = sw > stay
+        NV = np.where(use_sw, sw, stay) + score[t][None]
+        bm[t] = np.where(use_sw, src, masks[:, None])
+        bs[t] = np.where(use_sw, Wa[src], np.arange(S)[None])
+        V = NV
+    m, s = np.unravel_index(int(np.argmax(V)), V.shape)
+    out = np.zeros(T, np.int64)
+    for t in range(T - 1, -1, -1):
+        out[t] = s
+        m, s = bm[t, m, s], bs[t, m, s]
+    return out
+
+
+def segment(score: np.ndarray, penalty: float, unique: bool = True) -> np.ndarray:
+    """Skill index per step, (T,) int64, maximising the penalised score (module docstring)."""
+    score = np.asarray(score, np.float64)
+    if score.ndim != 2 or score.shape[0] == 0:
+        raise ValueError(f"score must be (T > 0, S), got {score.shape}")
+    if penalty < 0:
+        raise ValueError(f"switch penalty must be >= 0, got {penalty}")
+    return _unique(score, penalty) if unique else _sticky(score, penalty)
+
+
+def decode(score: np.ndarray, method: str, penalty: float) -> np.ndarray:
+    """``method``: ``argmax`` (per step), ``sticky`` or ``segment`` (each skill once)."""
+    if method == "argmax":
+        return np.asarray(score).argmax(1).astype(np.int64)
+    if method in ("sticky", "segment"):
+        return segment(score, penalty, unique=method == "segment")
+    raise ValueError(f"unknown sequence decoding {method!r} (allowed: argmax, sticky, segment)")

@@ -1,0 +1,94 @@
+#!/usr/bin/env python
+"""Evaluation throughput (issue 5): env steps/s of the one-shot evaluation harness with a
+trained OnIS agent (batched policy inference, environments in lockstep) relative to the
+bare environment stepped in a plain loop, both measured in this process on the same
+episodes (the evaluation specs of the profile, first ``--episodes`` of them).
+
+    python scripts/bench_eval.py --profile quick --models results --episodes 32 [--batch 16]
+
+Prints a JSON line: bare env steps/s, harness + zero policy, harness + S-OnIS (language
+and video), and the ratios (target >= 0.7 for OnIS vs bare).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--profile", default="quick")
+    ap.add_argument("--models", default="results")
+    ap.add_argument("--episodes", type=int, default=32)
+    ap.add_argument("--batch", type=int, default=None)
+    ap.add_argument("--encoder", default="s_onis", choices=("s_onis", "u_onis"))
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+
+    import torch
+
+    torch.set_num_threads(1)
+    from onis.config import load_config
+    from onis.envs import DynamicsParams, MultiStageMetaWorld
+    from onis.evaluate.agent import OnISAgent, eval_demo_source
+    from onis.evaluate.demos import Demonstrations
+    from onis.evaluate.harness import evaluate
+    from onis.evaluate.oracle import ZeroPolicy
+    from onis.evaluate.stage import env_kwargs, specs_from_config
+
+    cfg = load_config("params.yaml", profile=a.profile)
+    batch = a.batch or int(cfg.evaluation.batch)
+    specs = sorted(specs_from_config(cfg), key=lambda s: (s.K, s.task_id))[: a.episodes]
+    kw = env_kwargs(cfg)
+    r = a.models
+
+    def bare():
+        envs = {}
+        steps, t0 = 0, time.perf_counter()
+        for sp in specs:
+            env = envs.setdefault(sp.subtasks, MultiStageMetaWorld(subtasks=sp.subtasks, **kw))
+            env.reset(seed=sp.seed, options={"dynamics": DynamicsParams(m=sp.m, b=sp.b)})
+            rng = np.random.default_rng(sp.seed)
+            done = False
+            while not done:
+                _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
+                steps += 1
+                done = term or trunc
+        return steps / (time.perf_counter() - t0)
+
+    def harness(policy):
+        t0 = time.perf_counter()
+        res = evaluate(policy, specs, kw, batch=batch, progress=False)
+        return sum(x.steps for x in res) / (time.perf_counter() - t0), float(np.mean([x.score for x in res]))
+
+    agent = OnISAgent(a.encoder, f"{r}/dynamics/transfer_{a.encoder}.pt", s_onis=f"{r}/skills/s_onis.pt",
+                      decoder=f"{r}/skills/decoder_s_onis.pt", u_onis=f"{r}/skills/u_onis.pt",
+                      backbone=f"{r}/clip/backbone.json", sequence=str(cfg.skills.s_onis.sequence),
+                      switch_penalty=float(cfg.skills.s_onis.switch_penalty))
+    demos = Demonstrations(f"{r}/data/index.json", f"{r}/clip/emb_eval_demos.h5")
+    out = {"profile": a.profile, "episodes": len(specs), "batch": batch, "encoder": a.encoder}
+    out["bare_env_steps_per_s"] = bare()
+    out["harness_zero_steps_per_s"], _ = harness(ZeroPolicy())
+    for mod in ("language", "video"):
+        sps, score = harness(agent.policy(eval_demo_source(demos, mod)))
+        out[f"onis_{mod}_steps_per_s"] = sps
+        out[f"onis_{mod}_mean_score"] = score
+        out[f"ratio_onis_{mod}_vs_bare"] = sps / out["bare_env_steps_per_s"]
+    out["ratio_harness_zero_vs_bare"] = out["harness_zero_steps_per_s"] / out["bare_env_steps_per_s"]
+    print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}))
+    if a.out:
+        os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
+        with open(a.out, "w") as f:
+            json.dump(out, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

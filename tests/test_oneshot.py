@@ -1,0 +1,198 @@
+"""Skill-sequence decoding, the U-OnIS deployment policy, evaluation specs from params,
+the Tables 1/2 rendering, and `onis imitate`'s input checks."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from onis.skills.common import collapse
+from onis.skills.sequence import decode, segment
+
+
+def _noisy_scores(seq, run=40, noise=0.6, S=4, seed=0):
+    rng = np.random.default_rng(seed)
+    gt = np.repeat(seq, run)
+    sc = rng.normal(0, noise, (len(gt), S))
+    sc[np.arange(len(gt)), gt] += 1.0
+    return sc, gt
+
+
+def test_segment_recovers_a_noisy_ordered_sequence_where_argmax_flickers():
+    sc, gt = _noisy_scores([2, 0, 3, 1])
+    arg = decode(sc, "argmax", 0.0)
+    assert len(collapse(arg)) > 10                       # the per-step argmax flickers
+    z = segment(sc, penalty=2.0, unique=True)
+    assert collapse(z) == [2, 0, 3, 1]
+    assert (z == gt).mean() > 0.95
+
+
+def test_segment_unique_never_revisits_a_skill_and_sticky_may():
+    sc = np.zeros((30, 3))
+    sc[:10, 0] = sc[10:20, 1] = sc[20:, 0] = 1.0          # 0, 1, 0: a revisit
+    assert collapse(segment(sc, 0.1, unique=False)) == [0, 1, 0]
+    u = collapse(segment(sc, 0.1, unique=True))
+    assert len(u) == len(set(u))
+
+
+def test_zero_penalty_sticky_is_the_argmax_and_bad_args_refused():
+    sc, _ = _noisy_scores([0, 1], run=20)
+    assert (segment(sc, 0.0, unique=False) == sc.argmax(1)).all()
+    with pytest.raises(ValueError, match="penalty"):
+        segment(sc, -1.0)
+    with pytest.raises(ValueError, match="allowed"):
+        decode(sc, "viterbi", 1.0)
+
+
+def test_bad_sequence_param_refused():
+    from onis.config import ConfigError, resolve, read_params
+
+    raw = read_params("params.yaml")
+    raw["skills"]["s_onis"]["sequence"] = "smooth"
+    with pytest.raises(ConfigError, match=r"skills.s_onis.sequence.*segment"):
+        resolve(raw)
+    raw = read_params("params.yaml")
+    raw["dynamics_encoder"]["pair_strategy"] = "nearby"
+    with pytest.raises(ConfigError, match=r"dynamics_encoder.pair_strategy.*episode"):
+        resolve(raw)
+    raw = read_params("params.yaml")
+    raw["dynamics_encoder"]["vq"] = "yes"
+    with pytest.raises(ConfigError, match=r"dynamics_encoder.vq.*true or false"):
+        resolve(raw)
+
+
+def test_eval_specs_cover_tasks_k_levels_and_spread_cells_over_tasks():
+    from onis.config import load_config
+    from onis.envs import EVAL_TASK_IDS
+    from onis.evaluate.stage import specs_from_config
+
+    cfg = load_config("params.yaml", profile="paper")
+    specs = specs_from_config(cfg)
+    cells = {}
+    for s in specs:
+        cells.setdefault((s.K, s.level), set()).add((s.task_id, s.episode))
+    assert set(cells) == {(K, lv) for K in (1, 2, 4) for lv in ("stationary", "low", "medium", "high")}
+    assert all(len(v) == 48 for v in cells.values())      # 6 per task x 8 tasks
+    assert {s.task_id for s in specs} == set(EVAL_TASK_IDS)
+    assert specs == specs_from_config(cfg)                 # deterministic
+
+
+def test_demo_cut_at_the_end_of_subtask_k():
+    from onis.evaluate.demos import steps_until_done
+
+    ids = np.array([0] * 5 + [1] * 3 + [2] * 4)
+    assert steps_until_done(ids, 1) == 5 and steps_until_done(ids, 2) == 8 and steps_until_done(ids, 3) == 12
+
+
+class _FakeUOnIS(torch.nn.Module):
+    """theta_l / theta_v stand-ins: the code is 1 once the hand x of the last state > 0."""
+
+    H = 2
+    n_video_tokens = 2
+
+    def __init__(self):
+        super().__init__()
+        from onis.nn import VectorQuantizer
+
+        self.vq = VectorQuantizer(3, 2)
+
+    def norm_states(self, s):
+        return s
+
+    def z_l(self, text, W):
+        idx = (W[:, -1, 0] > 0).long()
+        return type("O", (), {"indices": idx})()
+
+    def candidates(self, texts, W):
+        B, M = W.shape[0], texts.shape[-2]
+        codes = torch.arange(M)[None].expand(B, M) % 3
+        return codes, self.vq.codebook(codes)
+
+    def z_v(self, video, W):
+        return self.vq.codebook.weight[:1].expand(W.shape[0], -1)
+
+
+def test_u_onis_policy_infers_the_skill_online_from_recent_states():
+    from onis.dynamics.train import TransferConfig, train_transfer
+    from onis.envs import EVAL_TASK_IDS
+    from onis.evaluate.harness import episode_specs, run_cell
+    from onis.evaluate.onis_policy import UOnISPolicy
+    from tests.test_dynamics import _episodes
+
+    torch.set_num_threads(1)
+    eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions,
+                   np.zeros((len(e.states), 2), np.float32)) for e in _episodes()]
+    model = train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)
+    fake = _FakeUOnIS()
+    pol = UOnISPolicy(model, fake, lambda sp: ("language", np.zeros(3, np.float32)))
+    specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(1,), levels=("stationary",), episodes=2)
+    res = run_cell(pol, specs, env_kwargs={"max_steps": 12})
+    assert [r.steps for r in res] == [12, 12]
+    hand_x = None
+    for tr in pol.trace:
+        assert len(tr) == 12 and all(t["skill"] in (0, 1) for t in tr)
+        assert all(t["dynamics_code"] >= 0 for t in tr)
+    # video context: argmax over the candidate texts' codes
+    pol_v = UOnISPolicy(model, fake, lambda sp: ("video", (np.zeros((2, 3), np.float32), np.zeros((4, 3), np.float32))))
+    run_cell(pol_v, specs[:1], env_kwargs={"max_steps": 5})
+    assert len(pol_v.trace[0]) == 5
+    del hand_x
+
+
+def test_oneshot_table_cells_show_ours_interval_and_paper(tmp_path):
+    from onis.report.oneshot import load_results, oneshot_table
+
+    p = tmp_path / "onis_s_onis_video.json"
+    p.write_text(json.dumps({"method": "S-OnIS", "modality": "video", "episodes": [{}] * 8, "summary": [
+        {"K": 1, "level": "stationary", "episodes": 8, "score": 0.875, "ci_low": 0.6, "ci_high": 1.0}]}))
+    t = oneshot_table(load_results([str(p)]), "video")
+    assert "| K | non-st. | V-SPiRL | BC-Z | U-OnIS | S-OnIS |" in t
+    row = next(line for line in t.splitlines() if line.startswith("| 1 | stationary |"))
+    assert row.endswith("| 87.5 [60, 100] (100.0) |")
+    assert "– (61.5)" in row                                  # a baseline without artifact: paper only
+
+
+def test_imitate_refuses_bad_inputs(tmp_path):
+    from onis.config import load_config
+    from onis.data.instructions import UnknownInstructionError
+    from onis.evaluate.agent import ModelNotTrained, OnISAgent
+    from onis.evaluate.imitate import BadInput, imitate, read_video
+
+    with pytest.raises(ModelNotTrained, match="train it first"):
+        OnISAgent("s_onis", str(tmp_path / "missing.pt"))
+    bad = tmp_path / "demo.mp4"
+    bad.write_bytes(b"not a video")
+    with pytest.raises(BadInput, match="could not be read"):
+        read_video(str(bad))
+    with pytest.raises(BadInput, match="unsupported"):
+        read_video(str(tmp_path / "x.txt") if (tmp_path / "x.txt").write_text("x") else "")
+    with pytest.raises(BadInput, match="does not exist"):
+        read_video(str(tmp_path / "none.mp4"))
+    cfg = load_config("params.yaml", profile="tiny")
+    with pytest.raises(UnknownInstructionError):
+        imitate(cfg, object(), instruction="juggle the teapot", out=str(tmp_path / "o.mp4"))
+
+
+def test_deployed_subtrajectory_matches_training():
+    """The actor's tau_t from its running history == subtrajectories() of training."""
+    from onis.dynamics.sampling import subtrajectories
+    from onis.dynamics.train import TransferConfig, train_transfer
+    from onis.evaluate.onis_policy import TransferActor
+    from tests.test_dynamics import _episodes
+
+    torch.set_num_threads(1)
+    eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions, e.skills)
+           for e in _episodes()]
+    model = train_transfer(eps, TransferConfig(steps=2, batch_size=8), progress=False)
+    act = TransferActor(model)
+    act._reset_history(1)
+    S = eps[0].states[:6].astype(np.float32)
+    A = eps[0].actions[:6].astype(np.float32)
+    P = model.norm(S)[:, :4].astype(np.float32)
+    for t in range(6):
+        tau = act._taus(np.array([0]), S[[t]])
+        np.testing.assert_allclose(tau[0], subtrajectories(P, A, np.array([t]), 3)[0], rtol=1e-5, atol=1e-5)
+        act.hist_s[0].append(S[t])
+        act.hist_a[0].append(A[t])
