@@ -199,7 +199,9 @@ profiles:
       u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
       decoder: {steps: 2000}
     clip:
-      domain: {clips_per_subtask: 40, frame_stride: 10, image_size: 64, vision_width: 32, vision_layers: 1,
-               text_width: 128, text_layers: 2, embed_dim: 128, epochs: 10, batch_size: 64, lr: 3.0e-3, warmup_steps: 10}
+      # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
+      # every 5th step rendered (2x frames of the same rollouts for ~+20 s of corpus)
+      domain: {clips_per_subtask: 40, frame_stride: 5, image_size: 64, vision_width: 16, vision_layers: 1,
+               text_width: 128, text_layers: 2, embed_dim: 128, epochs: 20, batch_size: 64, lr: 1.0e-3, warmup_steps: 20}
   # the paper's scale: the base values above
   paper: {}
