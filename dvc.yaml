@@ -327,6 +327,7 @@ stages:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
     outs:
     - results/dynamics/transfer_s_onis.pt
@@ -341,6 +342,7 @@ stages:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
     outs:
     - results/dynamics/transfer_u_onis.pt
@@ -364,6 +366,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_s_onis_video.json
   evaluate_s_onis_language:
@@ -385,6 +388,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
@@ -407,6 +411,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
@@ -428,6 +433,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_u_onis_language.json
   ablations:
@@ -452,6 +458,7 @@ stages:
     - dynamics
     - evaluation
     - profiles.quick.data
+    - profiles.quick.evaluation
     outs:
     - results/tables.md:
         cache: false

@@ -221,7 +221,10 @@ profiles:
       s_onis: {steps: 300}
       u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
       decoder: {steps: 2000}
-    skill_transfer: {steps: 2000}
+    # fewer steps than the paper's scale: larger learning rates for pi_tr / psi_dec (paper 1e-4)
+    skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}
+    dynamics_encoder: {decoder: {lr: 1.0e-3}}
+    evaluation: {episodes_per_cell: 24}
     clip:
       # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
       # every 5th step rendered (2x frames of the same rollouts for ~+20 s of corpus)
