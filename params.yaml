@@ -179,7 +179,7 @@ evaluation:
   seed: 1000
   # not in the paper (ours):
   tasks: 8                    # the first n of the 8 eval tasks (onis.envs.EVAL_TASK_IDS)
-  batch: 16                   # environments stepped in lockstep (batched policy inference)
+  batch: 48                   # environments stepped in lockstep (batched policy inference; one K, mixed tasks)
   decoder_threshold: 0.5      # Phi_dec output above which a skill is done (Alg. 2)
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
 

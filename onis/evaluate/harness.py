@@ -88,15 +88,17 @@ def episode_specs(task_ids: Sequence[int] = EVAL_TASK_IDS, Ks: Sequence[int] = (
 
 def run_cell(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
              envs: list | None = None) -> list[EpisodeResult]:
-    """Run the episodes of one (task, K) group in lockstep with batched policy calls."""
+    """Run a batch of episodes (same K; tasks may differ) in lockstep with batched policy calls.
+    ``envs``: one environment per spec, built for its task (default: built here)."""
     env_kwargs = dict(env_kwargs or {})
     if not specs:
         return []
-    subtasks = specs[0].subtasks
-    if any(s.subtasks != subtasks for s in specs):
-        raise ValueError("run_cell: all episodes of a batch must share the task and K")
+    if len({s.K for s in specs}) != 1:
+        raise ValueError("run_cell: all episodes of a batch must share K")
     if envs is None:
-        envs = [MultiStageMetaWorld(subtasks=subtasks, **env_kwargs) for _ in specs]
+        envs = [MultiStageMetaWorld(subtasks=sp.subtasks, **env_kwargs) for sp in specs]
+    if any(tuple(env.subtasks) != sp.subtasks for env, sp in zip(envs, specs)):
+        raise ValueError("run_cell: an environment was built for another task than its episode's")
     obs, infos = [], []
     for env, sp in zip(envs, specs):
         o, i = env.reset(seed=sp.seed, options={"dynamics": DynamicsParams(m=sp.m, b=sp.b)})
@@ -117,23 +119,44 @@ def run_cell(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
             for sp, i, env in zip(specs, infos, envs)]
 
 
+class _EnvPool:
+    """Environments by task, built once and reused across batches."""
+
+    def __init__(self, env_kwargs: dict | None):
+        self.kw = dict(env_kwargs or {})
+        self.free: dict[tuple, list] = {}
+
+    def take(self, specs: Sequence[EpisodeSpec]) -> list:
+        out = []
+        for sp in specs:
+            lst = self.free.setdefault(sp.subtasks, [])
+            out.append(lst.pop() if lst else MultiStageMetaWorld(subtasks=sp.subtasks, **self.kw))
+        return out
+
+    def give(self, envs) -> None:
+        for e in envs:
+            self.free.setdefault(tuple(e.subtasks), []).append(e)
+
+
 def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
              batch: int = 16, progress: bool = True, on_result: Callable | None = None) -> list[EpisodeResult]:
-    """All episodes, grouped by (task, K) into lockstep batches of at most ``batch`` envs."""
-    groups: dict[tuple, list[EpisodeSpec]] = {}
-    for s in specs:
-        groups.setdefault((s.task_id, s.K), []).append(s)
-    results: list[EpisodeResult] = []
+    """All episodes, grouped by K into lockstep batches of at most ``batch`` envs (results in
+    the order of ``specs``)."""
+    groups: dict[int, list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault(s.K, []).append(i)
+    results: list = [None] * len(specs)
+    pool = _EnvPool(env_kwargs)
     bar = tqdm(total=len(specs), desc="evaluate", disable=not progress)
-    for (tid, K), group in groups.items():
-        envs = [MultiStageMetaWorld(subtasks=group[0].subtasks, **dict(env_kwargs or {}))
-                for _ in range(min(batch, len(group)))]
-        for i in range(0, len(group), batch):
-            chunk = group[i:i + batch]
-            res = run_cell(policy, chunk, env_kwargs, envs[:len(chunk)])
-            results.extend(res)
-            if on_result:
-                for r in res:
+    for K, idx in groups.items():
+        for i in range(0, len(idx), batch):
+            chunk = idx[i:i + batch]
+            envs = pool.take([specs[j] for j in chunk])
+            res = run_cell(policy, [specs[j] for j in chunk], env_kwargs, envs)
+            pool.give(envs)
+            for j, r in zip(chunk, res):
+                results[j] = r
+                if on_result:
                     on_result(r)
             bar.update(len(chunk))
     bar.close()
