@@ -1,0 +1,103 @@
+"""BC-Z (Jang et al. 2022) as the paper's baseline (Sec. 4.2, App. B.2, table "Hyperparameters
+for BC-Z").
+
+* Language regression network ``g`` (5 FC x 512, ``onis.nn.MLP``): the CLIP video embedding
+  ``Phi_V(v)`` of an episode -> the language embedding of its instruction ``Phi_L(l)``,
+  trained with BC-Z's cosine loss ``1 - cos(g(Phi_V(v)), Phi_L(l))``.
+* Policy ``pi(s_t, (s, a)_{t-10:t}, e)``: an MLP on the current state, the history of the
+  last 10 state-action pairs (padded with the first state and zero actions) and the task
+  embedding ``e``; behaviour cloning (MSE).  As in BC-Z the policy is trained conditioned
+  on *either* embedding: ``e = Phi_L(l)`` for half of each batch and ``e = g(Phi_V(v))`` for
+  the other half (normalised), so one model serves both modalities.
+* Inference: language ``e = Phi_L(instruction)``; video ``e = g(Phi_V(demo))``.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from onis.nn import MLP
+
+from . import common
+
+KIND = "bcz"
+
+
+class BCZ(common.StateNorm):
+    def __init__(self, state_dim: int, action_dim: int, video_dim: int, text_dim: int, history: int = 10,
+                 reg_layers: int = 5, reg_hidden: int = 512, policy_layers: int = 5, policy_hidden: int = 256):
+        super().__init__()
+        self.history = history
+        self.regress = MLP(video_dim, text_dim, hidden=reg_hidden, n_layers=reg_layers, activation="relu")
+        self.policy = MLP(state_dim + history * (state_dim + action_dim) + text_dim, action_dim,
+                          hidden=policy_hidden, n_layers=policy_layers, activation="relu")
+        self._init_norm(state_dim, locals())
+
+    def embed_video(self, video: torch.Tensor) -> torch.Tensor:
+        return F.normalize(self.regress(video), dim=-1)
+
+    def forward(self, s: torch.Tensor, hs: torch.Tensor, ha: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
+        """s (B, S), history states (B, L, S), actions (B, L, A), embedding (B, D) -> actions."""
+        return self.policy(torch.cat([s, hs.flatten(1), ha.flatten(1), e], 1))
+
+    def losses(self, s, hs, ha, a, video, text, gen=None) -> dict:
+        ev = self.embed_video(video)
+        reg = (1.0 - (ev * F.normalize(text, dim=-1)).sum(-1)).mean()
+        use_video = torch.rand(len(s), generator=gen) < 0.5
+        e = torch.where(use_video[:, None], ev, F.normalize(text, dim=-1))
+        bc = F.mse_loss(self(s, hs, ha, e), a)
+        return {"total": reg + bc, "reg": reg, "bc": bc}
+
+
+def build(cfg, ts: common.TrainSet) -> BCZ:
+    p = cfg.baselines.bcz
+    return BCZ(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1], video_dim=ts.video.shape[1],
+               text_dim=ts.texts.shape[1], history=int(p.subtraj_len), reg_layers=int(p.n_layers),
+               reg_hidden=int(p.hidden), policy_layers=int(p.policy_layers), policy_hidden=int(p.policy_hidden))
+
+
+def train(model: BCZ, ts: common.TrainSet, batch: int, steps: int, lr: float, seed: int, desc: str = "BC-Z"):
+    from onis.skills.train import fit
+
+    mean, std = ts.state_stats()
+    model.set_norm(mean, std)
+    L = model.history
+    data = common.Steps(ts, L, mean, std)
+    draw = data.sampler(batch, seed)
+    gen = torch.Generator().manual_seed(seed + 1)
+    video, text = torch.as_tensor(ts.video), torch.as_tensor(ts.texts[ts.instr])
+    offsets = torch.arange(-L, 1)
+    model.train()
+
+    def step(i):
+        idx = draw()
+        w = data.window(idx, offsets)
+        e = data.ep[idx]
+        out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["a"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
+        return out["total"], {"reg": float(out["reg"].detach()), "bc": float(out["bc"].detach())}
+
+    curves = fit(model.parameters(), step, steps, lr, desc)
+    model.eval()
+    return curves
+
+
+class BCZPolicy(common.BaselinePolicy):
+    def _reset(self, n):
+        with torch.no_grad():
+            self.e = self.model.embed_video(self.ctx) if self.modality == "video" else F.normalize(self.ctx, dim=-1)
+
+    def _act(self, rows, s, rtg):
+        L = self.model.history
+        H = [common.history(self.hist_s[r], self.hist_a[r], s[r], L) for r in rows]
+        hs = torch.as_tensor(np.stack([h[0] for h in H]))
+        ha = torch.as_tensor(np.stack([h[1] for h in H]))
+        return self.model(torch.as_tensor(s[rows]), hs, ha, self.e[torch.as_tensor(rows)]).numpy()
+
+
+def load(path: str):
+    return common.load_checkpoint(path, KIND, BCZ)
+
+
+def policy(model: BCZ, modality: str, demo_of, text_embed=None) -> BCZPolicy:
+    return BCZPolicy(model, modality, demo_of, text_embed)

@@ -1,0 +1,263 @@
+"""Shared pieces of the baselines (paper Sec. 4.2, Appendix B.2): training data, windows,
+the CLIP conditioning, and the batch policy every baseline acts through.
+
+Conventions (same training data and CLIP backbone as OnIS):
+
+* **Training data**: every TRAIN episode of the index (all dynamics configs), its
+  episode-level instruction ``ep.instruction`` and its video, the episode's CLIP frame
+  embeddings (``emb_cfg<c>.h5``).
+* **CLIP conditioning** ``c``: language = ``Phi_L(l)``, the backbone's normalised text
+  embedding of the instruction; video = ``Phi_V(v)``, the normalised mean of the video's
+  frame embeddings (:func:`video_embedding`).  At evaluation the video is the eval
+  task's demonstration cut at its K-th subtask (``onis.evaluate.demos``) and the language
+  the episode instruction of the K subtasks, as for OnIS.
+* **Rewards from subtask progress** (DT, Multi-DT): ``r_t = 1/K`` when action t completes
+  a subtask; the return-to-go ``R_t = (n_completed - subtask_ids[t]) / K`` is the fraction
+  of the task still to do (1 at the start of an expert episode, 0 after the last subtask).
+  At evaluation ``R_t = 1 - n_completed_t / K`` from the env's counter.
+* States are standardised with the train data's mean / std (stored in the checkpoint).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+import torch
+
+from onis.evaluate.harness import BatchPolicy, EpisodeSpec
+
+log = logging.getLogger(__name__)
+
+MODALITIES = ("video", "language")
+
+
+def video_embedding(frame_emb: np.ndarray) -> np.ndarray:
+    """Phi_V(v): the normalised mean of a video's frame embeddings (D,)."""
+    from onis.skills.common import video_tokens
+
+    return video_tokens(np.asarray(frame_emb, np.float32), 1)[0]
+
+
+def returns_to_go(subtask_ids: np.ndarray, n_completed: int, K: int) -> np.ndarray:
+    """R_t = (n_completed - subtask_ids[t]) / K (see module docstring), float32 (T,)."""
+    return ((int(n_completed) - np.asarray(subtask_ids, np.float32)) / float(K)).clip(0, 1).astype(np.float32)
+
+
+@dataclass
+class TrainSet:
+    """Train episodes with their CLIP contexts."""
+
+    states: list            # [(T, S) float32]
+    actions: list           # [(T, A) float32]
+    rtg: list               # [(T,) float32] returns-to-go from subtask progress
+    instr: np.ndarray       # (E,) index into instructions
+    video: np.ndarray       # (E, Dv) Phi_V of each episode's video
+    instructions: list      # distinct train instructions (sorted)
+    texts: np.ndarray       # (M, Dt) Phi_L of each
+    backbone: str = ""
+
+    def context(self, modality: str) -> np.ndarray:
+        """(E, D) the CLIP conditioning of each episode in ``modality``."""
+        if modality == "language":
+            return self.texts[self.instr]
+        if modality == "video":
+            return self.video
+        raise ValueError(f"unknown modality {modality!r} (allowed: {list(MODALITIES)})")
+
+    def state_stats(self) -> tuple[np.ndarray, np.ndarray]:
+        st = np.concatenate(self.states).astype(np.float64)
+        std = st.std(0)
+        return st.mean(0).astype(np.float32), np.where(std < 1e-6, 1.0, std).astype(np.float32)
+
+
+def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int | None = None) -> TrainSet:
+    """Every train episode of the index with its instruction embedding and video embedding."""
+    from onis.data.index import DatasetIndex
+    from onis.skills import common
+
+    idx = DatasetIndex(index_path)
+    embs: dict = {}
+    S, A, R, names, V = [], [], [], [], []
+    try:
+        for ep in idx:  # TRAIN episodes only
+            key = common.emb_key(ep.kind, ep.config_id)
+            if key not in embs:
+                if key not in emb_paths:
+                    raise ValueError(f"no embedding file for {key} among the inputs")
+                embs[key] = common.Embeddings(emb_paths[key])
+            d = ep.load(["states", "actions", "subtask_ids"])
+            fe, _ = embs[key].frames(ep.key)
+            S.append(d["states"].astype(np.float32))
+            A.append(d["actions"].astype(np.float32))
+            R.append(returns_to_go(d["subtask_ids"], ep.n_completed, ep.K))
+            names.append(ep.instruction)
+            V.append(video_embedding(fe))
+            if max_episodes and len(S) >= max_episodes:
+                break
+    finally:
+        for e in embs.values():
+            e.close()
+        idx.close()
+    if not S:
+        raise ValueError(f"no train episodes in {index_path}")
+    instructions = sorted(set(names))
+    with torch.no_grad():
+        texts = backbone.encode_text(instructions).float().numpy().astype(np.float32)
+    return TrainSet(S, A, R, np.array([instructions.index(n) for n in names]), np.stack(V), instructions, texts,
+                    common.backbone_name(backbone))
+
+
+class Steps:
+    """All train steps in one padded array, for batched windows around any step.
+
+    Each episode is stored as ``pad`` copies of its first state (zero actions) + its steps
+    + ``pad`` copies of its last state (zero actions); ``valid`` marks real steps.  Row i
+    of the step table is (episode, t); :meth:`window` gathers steps t+o for offsets o.
+    """
+
+    def __init__(self, ts: TrainSet, pad: int, mean: np.ndarray, std: np.ndarray):
+        self.pad = pad
+        s_blocks, a_blocks, r_blocks, v_blocks, t_blocks, rows, eps = [], [], [], [], [], [], []
+        off = 0
+        for e, (s, a, r) in enumerate(zip(ts.states, ts.actions, ts.rtg)):
+            T = len(s)
+            s = (s - mean) / std
+            s_blocks.append(np.concatenate([np.repeat(s[:1], pad, 0), s, np.repeat(s[-1:], pad, 0)]))
+            a_blocks.append(np.concatenate([np.zeros((pad, a.shape[1]), np.float32), a,
+                                            np.zeros((pad, a.shape[1]), np.float32)]))
+            r_blocks.append(np.concatenate([np.full(pad, r[0]), r, np.zeros(pad)]).astype(np.float32))
+            v_blocks.append(np.concatenate([np.zeros(pad), np.ones(T), np.zeros(pad)]).astype(bool))
+            t_blocks.append(np.concatenate([np.zeros(pad), np.arange(T), np.full(pad, T - 1)]).astype(np.int64))
+            rows.append(off + pad + np.arange(T))
+            eps.append(np.full(T, e))
+            off += T + 2 * pad
+        self.s = torch.from_numpy(np.concatenate(s_blocks).astype(np.float32))
+        self.a = torch.from_numpy(np.concatenate(a_blocks))
+        self.rtg = torch.from_numpy(np.concatenate(r_blocks))
+        self.valid = torch.from_numpy(np.concatenate(v_blocks))
+        self.t = torch.from_numpy(np.concatenate(t_blocks))
+        self.row = torch.from_numpy(np.concatenate(rows))
+        self.ep = torch.from_numpy(np.concatenate(eps))
+
+    def __len__(self) -> int:
+        return int(self.row.shape[0])
+
+    def window(self, idx: torch.Tensor, offsets: torch.Tensor) -> dict:
+        """Steps t+o of rows ``idx`` for offsets in [-pad, pad]: s, a, rtg, valid, t (B, L, ...)."""
+        if int(offsets.abs().max()) > self.pad:
+            raise ValueError(f"offset beyond the padding ({self.pad})")
+        p = self.row[idx][:, None] + offsets[None]
+        return {"s": self.s[p], "a": self.a[p], "rtg": self.rtg[p], "valid": self.valid[p], "t": self.t[p]}
+
+    def sampler(self, batch: int, seed: int) -> Callable[[], torch.Tensor]:
+        gen = torch.Generator().manual_seed(seed)
+        n = len(self)
+        return lambda: torch.randint(0, n, (min(batch, n),), generator=gen)
+
+
+def history(hs: list, ha: list, s_now: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray]:
+    """The last L (s, a) pairs before now, padded as in :class:`Steps` (first state, zero
+    actions): states (L, S), actions (L, A)."""
+    t = len(hs)
+    S = np.zeros((L, len(s_now)), np.float32)
+    A = np.zeros((L, 4), np.float32)
+    first = hs[0] if t else s_now
+    for k, i in enumerate(range(t - L, t)):
+        if i < 0:
+            S[k] = first
+        else:
+            S[k], A[k] = hs[i], ha[i]
+    return S, A
+
+
+class BaselinePolicy(BatchPolicy):
+    """A baseline over a batch of environments: the CLIP conditioning of each env's
+    demonstration at reset, the episode history, and ``_act(rows, s, infos)`` for the
+    live rows (states standardised).  ``demo_of(spec)`` gives the episode's
+    :class:`onis.evaluate.agent.DemoContext`; ``text_embed(str)`` embeds an instruction."""
+
+    def __init__(self, model, modality: str, demo_of: Callable[[EpisodeSpec], object],
+                 text_embed: Callable[[str], np.ndarray] | None = None):
+        if modality not in MODALITIES:
+            raise ValueError(f"unknown modality {modality!r}")
+        self.model = model.eval()
+        self.modality, self.demo_of, self.text_embed = modality, demo_of, text_embed
+        self.mean = np.asarray(model.state_mean.numpy(), np.float32)
+        self.std = np.asarray(model.state_std.numpy(), np.float32)
+
+    def context(self, sp: EpisodeSpec) -> np.ndarray:
+        d = self.demo_of(sp)
+        if self.modality == "language":
+            if self.text_embed is None:
+                raise ValueError("a language baseline needs text_embed (the CLIP backbone)")
+            return np.asarray(self.text_embed(d.instruction), np.float32)
+        if d.frame_emb is None or len(d.frame_emb) == 0:
+            raise ValueError("empty video demonstration")
+        return video_embedding(d.frame_emb)
+
+    def reset(self, envs, specs: Sequence[EpisodeSpec]):
+        n = len(envs)
+        self.ctx = torch.as_tensor(np.stack([self.context(sp) for sp in specs]))
+        self.K = np.array([sp.K for sp in specs])
+        self.hist_s: list[list] = [[] for _ in range(n)]
+        self.hist_a: list[list] = [[] for _ in range(n)]
+        self.hist_r: list[list] = [[] for _ in range(n)]
+        self._reset(n)
+
+    def _reset(self, n: int) -> None:
+        pass
+
+    def _act(self, rows: np.ndarray, s: np.ndarray, rtg: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    @torch.no_grad()
+    def act(self, obs, infos, alive):
+        rows = np.flatnonzero(alive)
+        out = np.zeros((len(obs), 4), np.float32)
+        if len(rows) == 0:
+            return out
+        s = ((np.asarray(obs, np.float32) - self.mean) / self.std).astype(np.float32)
+        rtg = np.array([1.0 - float(infos[r].get("n_completed", 0)) / self.K[r] for r in rows], np.float32)
+        a = np.clip(self._act(rows, s, rtg), -1.0, 1.0)
+        for j, r in enumerate(rows):
+            out[r] = a[j]
+            self.hist_s[r].append(s[r])
+            self.hist_a[r].append(a[j])
+            self.hist_r[r].append(rtg[j])
+        return out
+
+
+def save_checkpoint(path: str, kind: str, model, arch: dict, **extra) -> None:
+    from onis.utils.io import atomic_path
+
+    with atomic_path(path) as tmp:
+        torch.save({"kind": kind, "arch": arch, "state_dict": model.state_dict(), **extra}, tmp)
+
+
+def load_checkpoint(path: str, kind: str, cls):
+    ck = torch.load(path, map_location="cpu", weights_only=False)
+    if ck.get("kind") != kind:
+        raise ValueError(f"{path}: not a {kind} checkpoint (kind {ck.get('kind')!r})")
+    model = cls(**ck["arch"])
+    model.load_state_dict(ck["state_dict"])
+    return model.eval(), ck
+
+
+class StateNorm(torch.nn.Module):
+    """Mixin: the train data's state mean / std as buffers (saved with the model)."""
+
+    def _init_norm(self, state_dim: int, init_args: dict) -> None:
+        """Call at the end of ``__init__`` with ``locals()``: keeps the constructor
+        arguments (``self.arch``, the checkpoint's ``arch``) and adds the buffers."""
+        import inspect
+
+        names = [n for n in inspect.signature(type(self).__init__).parameters if n != "self"]
+        self.arch = {n: init_args[n] for n in names}
+        self.register_buffer("state_mean", torch.zeros(state_dim))
+        self.register_buffer("state_std", torch.ones(state_dim))
+
+    def set_norm(self, mean: np.ndarray, std: np.ndarray) -> None:
+        self.state_mean.copy_(torch.as_tensor(mean))
+        self.state_std.copy_(torch.as_tensor(std))

@@ -1,0 +1,125 @@
+"""The ``train_<variant>`` and ``evaluate_<variant>_<modality>`` stages of the baselines.
+
+Training: every train episode of the index with its instruction and video (the frame
+embeddings ``emb_cfg<c>.h5``) and the CLIP backbone of OnIS (``backbone.json``) for the
+instruction embeddings -> ``results/baselines/<variant>.pt``.  Evaluation: the same
+episodes, demonstrations and harness as OnIS (:mod:`onis.evaluate.stage`) ->
+``results/eval/<variant>_<modality>.json`` (``<variant>`` already names the modality for the
+single-modality variants, e.g. ``dt_language.json``).
+"""
+from __future__ import annotations
+
+import importlib
+import logging
+import time
+
+import numpy as np
+import torch
+
+from . import common, variant
+
+log = logging.getLogger(__name__)
+
+
+def _module(family: str):
+    return importlib.import_module(f"onis.baselines.{family}")
+
+
+def _steps(cfg, family: str) -> tuple[int, int, float]:
+    p = cfg.baselines[family]
+    return int(p.batch_size), int(p.steps), float(p.lr)
+
+
+def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
+    from onis.skills import common as sc
+    from onis.skills.train import log_curves
+    from onis.utils.seeding import derive_seed
+
+    v = variant(name)
+    t0 = time.time()
+    seed = derive_seed(int(cfg.baselines.seed), "train", name)
+    sc.setup_torch(threads, seed)
+    if not inputs.index or not inputs.backbone:
+        raise SystemExit(f"train {name}: needs index.json, backbone.json and the emb_cfg<c>.h5 files")
+    bb = sc.load_backbone(inputs.backbone)
+    ts = common.load_train_set(inputs.index, inputs.emb or {}, bb)
+    mod = _module(v.family)
+    family = v.family
+    batch, steps, lr = _steps(cfg, family)
+    torch.manual_seed(seed)
+    if v.family == "bcz":
+        model = mod.build(cfg, ts)
+        curves = mod.train(model, ts, batch, steps, lr, seed, desc=name)
+    elif v.family == "dt":
+        model = mod.build(cfg, ts, v.train_modality, multigame=v.multigame)
+        curves = mod.train(model, ts, v.train_modality, batch, steps, lr, seed, desc=name)
+    else:
+        model = mod.build(cfg, ts, v.train_modality)
+        curves = mod.train(model, ts, v.train_modality, batch, steps, lr, seed, desc=name)
+    common.save_checkpoint(out, mod.KIND, model, model.arch, variant=name, train_modality=v.train_modality,
+                           backbone=ts.backbone, seed=seed, params=cfg.get(f"baselines.{family}"),
+                           curves=curves, train_instructions=ts.instructions)
+    log_curves(rec, name, curves)
+    k = max(1, len(curves["loss"]) // 20)
+    stats = {"episodes": len(ts.states), "steps_data": int(sum(len(s) for s in ts.states)), "seed": seed,
+             "seconds": time.time() - t0, "loss_first": curves["loss"][0],
+             "loss_last": float(np.mean(curves["loss"][-k:]))}
+    log.info("%s: %s -> %s", name, stats, out)
+    return stats
+
+
+def load_variant(name: str, path: str):
+    v = variant(name)
+    model, ck = _module(v.family).load(path)
+    if ck.get("variant") != name:
+        raise ValueError(f"{path}: a checkpoint of {ck.get('variant')!r}, not {name!r}")
+    return model, ck
+
+
+def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, threads: int, rec) -> dict:
+    """``specs``: the episode set (``onis.evaluate.stage.SPEC_SETS``)."""
+    from onis.evaluate.agent import ModelNotTrained, eval_demo_source
+    from onis.evaluate.demos import Demonstrations
+    from onis.evaluate.stage import evaluate_policy, log_stats, write_results
+    from onis.skills import common as sc
+    from onis.utils.seeding import derive_seed
+
+    v = variant(name)
+    if modality not in v.modalities:
+        raise SystemExit(f"evaluate {name}: modality {modality!r} not one of {list(v.modalities)}")
+    path = (inputs.baselines or {}).get(name)
+    if not path:
+        raise ModelNotTrained(f"evaluate {name}: results/baselines/{name}.pt not among the inputs")
+    sc.setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", name, modality))
+    model, ck = load_variant(name, path)
+    text_embed = None
+    if modality == "language":
+        if not inputs.backbone:
+            raise SystemExit(f"evaluate {name} language: needs backbone.json among the inputs")
+        text_embed = TextEmbedder(inputs.backbone)
+    demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
+    pol = _module(v.family).policy(model, modality, eval_demo_source(demos, modality), text_embed)
+    results, thr = evaluate_policy(cfg, pol, rec, specs=specs)
+    demos.close()
+    summary = write_results(out, cfg, v.method(modality), modality, results, thr,
+                            {"baseline": name, "checkpoint_backbone": ck.get("backbone")}, specs)
+    return log_stats(f"evaluate {name} {modality} ({specs})", results, summary, thr)
+
+
+class TextEmbedder:
+    """Phi_L of instructions with the pipeline's backbone, cached (lazy load)."""
+
+    def __init__(self, backbone_spec):
+        self.spec = backbone_spec
+        self._bb = None
+        self._cache: dict = {}
+
+    def __call__(self, text: str) -> np.ndarray:
+        if text not in self._cache:
+            if self._bb is None:
+                from onis.skills.common import load_backbone
+
+                self._bb = load_backbone(self.spec)
+            with torch.no_grad():
+                self._cache[text] = self._bb.encode_text([text]).float()[0].numpy().astype(np.float32)
+        return self._cache[text]

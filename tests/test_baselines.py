@@ -1,0 +1,205 @@
+"""The baselines (onis.baselines): each one's loss falls on a small synthetic dataset, each
+acts through the harness's BatchPolicy interface, DT's causal masking, and the extra
+tables' specs and rendering."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from onis.baselines import VARIANTS, bcz, common, dt, spirl
+
+S_DIM, D_TXT, D_VID = 140, 8, 6
+
+
+def _trainset(n_eps: int = 6, T: int = 40, seed: int = 0) -> common.TrainSet:
+    """Episodes whose actions depend on the state and on the episode's instruction."""
+    rng = np.random.default_rng(seed)
+    texts = rng.normal(size=(2, D_TXT)).astype(np.float32)
+    texts /= np.linalg.norm(texts, axis=1, keepdims=True)
+    S, A, R, instr, V = [], [], [], [], []
+    for e in range(n_eps):
+        k = e % 2
+        s = rng.normal(size=(T, S_DIM)).astype(np.float32)
+        a = np.tanh(s[:, :4] * (1 if k else -1)).astype(np.float32)
+        sub = (np.arange(T) >= T // 2).astype(np.int8)
+        S.append(s), A.append(a), R.append(common.returns_to_go(sub, 2, 2)), instr.append(k)
+        v = rng.normal(size=D_VID).astype(np.float32) + 3 * k
+        V.append(v / np.linalg.norm(v))
+    return common.TrainSet(S, A, R, np.array(instr), np.stack(V), ["a", "b"], texts, "test")
+
+
+class _Cfg:
+    """The few params the builders read (a stand-in for onis.config.Config)."""
+
+    class _N(dict):
+        __getattr__ = dict.__getitem__
+
+    def __init__(self):
+        N = self._N
+        self.baselines = N(bcz=N(subtraj_len=4, n_layers=2, hidden=32, policy_layers=2, policy_hidden=32),
+                           dt=N(embed_dim=32, n_layers=2, n_heads=4, dropout=0.1, context_len=6, return_bins=13,
+                                expert_kappa=10.0),
+                           spirl=N(subtraj_len=5, skill_dim=4, encoder_fc_layers=1, hidden=32, n_layers=3,
+                                   prior_layers=2, prior_hidden=32, beta=5e-4, encoder="lstm"))
+        self.env = N(max_steps_per_subtask=20)
+
+
+def _first_last(curves, k=10):
+    x = np.asarray(curves["loss"])
+    return x[:k].mean(), x[-k:].mean()
+
+
+@pytest.mark.parametrize("name", ["bcz", "dt", "mgdt", "spirl_video", "spirl_language"])
+def test_each_baseline_loss_falls(name):
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    ts, cfg = _trainset(), _Cfg()
+    if name == "bcz":
+        model = bcz.build(cfg, ts)
+        curves = bcz.train(model, ts, 32, 120, 3e-3, 0)
+    elif name in ("dt", "mgdt"):
+        model = dt.build(cfg, ts, "language", multigame=name == "mgdt")
+        curves = dt.train(model, ts, "language", 16, 120, 1e-3, 0)
+    else:
+        model = spirl.build(cfg, ts, name.split("_")[1])
+        curves = spirl.train(model, ts, name.split("_")[1], 32, 120, 3e-3, 0)
+    first, last = _first_last(curves)
+    assert last < 0.7 * first, (name, first, last)
+    assert not model.training
+
+
+def test_dt_causal_mask_keeps_step_t_from_seeing_step_t_plus_1():
+    torch.manual_seed(0)
+    for multigame in (False, True):
+        m = dt.build(_Cfg(), _trainset(2), "video", multigame=multigame).eval()
+        B, L = 2, 6
+        s, a = torch.randn(B, L, S_DIM), torch.randn(B, L, 4)
+        R, t, ctx = torch.rand(B, L), torch.arange(L)[None].expand(B, -1), torch.randn(B, D_VID)
+        out = m(s, ctx, a, R, t)
+        for k in range(L - 1):   # perturb everything of steps > k
+            s2, a2, R2 = s.clone(), a.clone(), R.clone()
+            s2[:, k + 1:] += 5.0
+            a2[:, k + 1:] -= 3.0
+            R2[:, k + 1:] = 1.0 - R2[:, k + 1:]
+            out2 = m(s2, ctx, a2, R2, t)
+            assert torch.allclose(out["action"][:, :k + 1], out2["action"][:, :k + 1], atol=1e-5)
+            assert not torch.allclose(out["action"][:, k + 1:], out2["action"][:, k + 1:], atol=1e-5)
+            if multigame:
+                assert torch.allclose(out["return_logits"][:, :k + 1], out2["return_logits"][:, :k + 1], atol=1e-5)
+        # the action of step k does not see a_k itself
+        a3 = a.clone()
+        a3[:, 2] += 4.0
+        assert torch.allclose(out["action"][:, 2], m(s, ctx, a3, R, t)["action"][:, 2], atol=1e-5)
+
+
+def _demo_of(modality):
+    from onis.evaluate.agent import DemoContext
+    from onis.evaluate.demos import instruction
+
+    rng = np.random.default_rng(0)
+
+    def of(sp):
+        if modality == "language":
+            return DemoContext("language", instruction=instruction(sp.subtasks))
+        return DemoContext("video", frame_emb=rng.normal(size=(7, D_VID)).astype(np.float32),
+                           frame_index=np.arange(7) * 5, steps=35)
+
+    return of
+
+
+def _text_embed(s: str) -> np.ndarray:
+    v = np.random.default_rng(len(s)).normal(size=D_TXT).astype(np.float32)
+    return v / np.linalg.norm(v)
+
+
+@pytest.mark.parametrize("name", sorted(VARIANTS))
+def test_each_baseline_acts_through_the_harness(name):
+    from onis.baselines import variant
+    from onis.envs import EVAL_TASK_IDS
+    from onis.evaluate.harness import BatchPolicy, episode_specs, run_cell
+
+    torch.set_num_threads(1)
+    v, ts, cfg = variant(name), _trainset(2), _Cfg()
+    mod = {"bcz": bcz, "dt": dt, "spirl": spirl}[v.family]
+    if v.family == "bcz":
+        model = bcz.build(cfg, ts)
+    elif v.family == "dt":
+        model = dt.build(cfg, ts, v.train_modality, multigame=v.multigame)
+    else:
+        model = spirl.build(cfg, ts, v.train_modality)
+    model.set_norm(*ts.state_stats())
+    specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(2,), levels=("high",), episodes=2)
+    for modality in v.modalities:
+        pol = mod.policy(model, modality, _demo_of(modality), _text_embed)
+        assert isinstance(pol, BatchPolicy)
+        res = run_cell(pol, specs, env_kwargs={"max_steps": 12})
+        assert [r.steps for r in res] == [12, 12]
+        assert all(len(h) == 12 for h in pol.hist_a)
+        assert all(np.abs(np.stack(h)).max() <= 1.0 for h in pol.hist_a)
+
+
+def test_spirl_policy_redraws_the_skill_every_h_steps():
+    from onis.envs import EVAL_TASK_IDS
+    from onis.evaluate.harness import episode_specs, run_cell
+
+    ts = _trainset(2)
+    model = spirl.build(_Cfg(), ts, "video")
+    model.set_norm(*ts.state_stats())
+    calls = []
+    prior = model.skill_prior
+    model.skill_prior = lambda s, c: (calls.append(len(s)), prior(s, c))[1]
+    specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(1,), levels=("stationary",), episodes=2)
+    run_cell(spirl.policy(model, "video", _demo_of("video")), specs, env_kwargs={"max_steps": 12})
+    assert calls == [2, 2, 2]            # steps 0, 5, 10 with H = 5
+
+
+def test_returns_to_go_from_subtask_progress():
+    r = common.returns_to_go(np.array([0, 0, 1, 1, 2, 3]), 4, 4)
+    assert np.allclose(r, [1, 1, 0.75, 0.75, 0.5, 0.25])
+    assert np.allclose(common.returns_to_go(np.array([0, 1]), 1, 2), [0.5, 0.0])   # failed episode
+
+
+def test_checkpoint_roundtrip(tmp_path):
+    ts = _trainset(2)
+    model = dt.build(_Cfg(), ts, "language", multigame=True)
+    model.set_norm(*ts.state_stats())
+    p = tmp_path / "mgdt_language.pt"
+    common.save_checkpoint(str(p), dt.KIND, model, model.arch, variant="mgdt_language")
+    m2, ck = dt.load(str(p))
+    assert m2.multigame and ck["variant"] == "mgdt_language"
+    assert torch.equal(m2.state_mean, model.state_mean)
+    with pytest.raises(ValueError, match="not a bcz"):
+        bcz.load(str(p))
+
+
+def test_unseen_stationary_specs_and_extra_tables(tmp_path):
+    from onis.config import load_config
+    from onis.evaluate.stage import unseen_stationary_specs
+    from onis.report.oneshot import load_results, multi_dt_table, unseen_stationary_table
+
+    cfg = load_config("params.yaml", profile="paper")
+    specs = unseen_stationary_specs(cfg)
+    assert {s.level for s in specs} == {"stationary"} and all(s.b == 0 for s in specs)
+    assert all(-0.6 <= s.m <= 0.0 for s in specs) and min(s.m for s in specs) < -0.45
+    assert {s.K for s in specs} == {1, 2, 4}
+    assert all(sum(s.K == K for s in specs) == 48 for K in (1, 2, 4))
+
+    def write(name, method, specs_name, rows):
+        p = tmp_path / name
+        p.write_text(json.dumps({"method": method, "modality": "language", "specs": specs_name,
+                                 "episodes": [{}] * 4, "summary": rows}))
+        return str(p)
+
+    row = {"K": 1, "level": "stationary", "episodes": 4, "score": 0.5, "ci_low": 0.1, "ci_high": 0.9}
+    paths = [write("a.json", "Multi-DT", "oneshot", [row]), write("b.json", "L-DT", "unseen_stationary", [row])]
+    t = multi_dt_table(load_results(paths))
+    assert "| K | non-st. | Multi-DT | L-DT | BC-Z | U-OnIS | S-OnIS |" in t
+    assert "| 1 | stationary | 50.0 [10, 90] (100.0) |" in t
+    u = unseen_stationary_table(load_results(paths, specs="unseen_stationary"))
+    assert "| 1 | 50.0 [10, 90] (57.8) |" in u
+    assert "– (94.8)" in u
+    # an unseen-dynamics result never enters Tables 1/2
+    assert ("language", "L-DT") not in load_results(paths)
