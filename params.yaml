@@ -146,19 +146,29 @@ skill_transfer:
   seed: 0
 
 baselines:
+  seed: 0                     # ours: base seed of the baseline stages (derived per stage)
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
     n_layers: 5               # language regression network: 5 FC ...
     hidden: 512               # ... with 512 units
-    subtraj_len: 10
+    subtraj_len: 10           # history of 10 state-action pairs
     lr: 1.0e-4
-  dt:                         # Table "Hyperparameters for DT"
+    # not in the paper (ours):
+    policy_layers: 5          # BC policy MLP
+    policy_hidden: 256
+    steps: 20000
+  dt:                         # Table "Hyperparameters for DT" (V-DT, L-DT and Multi-DT)
     batch_size: 64
     n_layers: 3
     embed_dim: 128
     n_heads: 4
     dropout: 0.1
     lr: 1.0e-4
+    # not in the paper (ours):
+    context_len: 20           # steps per sequence (3 tokens each)
+    return_bins: 13           # Multi-DT return tokens: R in {0, 1/12, ..., 1} (exact for K = 1, 2, 3, 4)
+    expert_kappa: 10.0        # Multi-DT expert-return conditioning P(R) exp(kappa R) (Multi-game DT's kappa)
+    steps: 20000
   spirl:                      # Table "Hyperparameters for SPiRL"
     batch_size: 1024
     encoder_fc_layers: 1      # skill encoder: 1 FC with LSTM
@@ -168,6 +178,11 @@ baselines:
     subtraj_len: 10
     skill_dim: 20
     lr: 1.0e-4
+    # not in the paper (ours):
+    prior_layers: 5           # learned skill prior p(z | s, c): 5 FC ...
+    prior_hidden: 128         # ... with 128 units
+    beta: 5.0e-4              # weight of KL(q || N(0, I)) (SPiRL's)
+    steps: 20000
 
 # One-shot imitation evaluation (paper Tables 1-2: K = 1, 2, 4 x 4 levels).
 evaluation:
@@ -182,6 +197,7 @@ evaluation:
   batch: 16                   # environments stepped in lockstep (batched policy inference)
   decoder_threshold: 0.5      # Phi_dec output above which a skill is done (Alg. 2)
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
+  unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
 
 profiles:
   # CI: the whole DAG in minutes
@@ -203,8 +219,9 @@ profiles:
     dynamics_encoder: {batch_size: 64}
     skill_transfer: {batch_size: 64, steps: 60}
     baselines:
-      bcz: {batch_size: 64}
-      spirl: {batch_size: 64}
+      bcz: {batch_size: 64, steps: 30}
+      dt: {batch_size: 16, steps: 30, context_len: 8}
+      spirl: {batch_size: 64, steps: 30}
     evaluation:
       episodes_per_cell: 2
       tasks: 2
@@ -222,6 +239,10 @@ profiles:
       u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
       decoder: {steps: 2000}
     skill_transfer: {steps: 2000}
+    baselines:
+      bcz: {batch_size: 256, steps: 1500, lr: 3.0e-4}
+      dt: {steps: 800, lr: 3.0e-4, context_len: 10}
+      spirl: {batch_size: 256, steps: 1500, lr: 3.0e-4}
     clip:
       domain: {clips_per_subtask: 40, frame_stride: 10, image_size: 64, vision_width: 32, vision_layers: 1,
                text_width: 128, text_layers: 2, embed_dim: 128, epochs: 10, batch_size: 64, lr: 3.0e-3, warmup_steps: 10}

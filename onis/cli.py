@@ -29,7 +29,7 @@ log = logging.getLogger("onis")
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
                "VECLIB_MAXIMUM_THREADS")
 # modules that register more subcommands with @command when imported (if they exist)
-COMMAND_MODULES: tuple[str, ...] = ("onis.cli_clip", "onis.cli_skills", "onis.cli_eval")
+COMMAND_MODULES: tuple[str, ...] = ("onis.cli_clip", "onis.cli_skills", "onis.cli_eval", "onis.cli_baselines")
 
 
 @dataclass
@@ -102,6 +102,20 @@ def _tracked(stage: str, cfg, args, tags: dict | None = None):
     from onis import tracking
 
     return tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **(tags or {})})
+
+
+def _stage(stage: str, args, cfg, fn, *fn_args) -> int:
+    """A stage command: ``fn(cfg, *fn_args, inputs, args.out, args.threads, rec)`` with the
+    positional inputs sorted by name (``onis.skills.common.classify_inputs``), tracked."""
+    from onis.skills.common import classify_inputs
+
+    inputs = classify_inputs(args.inputs)
+    with _tracked(stage, cfg, args, {"out": args.out}) as rec:
+        stats = fn(cfg, *fn_args, inputs, args.out, args.threads, rec)
+        log.info("%s: wrote %s: %s", stage, args.out, _short(stats or {}))
+        rec.log_artifact(args.out) if args.out.endswith(".json") else None
+        _finish(rec, stats, args)
+    return 0
 
 
 def _finish(rec, stats: dict | None, args) -> None:

@@ -12,6 +12,9 @@ log = logging.getLogger("onis")
 
 _ENC = arg("--encoder", required=True, choices=("s_onis", "u_onis"), help="skill sequence encoder")
 _IN = arg("inputs", nargs="+", help="input files (recognised by name, onis.skills.common.classify_inputs)")
+_MOD = arg("--modality", required=True, choices=("video", "language"), help="demonstration modality")
+_SPECS = arg("--specs", default="oneshot", choices=("oneshot", "unseen_stationary"),
+             help="episode set (onis.evaluate.stage.SPEC_SETS; default: the Tables 1/2 episodes)")
 
 
 @command("train-transfer", "Algorithm 1: psi_enc + q, psi_dec and pi_tr on the skill-labelled train data",
@@ -32,16 +35,15 @@ def cmd_train_transfer(args, cfg):
 
 
 @command("evaluate", "one-shot imitation of the eval tasks (K x levels x episodes) by a trained agent",
-         _ENC, arg("--modality", required=True, choices=("video", "language"), help="demonstration modality"),
-         arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"), _IN)
+         _ENC, _MOD, _SPECS, arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"), _IN)
 def cmd_evaluate(args, cfg):
     from onis.evaluate import stage
     from onis.skills.common import classify_inputs
 
     inp = classify_inputs(args.inputs)
-    name = f"evaluate_{args.encoder}_{args.modality}"
+    name = f"evaluate_{args.encoder}_{args.modality}" + ("" if args.specs == "oneshot" else f"_{args.specs}")
     with _tracked(name, cfg, args, {"out": args.out}) as rec:
-        stats = stage.run_stage(cfg, args.encoder, args.modality, inp, args.out, args.threads, rec)
+        stats = stage.run_stage(cfg, args.encoder, args.modality, inp, args.out, args.threads, rec, args.specs)
         log.info("%s: wrote %s: %s", name, args.out, _short(stats))
         rec.log_artifact(args.out)
         _finish(rec, stats, args)

@@ -10,25 +10,13 @@ from __future__ import annotations
 
 import logging
 
-from onis.cli import _finish, _short, _tracked, arg, command
+from onis.cli import _stage, arg, command
 
 log = logging.getLogger("onis")
 
 _ENC = arg("--encoder", required=True, choices=("s_onis", "u_onis"), help="skill sequence encoder")
 _OUT = lambda what: arg("--out", required=True, help=what)  # noqa: E731
 _IN = arg("inputs", nargs="+", help="input files (recognised by name)")
-
-
-def _stage(stage: str, args, cfg, fn, *fn_args) -> int:
-    from onis.skills.common import classify_inputs
-
-    inputs = classify_inputs(args.inputs)
-    with _tracked(stage, cfg, args, {"out": args.out}) as rec:
-        stats = fn(cfg, *fn_args, inputs, args.out, args.threads, rec)
-        log.info("%s: wrote %s: %s", stage, args.out, _short(stats or {}))
-        rec.log_artifact(args.out) if args.out.endswith(".json") else None
-        _finish(rec, stats, args)
-    return 0
 
 
 @command("train-s-onis", "S-OnIS: learn the language prompt theta_p on the annotated subset",

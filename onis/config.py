@@ -247,6 +247,11 @@ def _check_u_onis(sec: dict, key: str) -> None:
         _fail(_join(key, "d_model"), sec["d_model"], f"must be a multiple of n_heads = {sec['n_heads']}")
 
 
+def _check_dt(sec: dict, key: str) -> None:
+    if sec["embed_dim"] % sec["n_heads"]:
+        _fail(_join(key, "embed_dim"), sec["embed_dim"], f"must be a multiple of n_heads = {sec['n_heads']}")
+
+
 def _check_domain_clip(sec: dict, key: str) -> None:
     resnet = sec["vision_arch"] == "resnet"
     for w in ("text_width",) + (() if resnet else ("vision_width",)):
@@ -375,13 +380,19 @@ SCHEMA = Section({
                                "activation": _act, "lr": _lr, "steps": Int(1, 10_000_000),
                                "seed": Int(0, 2**31 - 1)}),
     "baselines": Section({
+        "seed": Int(0, 2**31 - 1),
         "bcz": Section({"batch_size": _batch, "n_layers": _layers, "hidden": _hidden,
-                        "subtraj_len": Int(1, 1000), "lr": _lr}),
+                        "subtraj_len": Int(1, 1000), "lr": _lr, "policy_layers": _layers,
+                        "policy_hidden": _hidden, "steps": Int(1, 10_000_000)}),
         "dt": Section({"batch_size": _batch, "n_layers": _layers, "embed_dim": Int(1, 4096),
-                       "n_heads": Int(1, 64), "dropout": Float(0.0, 0.99), "lr": _lr}),
+                       "n_heads": Int(1, 64), "dropout": Float(0.0, 0.99), "lr": _lr,
+                       "context_len": Int(1, 1000), "return_bins": Int(2, 1000),
+                       "expert_kappa": Float(0.0, 1000.0), "steps": Int(1, 10_000_000)},
+                      validator=_check_dt),
         "spirl": Section({"batch_size": _batch, "encoder_fc_layers": _layers, "encoder": Str(("lstm", "gru")),
                           "n_layers": _layers, "hidden": _hidden, "subtraj_len": Int(1, 1000),
-                          "skill_dim": Int(1, 4096), "lr": _lr}),
+                          "skill_dim": Int(1, 4096), "lr": _lr, "prior_layers": _layers,
+                          "prior_hidden": _hidden, "beta": Float(0.0, 100.0), "steps": Int(1, 10_000_000)}),
     }),
     "evaluation": Section({
         "episodes_per_cell": Int(1, 100_000),
@@ -392,6 +403,7 @@ SCHEMA = Section({
         "batch": Int(1, 4096),
         "decoder_threshold": Float(0.0, 1.0, min_exclusive=True),
         "min_skill_steps": Int(0, 10_000),
+        "unseen_m": _interval(-5.0, 5.0),
     }),
 })
 # `profiles` is handled separately (a mapping name -> partial override of SCHEMA).

@@ -7,6 +7,7 @@ come from ``evaluation.seed`` (:func:`onis.evaluate.harness.episode_specs`), so 
 meets the same episodes.  Output JSON::
 
     {"method", "encoder", "modality", "profile", "params": {...},
+     "specs": "oneshot" | "unseen_stationary" (SPEC_SETS),
      "episodes": [{task_id, K, level, episode, seed, m, b, completed, score, success, steps}, ...],
      "summary": [{K, level, episodes, score, ci_low, ci_high, full_completion, mean_steps}, ...],
      "throughput": {env_steps, seconds, env_steps_per_s}}
@@ -22,17 +23,39 @@ log = logging.getLogger(__name__)
 METHOD_NAMES = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
 
 
-def specs_from_config(cfg):
+def _tasks(cfg) -> tuple[list, int]:
+    """The eval tasks and the episodes per task of one cell."""
     from onis.envs import EVAL_TASK_IDS
 
+    tasks = list(EVAL_TASK_IDS[: int(cfg.evaluation.tasks)])
+    return tasks, max(1, math.ceil(int(cfg.evaluation.episodes_per_cell) / len(tasks)))
+
+
+def specs_from_config(cfg):
     from .harness import episode_specs
 
     ev = cfg.evaluation
-    tasks = EVAL_TASK_IDS[: int(ev.tasks)]
-    per_task = max(1, math.ceil(int(ev.episodes_per_cell) / len(tasks)))
+    tasks, per_task = _tasks(cfg)
     levels = {k: list(v) for k, v in cfg.dynamics.levels.items()}
     return episode_specs(task_ids=tasks, Ks=list(ev.K), levels=list(ev.levels), episodes=per_task,
                          seed=int(ev.seed), m_range=tuple(cfg.dynamics.eval_m), level_b=levels)
+
+
+def unseen_stationary_specs(cfg):
+    """The episodes of the paper's table ``table:language_stationary``: stationary dynamics
+    (b = 0) with m ~ U(``evaluation.unseen_m``) (paper: m from -0.6 to 0, beyond the train
+    range on the negative side), ``evaluation.K`` x ``episodes_per_cell`` episodes per K
+    spread over the same eval tasks; seeds from ``evaluation.seed + 1``."""
+    from .harness import episode_specs
+
+    ev = cfg.evaluation
+    tasks, per_task = _tasks(cfg)
+    return episode_specs(task_ids=tasks, Ks=list(ev.K), levels=["stationary"], episodes=per_task,
+                         seed=int(ev.seed) + 1, m_range=tuple(ev.unseen_m), level_b={"stationary": [0.0, 0.0]})
+
+
+# the evaluation episode sets: the name is written into the results JSON ("specs")
+SPEC_SETS = {"oneshot": specs_from_config, "unseen_stationary": unseen_stationary_specs}
 
 
 def env_kwargs(cfg) -> dict:
@@ -40,10 +63,10 @@ def env_kwargs(cfg) -> dict:
             "jitter": float(cfg.env.jitter)}
 
 
-def evaluate_policy(cfg, policy, rec=None, desc: str = "evaluate") -> tuple[list, dict]:
+def evaluate_policy(cfg, policy, rec=None, desc: str = "evaluate", specs: str = "oneshot") -> tuple[list, dict]:
     from .harness import evaluate
 
-    specs = specs_from_config(cfg)
+    specs = SPEC_SETS[specs](cfg)
     t0 = time.time()
     results = evaluate(policy, specs, env_kwargs(cfg), batch=int(cfg.evaluation.batch))
     dt = time.time() - t0
@@ -51,13 +74,14 @@ def evaluate_policy(cfg, policy, rec=None, desc: str = "evaluate") -> tuple[list
     return results, {"env_steps": steps, "seconds": dt, "env_steps_per_s": steps / max(dt, 1e-9)}
 
 
-def write_results(out: str, cfg, method: str, modality: str, results, throughput: dict, extra: dict | None = None):
+def write_results(out: str, cfg, method: str, modality: str, results, throughput: dict, extra: dict | None = None,
+                  specs: str = "oneshot"):
     from onis.utils.io import atomic_write_json
 
     from .harness import results_to_records, summarise
 
     summary = summarise(results)
-    atomic_write_json(out, {"method": method, "modality": modality, "profile": cfg.profile,
+    atomic_write_json(out, {"method": method, "modality": modality, "specs": specs, "profile": cfg.profile,
                             "params": {"evaluation": cfg.get("evaluation"), "env": cfg.get("env"),
                                        "dynamics": cfg.get("dynamics")},
                             "episodes": results_to_records(results), "summary": summary,
@@ -65,7 +89,7 @@ def write_results(out: str, cfg, method: str, modality: str, results, throughput
     return summary
 
 
-def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, rec) -> dict:
+def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, rec, specs: str = "oneshot") -> dict:
     from onis.skills.common import setup_torch
     from onis.utils.seeding import derive_seed
 
@@ -76,11 +100,15 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
     agent = OnISAgent.from_inputs(cfg, encoder, inputs)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
     policy = agent.policy(eval_demo_source(demos, modality))
-    results, thr = evaluate_policy(cfg, policy, rec)
+    results, thr = evaluate_policy(cfg, policy, rec, specs=specs)
     demos.close()
-    summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder})
+    summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder}, specs)
+    return log_stats(f"evaluate {encoder} {modality} ({specs})", results, summary, thr)
+
+
+def log_stats(what: str, results, summary, thr) -> dict:
     stats = {"episodes": len(results), "mean_score": sum(r.score for r in results) / max(1, len(results)), **thr}
     for row in summary:
         stats[f"score_K{row['K']}_{row['level']}"] = row["score"]
-    log.info("evaluate %s %s: %s", encoder, modality, {k: round(v, 3) for k, v in stats.items()})
+    log.info("%s: %s", what, {k: round(v, 3) for k, v in stats.items()})
     return stats

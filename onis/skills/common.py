@@ -47,6 +47,7 @@ class Inputs:
     decoders: dict | None = None     # encoder -> path
     data: dict | None = None         # eval_demos -> path (direct data files)
     transfer: dict | None = None     # encoder -> path (results/dynamics/transfer_<enc>.pt)
+    baselines: dict | None = None    # variant -> path (results/baselines/<variant>.pt, onis.baselines)
 
 
 _EMB_RE = re.compile(r"^emb_(cfg\d+|annotated|eval_demos)\.h5$")
@@ -55,12 +56,21 @@ _DEC_RE = re.compile(r"^decoder_(s_onis|u_onis)\.pt$")
 _TR_RE = re.compile(r"^transfer_(s_onis|u_onis)\.pt$")
 
 
+def _baseline_re():
+    from onis.baselines import VARIANTS
+
+    return re.compile(r"^(" + "|".join(map(re.escape, VARIANTS)) + r")\.pt$")
+
+
+_BASE_RE = _baseline_re()
+
+
 def classify_inputs(paths: Iterable[str]) -> Inputs:
     """Sort a command's positional inputs by their (pipeline-defined) file names:
     ``index.json``, ``backbone.json``, ``emb_{cfg<c>,annotated,eval_demos}.h5``,
     ``s_onis.pt``, ``u_onis.pt``, ``labels_<enc>.h5``, ``decoder_<enc>.pt``,
-    ``eval_demos.h5``.  Anything else is an error."""
-    inp = Inputs(emb={}, labels={}, decoders={}, data={}, transfer={})
+    ``eval_demos.h5``, the baselines' ``<variant>.pt``.  Anything else is an error."""
+    inp = Inputs(emb={}, labels={}, decoders={}, data={}, transfer={}, baselines={})
     for p in paths:
         b = os.path.basename(p)
         if b == "index.json":
@@ -77,6 +87,8 @@ def classify_inputs(paths: Iterable[str]) -> Inputs:
             inp.decoders[_DEC_RE.match(b).group(1)] = p
         elif _TR_RE.match(b):
             inp.transfer[_TR_RE.match(b).group(1)] = p
+        elif _BASE_RE.match(b):
+            inp.baselines[_BASE_RE.match(b).group(1)] = p
         elif b == "eval_demos.h5":
             inp.data["eval_demos"] = p
         else:
