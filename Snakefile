@@ -26,6 +26,7 @@ include: "workflow/rules/clip.smk"
 include: "workflow/rules/skills.smk"
 include: "workflow/rules/dynamics.smk"
 include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/baselines.smk"
 include: "workflow/rules/ablations.smk"
 include: "workflow/rules/report.smk"
 

@@ -430,12 +430,424 @@ stages:
     - skills.s_onis.switch_penalty
     outs:
     - results/eval/onis_u_onis_language.json
+  evaluate_unseen_s_onis_language:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --encoder s_onis --modality language --specs unseen_stationary --out results/eval/unseen_s_onis_language.json results/data/index.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    outs:
+    - results/eval/unseen_s_onis_language.json
+  evaluate_unseen_u_onis_language:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --encoder u_onis --modality language --specs unseen_stationary --out results/eval/unseen_u_onis_language.json results/data/index.json results/skills/u_onis.pt results/clip/backbone.json results/dynamics/transfer_u_onis.pt
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/skills/u_onis.pt
+    - results/clip/backbone.json
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    outs:
+    - results/eval/unseen_u_onis_language.json
+  train_bcz:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --baseline bcz --out results/baselines/bcz.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.bcz
+    - env.max_steps_per_subtask
+    - profiles.quick.baselines.bcz
+    outs:
+    - results/baselines/bcz.pt
+  train_dt_video:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --baseline dt_video --out results/baselines/dt_video.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.dt
+    - env.max_steps_per_subtask
+    - profiles.quick.baselines.dt
+    outs:
+    - results/baselines/dt_video.pt
+  train_dt_language:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --baseline dt_language --out results/baselines/dt_language.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.dt
+    - env.max_steps_per_subtask
+    - profiles.quick.baselines.dt
+    outs:
+    - results/baselines/dt_language.pt
+  train_mgdt_language:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --baseline mgdt_language --out results/baselines/mgdt_language.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.dt
+    - env.max_steps_per_subtask
+    - profiles.quick.baselines.dt
+    outs:
+    - results/baselines/mgdt_language.pt
+  train_spirl_video:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --baseline spirl_video --out results/baselines/spirl_video.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.spirl
+    - env.max_steps_per_subtask
+    - profiles.quick.baselines.spirl
+    outs:
+    - results/baselines/spirl_video.pt
+  train_spirl_language:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --baseline spirl_language --out results/baselines/spirl_language.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.spirl
+    - env.max_steps_per_subtask
+    - profiles.quick.baselines.spirl
+    outs:
+    - results/baselines/spirl_language.pt
+  evaluate_bcz_video:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video.log --baseline bcz --modality video --out results/eval/bcz_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/baselines/bcz.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/bcz_video.json
+  evaluate_bcz_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language.log --baseline bcz --modality language --out results/eval/bcz_language.json results/data/index.json results/clip/backbone.json results/baselines/bcz.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/bcz_language.json
+  evaluate_dt_video:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video.log --baseline dt_video --modality video --out results/eval/dt_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/baselines/dt_video.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/baselines/dt_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/dt_video.json
+  evaluate_dt_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language.log --baseline dt_language --modality language --out results/eval/dt_language.json results/data/index.json results/clip/backbone.json results/baselines/dt_language.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/dt_language.json
+  evaluate_mgdt_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language.log --baseline mgdt_language --modality language --out results/eval/mgdt_language.json results/data/index.json results/clip/backbone.json results/baselines/mgdt_language.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/mgdt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/mgdt_language.json
+  evaluate_spirl_video:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video.log --baseline spirl_video --modality video --out results/eval/spirl_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/baselines/spirl_video.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/baselines/spirl_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/spirl_video.json
+  evaluate_spirl_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language.log --baseline spirl_language --modality language --out results/eval/spirl_language.json results/data/index.json results/clip/backbone.json results/baselines/spirl_language.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/spirl_language.json
+  evaluate_unseen_bcz_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language.log --baseline bcz --modality language --specs unseen_stationary --out results/eval/unseen_bcz_language.json results/data/index.json results/clip/backbone.json results/baselines/bcz.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/unseen_bcz_language.json
+  evaluate_unseen_dt_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language.log --baseline dt_language --modality language --specs unseen_stationary --out results/eval/unseen_dt_language.json results/data/index.json results/clip/backbone.json results/baselines/dt_language.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/unseen_dt_language.json
+  evaluate_unseen_spirl_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language.log --baseline spirl_language --modality language --specs unseen_stationary --out results/eval/unseen_spirl_language.json results/data/index.json results/clip/backbone.json results/baselines/spirl_language.pt
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    outs:
+    - results/eval/unseen_spirl_language.json
   ablations:
     cmd: onis aggregate ablations
     deps:
     - results/data/index.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --out results/tables.md --figures paper_figures
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json --out results/tables.md --figures paper_figures
     deps:
     - onis/report
     - results/data/index.json
@@ -446,6 +858,18 @@ stages:
     - results/eval/onis_s_onis_language.json
     - results/eval/onis_u_onis_video.json
     - results/eval/onis_u_onis_language.json
+    - results/eval/bcz_video.json
+    - results/eval/bcz_language.json
+    - results/eval/dt_video.json
+    - results/eval/dt_language.json
+    - results/eval/mgdt_language.json
+    - results/eval/spirl_video.json
+    - results/eval/spirl_language.json
+    - results/eval/unseen_s_onis_language.json
+    - results/eval/unseen_u_onis_language.json
+    - results/eval/unseen_bcz_language.json
+    - results/eval/unseen_dt_language.json
+    - results/eval/unseen_spirl_language.json
     params:
     - profile
     - data

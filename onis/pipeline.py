@@ -122,7 +122,24 @@ def _eval_inputs(enc: str, mod: str) -> tuple[str, ...]:
     return (INDEX_JSON, *demo, *own, TRANSFER_PT.format(enc=enc))
 _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
 
-_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES)
+BASELINE_PT = "results/baselines/{name}.pt"
+BASELINE_EVAL_JSON = "results/eval/{name}_{mod}.json"
+UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stationary
+from onis.baselines import VARIANTS as _VARIANTS  # noqa: E402  (a light import: names only)
+
+_BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/skills/common.py", "onis/clip")
+UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
+
+
+def _baseline_eval_inputs(name: str, mod: str) -> tuple[str, ...]:
+    demo = (EMB_EVAL_DEMOS_H5,) if mod == "video" else (BACKBONE_JSON,)
+    return (INDEX_JSON, *demo, BASELINE_PT.format(name=name))
+
+
+_BASELINE_EVALS = tuple(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=m) for v in _VARIANTS.values()
+                        for m in v.modalities)
+_UNSEEN = tuple(UNSEEN_JSON.format(name=n) for n in (*ENCODERS, *(_VARIANTS[b].eval_name for b in UNSEEN_BASELINES)))
+_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES) + _BASELINE_EVALS + _UNSEEN
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
@@ -249,6 +266,37 @@ STAGES: tuple[Stage, ...] = (
         params=_EVAL_PARAMS, code=_EVAL_CODE,
         doc=f"{enc}, {mod} demonstrations: one-shot imitation of the eval tasks, K x levels x episodes",
     ) for enc in ENCODERS for mod in MODALITIES),
+    *(Stage(
+        name=f"evaluate_unseen_{enc}_language", group="evaluate",
+        cmd=(f"onis evaluate {_COMMON} --encoder {enc} --modality language --specs unseen_stationary "
+             f"--out {{out}} {{inputs}}"),
+        inputs=_eval_inputs(enc, "language"), outs=(Out(UNSEEN_JSON.format(name=enc)),),
+        params=_EVAL_PARAMS, code=_EVAL_CODE,
+        doc=f"{enc}, language: the eval tasks in unseen stationary dynamics (table:language_stationary)",
+    ) for enc in ENCODERS),
+    # ---------------------------------------------------------------- baselines (Sec. 4.2, App. B.2)
+    *(Stage(
+        name=f"train_{name}", group="baselines",
+        cmd=f"onis train-baseline {_COMMON} --baseline {name} --out {{out}} {{inputs}}",
+        inputs=(INDEX_JSON, BACKBONE_JSON, EMB_CFG_H5), outs=(Out(BASELINE_PT.format(name=name)),),
+        params=("baselines.seed", f"baselines.{v.family}", "env.max_steps_per_subtask"), code=_BASELINES_CODE,
+        doc=f"baseline {name}: trained on every train episode with its instruction / video CLIP embedding",
+    ) for name, v in _VARIANTS.items()),
+    *(Stage(
+        name=f"evaluate_{v.eval_name}_{mod}", group="baselines",
+        cmd=f"onis evaluate-baseline {_COMMON} --baseline {name} --modality {mod} --out {{out}} {{inputs}}",
+        inputs=_baseline_eval_inputs(name, mod), outs=(Out(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=mod)),),
+        params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        doc=f"baseline {name}, {mod} demonstrations: the same one-shot episodes and harness as OnIS",
+    ) for name, v in _VARIANTS.items() for mod in v.modalities),
+    *(Stage(
+        name=f"evaluate_unseen_{_VARIANTS[name].eval_name}_language", group="baselines",
+        cmd=(f"onis evaluate-baseline {_COMMON} --baseline {name} --modality language --specs unseen_stationary "
+             f"--out {{out}} {{inputs}}"),
+        inputs=_baseline_eval_inputs(name, "language"), outs=(Out(UNSEEN_JSON.format(name=_VARIANTS[name].eval_name)),),
+        params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        doc=f"baseline {name}, language: unseen stationary dynamics (table:language_stationary)",
+    ) for name in UNSEEN_BASELINES),
     # ---------------------------------------------------------------- ablations (aggregate for now)
     Stage(
         name="ablations", group="ablations", cmd=None, local=True, inputs=(INDEX_JSON,),

@@ -1,6 +1,9 @@
-"""Tables 1 (`main:visual`) and 2 (`main:language`) of ``results/tables.md`` and the
-figure ``paper_figures/oneshot_levels.png``, from the evaluation artifacts
-(``results/eval/*.json``, written by :mod:`onis.evaluate.stage` and the baselines) only.
+"""Tables 1 (`main:visual`), 2 (`main:language`), `tbl:multi_dt` and
+`table:language_stationary` of ``results/tables.md`` and the figure
+``paper_figures/oneshot_levels.png``, from the evaluation artifacts (``results/eval/*.json``,
+written by :mod:`onis.evaluate.stage` and the baselines, :mod:`onis.baselines.stage`) only.
+A JSON's ``specs`` field says which episodes it holds: ``oneshot`` (Tables 1/2 and
+`tbl:multi_dt`) or ``unseen_stationary`` (`table:language_stationary`).
 
 Each cell: our success rate (mean per-episode score = subtasks completed in order / K)
 with its 95% interval, and the paper's number in parentheses.  A method without an
@@ -13,19 +16,27 @@ import math
 import os
 from typing import Sequence
 
-from onis.report.paper import PAPER_ONESHOT
+from onis.report.paper import PAPER_LANGUAGE_STATIONARY, PAPER_MULTI_DT, PAPER_ONESHOT
 
 LEVELS = ("stationary", "low", "medium", "high")
 TITLES = {"video": ("Table 1 (`main:visual`): one-shot imitation from a video demonstration", "video"),
           "language": ("Table 2 (`main:language`): one-shot imitation from a language instruction", "language")}
+# methods shown in a table of their own, not in Tables 1/2
+OWN_TABLE = {"Multi-DT"}
+_CELL_NOTE = ("Success rate in %: **ours [95% interval] (paper)**; per episode, subtasks completed in order / K; "
+              "an interval is the normal approximation over the episodes of the cell. "
+              "Methods without an artifact show only the paper's number.")
 
 
-def load_results(paths: Sequence[str]) -> dict:
-    """{(modality, method): {(K, level): summary row}} plus the raw records."""
+def load_results(paths: Sequence[str], specs: str = "oneshot") -> dict:
+    """{(modality, method): {(K, level): summary row}} plus the raw records, of the results
+    JSONs whose episode set is ``specs``."""
     out: dict = {}
     for p in paths:
         with open(p) as f:
             r = json.load(f)
+        if r.get("specs", "oneshot") != specs:
+            continue
         out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in r["summary"]},
                                              "path": p, "episodes": len(r["episodes"]),
                                              "throughput": r.get("throughput", {})}
@@ -42,19 +53,25 @@ def _cell(row: dict | None, paper: float | None) -> str:
 
 
 def oneshot_table(results: dict, modality: str) -> str:
-    paper = PAPER_ONESHOT[modality]
-    methods = list(next(iter(paper.values())).keys())
-    ours = [m for (mod, m) in results if mod == modality and m not in methods]
-    methods = methods + sorted(ours)
     title, _ = TITLES[modality]
-    n = {m: results[(modality, m)]["episodes"] for m in methods if (modality, m) in results}
+    return levels_table(results, modality, PAPER_ONESHOT[modality], title)
+
+
+def multi_dt_table(results: dict) -> str:
+    return levels_table(results, "language", PAPER_MULTI_DT,
+                        "Table `tbl:multi_dt`: one-shot imitation from a language instruction, with Multi-game DT",
+                        extra=False)
+
+
+def levels_table(results: dict, modality: str, paper: dict, title: str, extra: bool = True) -> str:
+    """One row per (K, level), one column per method of ``paper`` (plus, with ``extra``, our
+    methods of this modality that the paper's table lacks, e.g. V-DT)."""
+    methods = list(next(iter(paper.values())).keys())
+    if extra:
+        methods += sorted(m for (mod, m) in results if mod == modality and m not in methods and m not in OWN_TABLE)
     ks = sorted({K for (K, _) in paper} | {K for m in methods if (modality, m) in results
                                              for (K, _) in results[(modality, m)]["rows"]})
-    out = [f"## {title}", "",
-           "Success rate in %: **ours [95% interval] (paper)**; per episode, subtasks completed in order / K; "
-           "an interval is the normal approximation over the episodes of the cell. "
-           "Methods without an artifact show only the paper's number. Episodes per method: "
-           + (", ".join(f"{m} {k}" for m, k in n.items()) or "none yet") + ".", "",
+    out = [f"## {title}", "", _CELL_NOTE + " " + _episodes_note(results, modality, methods), "",
            "| K | non-st. | " + " | ".join(methods) + " |",
            "|---|---|" + "---:|" * len(methods)]
     for K in ks:
@@ -67,6 +84,28 @@ def oneshot_table(results: dict, modality: str) -> str:
                 row = results.get((modality, m), {}).get("rows", {}).get((K, lv))
                 cells.append(_cell(row, paper.get((K, lv), {}).get(m)))
             out.append(f"| {K} | {lv} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def _episodes_note(results: dict, modality: str, methods) -> str:
+    n = {m: results[(modality, m)]["episodes"] for m in methods if (modality, m) in results}
+    return "Episodes per method: " + (", ".join(f"{m} {k}" for m, k in n.items()) or "none yet") + "."
+
+
+def unseen_stationary_table(results: dict) -> str:
+    """`table:language_stationary`: language, unseen stationary dynamics, one row per K
+    (``results`` loaded with ``specs="unseen_stationary"``)."""
+    paper = PAPER_LANGUAGE_STATIONARY
+    methods = list(next(iter(paper.values())).keys())
+    ks = sorted(set(paper) | {K for m in methods if ("language", m) in results for (K, _) in results[("language", m)]["rows"]})
+    out = ["## Table `table:language_stationary`: language instructions, unseen stationary dynamics", "",
+           "Dynamics m ~ U[-0.6, 0] (`evaluation.unseen_m`), b = 0 (stationary), the same eval tasks and "
+           "instructions as Table 2. " + _CELL_NOTE + " " + _episodes_note(results, "language", methods), "",
+           "| K | " + " | ".join(methods) + " |", "|---|" + "---:|" * len(methods)]
+    for K in ks:
+        cells = [_cell(results.get(("language", m), {}).get("rows", {}).get((K, "stationary")), paper.get(K, {}).get(m))
+                 for m in methods]
+        out.append(f"| {K} | " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -94,7 +133,9 @@ def oneshot_figure(results: dict, out_path: str) -> str:
 
 
 def write_oneshot(paths: Sequence[str], figures_dir: str) -> tuple[str, list[str]]:
-    res = load_results([p for p in paths if os.path.exists(p)])
-    text = "\n".join(oneshot_table(res, m) for m in ("video", "language"))
+    paths = [p for p in paths if os.path.exists(p)]
+    res = load_results(paths)
+    text = "\n".join([oneshot_table(res, m) for m in ("video", "language")] + [multi_dt_table(res)]
+                     + [unseen_stationary_table(load_results(paths, specs="unseen_stationary"))])
     fig = oneshot_figure(res, os.path.join(figures_dir, "oneshot_levels.png"))
     return text, [fig]
