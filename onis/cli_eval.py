@@ -41,7 +41,8 @@ def cmd_evaluate(args, cfg):
     from onis.skills.common import classify_inputs
 
     inp = classify_inputs(args.inputs)
-    name = f"evaluate_{args.encoder}_{args.modality}" + ("" if args.specs == "oneshot" else f"_{args.specs}")
+    name = f"evaluate_{args.encoder}_{args.modality}" if args.specs == "oneshot" else \
+        f"evaluate_unseen_{args.encoder}_{args.modality}"
     with _tracked(name, cfg, args, {"out": args.out}) as rec:
         stats = stage.run_stage(cfg, args.encoder, args.modality, inp, args.out, args.threads, rec, args.specs)
         log.info("%s: wrote %s: %s", name, args.out, _short(stats))

@@ -48,6 +48,15 @@ def test_tiny_pipeline_outputs(tiny_run):
             r = json.loads((repo / "results" / "eval" / f"onis_{enc}_{mod}.json").read_text())
             assert len(r["episodes"]) == 2 * 2 * 2 and {e["K"] for e in r["episodes"]} == {1, 2}
             assert all(0 <= e["score"] <= 1 and e["steps"] > 0 for e in r["episodes"])
+    for name in ("bcz_video", "bcz_language", "dt_video", "dt_language", "mgdt_language", "spirl_video",
+                 "spirl_language"):
+        r = json.loads((repo / "results" / "eval" / f"{name}.json").read_text())
+        assert len(r["episodes"]) == 2 * 2 * 2 and r["specs"] == "oneshot"
+    for name in ("s_onis", "u_onis", "bcz", "dt", "spirl"):
+        r = json.loads((repo / "results" / "eval" / f"unseen_{name}_language.json").read_text())
+        assert r["specs"] == "unseen_stationary" and {e["level"] for e in r["episodes"]} == {"stationary"}
+    assert "## Table `tbl:multi_dt`" in tables and "## Table `table:language_stationary`" in tables
+    assert "| K | non-st. | V-SPiRL | BC-Z | U-OnIS | S-OnIS | V-DT |" in tables
     row = next(line for line in tables.splitlines() if line.startswith("| 1 | stationary |") and "(100.0) |" in line)
     assert row.count("[") >= 2                                # U-OnIS and S-OnIS cells have intervals
     assert (repo / "results" / "dynamics" / "transfer_s_onis.pt").stat().st_size > 1000
