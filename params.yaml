@@ -156,6 +156,7 @@ baselines:
     # not in the paper (ours):
     policy_layers: 5          # BC policy MLP
     policy_hidden: 256
+    action_history_dropout: 0.0   # >0: zero the past actions of a training sample w.p. p (against copying the last action)
     steps: 20000
   dt:                         # Table "Hyperparameters for DT" (V-DT, L-DT and Multi-DT)
     batch_size: 64

@@ -39,7 +39,8 @@ class _Cfg:
 
     def __init__(self):
         N = self._N
-        self.baselines = N(bcz=N(subtraj_len=4, n_layers=2, hidden=32, policy_layers=2, policy_hidden=32),
+        self.baselines = N(bcz=N(subtraj_len=4, n_layers=2, hidden=32, policy_layers=2, policy_hidden=32,
+                                 action_history_dropout=0.5),
                            dt=N(embed_dim=32, n_layers=2, n_heads=4, dropout=0.1, context_len=6, return_bins=13,
                                 expert_kappa=10.0),
                            spirl=N(subtraj_len=5, skill_dim=4, encoder_fc_layers=1, hidden=32, n_layers=3,

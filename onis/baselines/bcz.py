@@ -9,6 +9,11 @@ for BC-Z").
   embedding ``e``; behaviour cloning (MSE).  As in BC-Z the policy is trained conditioned
   on *either* embedding: ``e = Phi_L(l)`` for half of each batch and ``e = g(Phi_V(v))`` for
   the other half (normalised), so one model serves both modalities.
+* ``action_history_dropout`` (ours, default 0 = the paper's full history): zero the past
+  actions of a training sample with this probability.  With the last actions in its input a
+  BC policy learns to copy the previous action (the copycat problem: on the quick data,
+  copying a_{t-1} has about the BC loss the trained policy reaches, and zeroing the action
+  history multiplies its error by 10-30), which hurts it in closed loop.
 * Inference: language ``e = Phi_L(instruction)``; video ``e = g(Phi_V(demo))``.
 """
 from __future__ import annotations
@@ -26,9 +31,10 @@ KIND = "bcz"
 
 class BCZ(common.StateNorm):
     def __init__(self, state_dim: int, action_dim: int, video_dim: int, text_dim: int, history: int = 10,
-                 reg_layers: int = 5, reg_hidden: int = 512, policy_layers: int = 5, policy_hidden: int = 256):
+                 reg_layers: int = 5, reg_hidden: int = 512, policy_layers: int = 5, policy_hidden: int = 256,
+                 action_history_dropout: float = 0.0):
         super().__init__()
-        self.history = history
+        self.history, self.action_history_dropout = history, action_history_dropout
         self.regress = MLP(video_dim, text_dim, hidden=reg_hidden, n_layers=reg_layers, activation="relu")
         self.policy = MLP(state_dim + history * (state_dim + action_dim) + text_dim, action_dim,
                           hidden=policy_hidden, n_layers=policy_layers, activation="relu")
@@ -46,6 +52,8 @@ class BCZ(common.StateNorm):
         reg = (1.0 - (ev * F.normalize(text, dim=-1)).sum(-1)).mean()
         use_video = torch.rand(len(s), generator=gen) < 0.5
         e = torch.where(use_video[:, None], ev, F.normalize(text, dim=-1))
+        if self.action_history_dropout > 0:
+            ha = ha * (torch.rand(len(s), 1, 1, generator=gen) >= self.action_history_dropout)
         bc = F.mse_loss(self(s, hs, ha, e), a)
         return {"total": reg + bc, "reg": reg, "bc": bc}
 
@@ -54,7 +62,8 @@ def build(cfg, ts: common.TrainSet) -> BCZ:
     p = cfg.baselines.bcz
     return BCZ(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1], video_dim=ts.video.shape[1],
                text_dim=ts.texts.shape[1], history=int(p.subtraj_len), reg_layers=int(p.n_layers),
-               reg_hidden=int(p.hidden), policy_layers=int(p.policy_layers), policy_hidden=int(p.policy_hidden))
+               reg_hidden=int(p.hidden), policy_layers=int(p.policy_layers), policy_hidden=int(p.policy_hidden),
+               action_history_dropout=float(p.action_history_dropout))
 
 
 def train(model: BCZ, ts: common.TrainSet, batch: int, steps: int, lr: float, seed: int, desc: str = "BC-Z"):
