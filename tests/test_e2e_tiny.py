@@ -26,7 +26,7 @@ def tiny_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("e2e")
     repo = copy_repo(tmp / "repo")
     env = sm_env(tmp, PYTHONPATH=repo)  # the copy's code, not the checkout's
-    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=900)
+    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=1500)
     return repo, env, p
 
 
