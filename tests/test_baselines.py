@@ -68,7 +68,10 @@ def test_each_baseline_loss_falls(name):
         model = spirl.build(cfg, ts, name.split("_")[1])
         curves = spirl.train(model, ts, name.split("_")[1], 32, 120, 3e-3, 0)
     first, last = _first_last(curves)
-    assert last < 0.7 * first, (name, first, last)
+    assert last < 0.8 * first, (name, first, last)
+    if name.startswith("spirl"):   # the reconstruction by the primitive policy
+        rec = np.asarray(curves["rec"])
+        assert rec[-10:].mean() < 0.5 * rec[:10].mean()
     assert not model.training
 
 

@@ -8,7 +8,8 @@
   reconstructing every action of the chunk (MSE), with SPiRL's ``beta KL(q || N(0, I))``.
 * Learned skill prior ``p(z | s_t, c)``: an MLP on the chunk's first state and the CLIP
   conditioning ``c`` (video embedding: V-SPiRL; instruction embedding: L-SPiRL), trained
-  with ``KL(sg(q) || p)`` (no gradient into the encoder, as in SPiRL).
+  with ``KL(sg(q) || p)`` (no gradient into the encoder, as in SPiRL; optimised as the
+  cross-entropy ``-E_q[log p]``, which has the same gradients).
 * Inference: every H steps the skill is the prior's mean ``z = mu_p(s_t, c)``; the next H
   actions are decoded by the primitive policy from the current state.
 """
@@ -64,8 +65,13 @@ class SPiRL(common.StateNorm):
         rec = F.mse_loss(self.decode(s, z[:, None].expand(B, H, -1)), a)
         kl = _kl(mu, lv, torch.zeros_like(mu), torch.zeros_like(lv)).mean()
         mu_p, lv_p = self.skill_prior(s[:, 0], ctx)
-        prior = _kl(mu.detach(), lv.detach(), mu_p, lv_p).mean()
-        return {"total": rec + self.beta * kl + prior, "rec": rec, "kl": kl, "prior": prior}
+        mu_q, lv_q = mu.detach(), lv.detach()
+        prior_kl = _kl(mu_q, lv_q, mu_p, lv_p).mean()
+        # optimised: the cross-entropy -E_q[log p] (+ const) = KL(sg(q) || p) + H(q): the same
+        # gradients for the prior, without the entropy of q, which falls as q sharpens and
+        # would make the objective rise while every part of the model improves
+        prior = 0.5 * (lv_p + (lv_q.exp() + (mu_q - mu_p) ** 2) / lv_p.exp()).sum(-1).mean()
+        return {"total": rec + self.beta * kl + prior, "rec": rec, "kl": kl, "prior": prior, "prior_kl": prior_kl}
 
 
 def build(cfg, ts: common.TrainSet, modality: str) -> SPiRL:
@@ -96,7 +102,7 @@ def train(model: SPiRL, ts: common.TrainSet, modality: str, batch: int, steps: i
         idx = draw()
         w = data.window(idx, offsets)
         out = model.losses(w["s"], w["a"], ctx[data.ep[idx]], gen)
-        return out["total"], {k: float(out[k].detach()) for k in ("rec", "kl", "prior")}
+        return out["total"], {k: float(out[k].detach()) for k in ("rec", "kl", "prior", "prior_kl")}
 
     curves = fit(model.parameters(), step, steps, lr, desc)
     model.eval()
