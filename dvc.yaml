@@ -327,6 +327,7 @@ stages:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
     outs:
     - results/dynamics/transfer_s_onis.pt
@@ -341,6 +342,7 @@ stages:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
     outs:
     - results/dynamics/transfer_u_onis.pt
@@ -364,6 +366,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_s_onis_video.json
   evaluate_s_onis_language:
@@ -385,6 +388,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
@@ -407,6 +411,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
@@ -428,6 +433,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/onis_u_onis_language.json
   evaluate_unseen_s_onis_language:
@@ -449,6 +455,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/unseen_s_onis_language.json
   evaluate_unseen_u_onis_language:
@@ -470,6 +477,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
     outs:
     - results/eval/unseen_u_onis_language.json
   train_bcz:
@@ -669,6 +677,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/bcz_video.json
   evaluate_bcz_language:
@@ -688,6 +697,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/bcz_language.json
   evaluate_dt_video:
@@ -707,6 +717,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/dt_video.json
   evaluate_dt_language:
@@ -726,6 +737,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/dt_language.json
   evaluate_mgdt_language:
@@ -745,6 +757,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/mgdt_language.json
   evaluate_spirl_video:
@@ -764,6 +777,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/spirl_video.json
   evaluate_spirl_language:
@@ -783,6 +797,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/spirl_language.json
   evaluate_unseen_bcz_language:
@@ -802,6 +817,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/unseen_bcz_language.json
   evaluate_unseen_dt_language:
@@ -821,6 +837,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/unseen_dt_language.json
   evaluate_unseen_spirl_language:
@@ -840,6 +857,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - profiles.quick.evaluation
     outs:
     - results/eval/unseen_spirl_language.json
   ablations:
@@ -876,6 +894,7 @@ stages:
     - dynamics
     - evaluation
     - profiles.quick.data
+    - profiles.quick.evaluation
     outs:
     - results/tables.md:
         cache: false

@@ -195,7 +195,7 @@ evaluation:
   seed: 1000
   # not in the paper (ours):
   tasks: 8                    # the first n of the 8 eval tasks (onis.envs.EVAL_TASK_IDS)
-  batch: 16                   # environments stepped in lockstep (batched policy inference)
+  batch: 48                   # environments stepped in lockstep (batched policy inference; one K, mixed tasks)
   decoder_threshold: 0.5      # Phi_dec output above which a skill is done (Alg. 2)
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
   unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
@@ -239,13 +239,18 @@ profiles:
       s_onis: {steps: 300}
       u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
       decoder: {steps: 2000}
-    skill_transfer: {steps: 2000}
+    # fewer steps than the paper's scale: larger learning rates for pi_tr / psi_dec (paper 1e-4)
+    skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}
+    dynamics_encoder: {decoder: {lr: 1.0e-3}}
+    evaluation: {episodes_per_cell: 24}
     baselines:
       bcz: {batch_size: 256, steps: 1500, lr: 3.0e-4}
       dt: {steps: 800, lr: 3.0e-4, context_len: 10}
       spirl: {batch_size: 256, steps: 1500, lr: 3.0e-4}
     clip:
-      domain: {clips_per_subtask: 40, frame_stride: 10, image_size: 64, vision_width: 32, vision_layers: 1,
-               text_width: 128, text_layers: 2, embed_dim: 128, epochs: 10, batch_size: 64, lr: 3.0e-3, warmup_steps: 10}
+      # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
+      # every 5th step rendered (2x frames of the same rollouts for ~+20 s of corpus)
+      domain: {clips_per_subtask: 40, frame_stride: 5, image_size: 64, vision_width: 16, vision_layers: 1,
+               text_width: 128, text_layers: 2, embed_dim: 128, epochs: 20, batch_size: 64, lr: 1.0e-3, warmup_steps: 20}
   # the paper's scale: the base values above
   paper: {}
