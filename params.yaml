@@ -228,7 +228,7 @@ profiles:
       tasks: 2
       K: [1, 2]
       levels: [stationary, high]
-  # default: a 2-core laptop, whole `snakemake -j2 all` in about 45 minutes
+  # default: a 2-core laptop, whole `snakemake -j2 all` in about 1.5 hours (data 9 min, CLIP + skills + transfer + OnIS evaluation ~40 min, baselines ~30 min; measured on a loaded machine)
   quick:
     data:
       episodes_per_task: 2
