@@ -69,14 +69,17 @@ def cmd_evaluate(args, cfg):
 def cmd_imitate(args, cfg):
     import os
 
+    from onis import pipeline as pl
     from onis.data.instructions import UnknownInstructionError
     from onis.evaluate.agent import ModelNotTrained, OnISAgent
     from onis.evaluate.imitate import BadInput, imitate
 
-    r = args.models
-    paths = {"transfer": os.path.join(r, "dynamics", f"transfer_{args.encoder}.pt"),
-             "s_onis": os.path.join(r, "skills", "s_onis.pt"), "decoder": os.path.join(r, "skills", "decoder_s_onis.pt"),
-             "u_onis": os.path.join(r, "skills", "u_onis.pt"), "backbone": os.path.join(r, "clip", "backbone.json")}
+    def under(p: str) -> str:  # the pipeline's artifact path, with results/ -> --models
+        return os.path.join(args.models, os.path.relpath(p, "results"))
+
+    paths = {"transfer": under(pl.TRANSFER_PT.format(enc=args.encoder)), "s_onis": under(pl.S_ONIS_PT),
+             "decoder": under(pl.SKILL_DECODER_PT.format(enc="s_onis")), "u_onis": under(pl.U_ONIS_PT),
+             "backbone": under(pl.BACKBONE_JSON)}
     try:
         agent = OnISAgent(args.encoder, paths["transfer"], s_onis=paths["s_onis"], decoder=paths["decoder"],
                           u_onis=paths["u_onis"], backbone=paths["backbone"],

@@ -130,7 +130,6 @@ def test_u_onis_policy_infers_the_skill_online_from_recent_states():
     specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(1,), levels=("stationary",), episodes=2)
     res = run_cell(pol, specs, env_kwargs={"max_steps": 12})
     assert [r.steps for r in res] == [12, 12]
-    hand_x = None
     for tr in pol.trace:
         assert len(tr) == 12 and all(t["skill"] in (0, 1) for t in tr)
         assert all(t["dynamics_code"] >= 0 for t in tr)
@@ -138,7 +137,6 @@ def test_u_onis_policy_infers_the_skill_online_from_recent_states():
     pol_v = UOnISPolicy(model, fake, lambda sp: ("video", (np.zeros((2, 3), np.float32), np.zeros((4, 3), np.float32))))
     run_cell(pol_v, specs[:1], env_kwargs={"max_steps": 5})
     assert len(pol_v.trace[0]) == 5
-    del hand_x
 
 
 def test_oneshot_table_cells_show_ours_interval_and_paper(tmp_path):
@@ -166,8 +164,9 @@ def test_imitate_refuses_bad_inputs(tmp_path):
     bad.write_bytes(b"not a video")
     with pytest.raises(BadInput, match="could not be read"):
         read_video(str(bad))
+    (tmp_path / "x.txt").write_text("x")
     with pytest.raises(BadInput, match="unsupported"):
-        read_video(str(tmp_path / "x.txt") if (tmp_path / "x.txt").write_text("x") else "")
+        read_video(str(tmp_path / "x.txt"))
     with pytest.raises(BadInput, match="does not exist"):
         read_video(str(tmp_path / "none.mp4"))
     cfg = load_config("params.yaml", profile="tiny")

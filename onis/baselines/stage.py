@@ -78,7 +78,7 @@ def load_variant(name: str, path: str):
 
 def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, threads: int, rec) -> dict:
     """``specs``: the episode set (``onis.evaluate.stage.SPEC_SETS``)."""
-    from onis.evaluate.agent import ModelNotTrained, eval_demo_source
+    from onis.evaluate.agent import ModelNotTrained, TextEmbedder, eval_demo_source
     from onis.evaluate.demos import Demonstrations
     from onis.evaluate.stage import evaluate_policy, log_stats, write_results
     from onis.skills import common as sc
@@ -99,27 +99,8 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
         text_embed = TextEmbedder(inputs.backbone)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
     pol = _module(v.family).policy(model, modality, eval_demo_source(demos, modality), text_embed)
-    results, thr = evaluate_policy(cfg, pol, rec, specs=specs)
+    results, thr = evaluate_policy(cfg, pol, specs=specs)
     demos.close()
     summary = write_results(out, cfg, v.method(modality), modality, results, thr,
                             {"baseline": name, "checkpoint_backbone": ck.get("backbone")}, specs)
     return log_stats(f"evaluate {name} {modality} ({specs})", results, summary, thr)
-
-
-class TextEmbedder:
-    """Phi_L of instructions with the pipeline's backbone, cached (lazy load)."""
-
-    def __init__(self, backbone_spec):
-        self.spec = backbone_spec
-        self._bb = None
-        self._cache: dict = {}
-
-    def __call__(self, text: str) -> np.ndarray:
-        if text not in self._cache:
-            if self._bb is None:
-                from onis.skills.common import load_backbone
-
-                self._bb = load_backbone(self.spec)
-            with torch.no_grad():
-                self._cache[text] = self._bb.encode_text([text]).float()[0].numpy().astype(np.float32)
-        return self._cache[text]

@@ -10,17 +10,17 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable
 
 import numpy as np
 import torch
 
 from onis.envs import TASKS
+from onis.skills.labels import ENCODERS
 
 from .harness import EpisodeSpec
 from .onis_policy import OnISPolicy, UOnISPolicy
 
-ENCODERS = ("s_onis", "u_onis")
 
 
 class ModelNotTrained(FileNotFoundError):
@@ -46,6 +46,32 @@ def _need(path: str | None, what: str) -> str:
     return path
 
 
+class TextEmbedder:
+    """Phi_L of instructions with the pipeline's CLIP backbone (loaded on first use), cached;
+    ``known`` pre-fills the cache (e.g. the embeddings stored in a checkpoint)."""
+
+    def __init__(self, backbone_spec: str | None, known: dict | None = None):
+        self.spec = backbone_spec
+        self._bb = None
+        self._cache = {k: np.asarray(v, np.float32) for k, v in (known or {}).items()}
+
+    @property
+    def backbone(self):
+        if self._bb is None:
+            from onis.skills.common import load_backbone
+
+            if not self.spec:
+                raise ModelNotTrained("this needs the CLIP backbone (backbone.json): pass it among the inputs")
+            self._bb = load_backbone(_need(self.spec, "CLIP backbone spec"))
+        return self._bb
+
+    def __call__(self, text: str) -> np.ndarray:
+        if text not in self._cache:
+            with torch.no_grad():
+                self._cache[text] = np.asarray(self.backbone.encode_text([text]).float()[0], np.float32)
+        return self._cache[text]
+
+
 class OnISAgent:
     def __init__(self, encoder: str, transfer: str, s_onis: str | None = None, decoder: str | None = None,
                  u_onis: str | None = None, backbone: str | None = None, threshold: float = 0.5,
@@ -57,8 +83,7 @@ class OnISAgent:
         self.encoder = encoder
         self.transfer = load_model(torch.load(_need(transfer, "skill transfer model"), map_location="cpu",
                                               weights_only=False))
-        self.backbone_path = backbone
-        self._bb = None
+        self.text_embedding = TextEmbedder(backbone)
         self.threshold, self.min_steps = threshold, min_steps
         self.sequence, self.switch_penalty = sequence, switch_penalty
         if encoder == "s_onis":
@@ -73,8 +98,9 @@ class OnISAgent:
 
             self.model, self.ck = umod.load(_need(u_onis, "U-OnIS encoder"))
             self.H = self.model.H
-            self._text_cache = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
-            self._text_cache.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
+            known = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
+            known.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
+            self.text_embedding = TextEmbedder(backbone, known)
             self._candidates = None
 
     @classmethod
@@ -85,22 +111,9 @@ class OnISAgent:
                    threshold=float(ev.decoder_threshold), min_steps=int(ev.min_skill_steps),
                    sequence=str(cfg.skills.s_onis.sequence), switch_penalty=float(cfg.skills.s_onis.switch_penalty))
 
-    # ---------------------------------------------------------------- backbone (lazy)
     @property
     def backbone(self):
-        if self._bb is None:
-            from onis.skills.common import load_backbone
-
-            if not self.backbone_path:
-                raise ModelNotTrained("this needs the CLIP backbone (backbone.json): pass it among the inputs")
-            self._bb = load_backbone(_need(self.backbone_path, "CLIP backbone spec"))
-        return self._bb
-
-    def text_embedding(self, text: str) -> np.ndarray:
-        if text not in self._text_cache:
-            with torch.no_grad():
-                self._text_cache[text] = self.backbone.encode_text([text]).float()[0]
-        return np.asarray(self._text_cache[text], np.float32)
+        return self.text_embedding.backbone
 
     def candidate_texts(self) -> np.ndarray:
         """U-OnIS video: the instruction set L = the instructions of every task prefix."""

@@ -96,7 +96,9 @@ def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = N
     else:
         frames = read_video(video)
         stride = int(video_stride or cfg.data.frame_stride)
-        with __import__("torch").no_grad():
+        import torch
+
+        with torch.no_grad():
             emb = agent.backbone.encode_images(frames)
         demo = DemoContext("video", frame_emb=np.asarray(emb, np.float32),
                            frame_index=np.arange(len(frames)) * stride, steps=len(frames) * stride, key=("file", video))

@@ -63,7 +63,7 @@ def env_kwargs(cfg) -> dict:
             "jitter": float(cfg.env.jitter)}
 
 
-def evaluate_policy(cfg, policy, rec=None, desc: str = "evaluate", specs: str = "oneshot") -> tuple[list, dict]:
+def evaluate_policy(cfg, policy, specs: str = "oneshot") -> tuple[list, dict]:
     from .harness import evaluate
 
     specs = SPEC_SETS[specs](cfg)
@@ -100,7 +100,7 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
     agent = OnISAgent.from_inputs(cfg, encoder, inputs)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
     policy = agent.policy(eval_demo_source(demos, modality))
-    results, thr = evaluate_policy(cfg, policy, rec, specs=specs)
+    results, thr = evaluate_policy(cfg, policy, specs=specs)
     demos.close()
     summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder}, specs)
     return log_stats(f"evaluate {encoder} {modality} ({specs})", results, summary, thr)

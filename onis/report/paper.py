@@ -40,14 +40,10 @@ PAPER_ONESHOT = {"video": PAPER_VIDEO, "language": PAPER_LANGUAGE}
 
 # Table `tbl:multi_dt` (App. "Additional Baseline: Multigame-DT"): language instructions,
 # the Table 2 cells with Multi-DT beside L-DT, BC-Z, U-OnIS, S-OnIS.
-PAPER_MULTI_DT = _table(("Multi-DT", "L-DT", "BC-Z", "U-OnIS", "S-OnIS"), {
-    1: [[100.0, 92.66, 100.0, 87.70, 100.0], [85.58, 62.49, 96.61, 90.40, 95.00],
-        [73.07, 53.84, 75.32, 81.29, 89.04], [66.34, 20.19, 68.91, 82.19, 88.50]],
-    2: [[68.75, 58.33, 76.25, 74.50, 95.00], [53.84, 47.12, 45.27, 60.44, 83.17],
-        [52.40, 33.17, 35.00, 69.24, 78.50], [42.79, 30.28, 25.52, 66.67, 77.27]],
-    4: [[31.25, 37.73, 40.30, 67.71, 87.50], [20.55, 22.11, 20.23, 59.64, 76.60],
-        [18.51, 20.43, 20.60, 56.68, 71.39], [14.90, 8.90, 11.13, 54.82, 66.92]],
-})
+_MULTI_DT = {1: [100.0, 85.58, 73.07, 66.34], 2: [68.75, 53.84, 52.40, 42.79], 4: [31.25, 20.55, 18.51, 14.90]}
+PAPER_MULTI_DT = {(K, lv): {"Multi-DT": _MULTI_DT[K][i], **{m: PAPER_LANGUAGE[(K, lv)][m]
+                                                          for m in ("L-DT", "BC-Z", "U-OnIS", "S-OnIS")}}
+                  for K in _MULTI_DT for i, lv in enumerate(_LEVELS)}
 
 # Table `table:language_stationary` (App. "Additional Experiments for Unseen Environments"):
 # language instructions, unseen stationary dynamics (m from -0.6 to 0, b = 0), per K.

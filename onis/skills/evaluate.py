@@ -99,6 +99,13 @@ def rollout_language(dec, states: torch.Tensor, seq: list[int], skill_set: torch
     return z, fired
 
 
+def _demo_truth(ep, names, encoder: str, H: int):
+    """States (tensor), ground truth per step, its collapsed sequence and true boundaries."""
+    d = ep.load(["states", "subtask_ids"])
+    gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, encoder, H)
+    return torch.from_numpy(d["states"].astype(np.float32)), gt, common.collapse(gt), common.true_boundaries(gt)
+
+
 def code_to_subtask(cfg, labels_path: str, index, H: int) -> np.ndarray:
     """Majority vote on the TRAIN data: code -> global subtask index (-1: unused)."""
     from onis.skills.labels import read_labels
@@ -121,6 +128,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     from onis.skills import decoder as decmod
     from onis.skills import u_onis
     from onis.skills.s_onis import SOnIS
+    from onis.skills.sequence import decode
     from onis.utils.io import atomic_write_json
     from onis.utils.seeding import derive_seed
 
@@ -142,15 +150,11 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         seq_method, seq_pen = str(cfg.skills.s_onis.sequence), float(cfg.skills.s_onis.switch_penalty)
         argmax_correct = 0
         for ep in demos:
-            d = ep.load(["states", "subtask_ids"])
-            st = torch.from_numpy(d["states"].astype(np.float32))
-            gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, "s_onis", enc.H)
-            gseq = common.collapse(gt)
-            tb = common.true_boundaries(gt)
+            st, gt, gseq, tb = _demo_truth(ep, names, "s_onis", enc.H)
             fe, fi = emb.frames(ep.key)
-            phi = common.clip_window_embeddings(fe, fi, ep.length, enc.H)
-            zv = enc.encode_video(phi, seq_method, seq_pen)
-            raw = enc.encode_video(phi)
+            sim = enc.scores(common.clip_window_embeddings(fe, fi, ep.length, enc.H))
+            zv = decode(sim, seq_method, seq_pen)
+            raw = sim.argmax(1)
             argmax_correct += int((raw == gt).sum())
             acc["video"].add(zv, gt, common.collapse(zv), gseq, _decoder_boundaries(dec, st, zv, zl), tb, tol)
             seq = enc.encode_language(ep.instruction)
@@ -175,11 +179,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         acc = {m: _Acc() for m in MODALITIES}
         p = cfg.skills.u_onis
         for ep in demos:
-            d = ep.load(["states", "subtask_ids"])
-            st = torch.from_numpy(d["states"].astype(np.float32))
-            gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, "u_onis", model.H)
-            gseq = common.collapse(gt)
-            tb = common.true_boundaries(gt)
+            st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
             fe, _ = emb.frames(ep.key)
             vt = torch.from_numpy(common.video_tokens(fe, int(model.n_video_tokens)))
             codes_v = model.encode_video(vt, st, texts_all).numpy()
