@@ -56,8 +56,21 @@ stages:
     - profiles.quick.data
     outs:
     - results/data/eval_demos.h5
+  generate_val_demos:
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos.log --out results/data/val_demos.h5
+    deps:
+    - onis/envs
+    - onis/data
+    params:
+    - profile
+    - env
+    - dynamics
+    - data
+    - profiles.quick.data
+    outs:
+    - results/data/val_demos.h5
   index_data:
-    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data.log --out results/data/index.json results/data/cfg0.h5 results/data/cfg1.h5 results/data/cfg2.h5 results/data/cfg3.h5 results/data/cfg4.h5 results/data/cfg5.h5 results/data/cfg6.h5 results/data/cfg7.h5 results/data/cfg8.h5 results/data/cfg9.h5 results/data/cfg10.h5 results/data/cfg11.h5 results/data/cfg12.h5 results/data/annotated.h5 results/data/eval_demos.h5
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data.log --out results/data/index.json results/data/cfg0.h5 results/data/cfg1.h5 results/data/cfg2.h5 results/data/cfg3.h5 results/data/cfg4.h5 results/data/cfg5.h5 results/data/cfg6.h5 results/data/cfg7.h5 results/data/cfg8.h5 results/data/cfg9.h5 results/data/cfg10.h5 results/data/cfg11.h5 results/data/cfg12.h5 results/data/annotated.h5 results/data/eval_demos.h5 results/data/val_demos.h5
     deps:
     - onis/data
     - results/data/cfg0.h5
@@ -75,6 +88,7 @@ stages:
     - results/data/cfg12.h5
     - results/data/annotated.h5
     - results/data/eval_demos.h5
+    - results/data/val_demos.h5
     params:
     - profile
     - data
@@ -177,6 +191,18 @@ stages:
     - clip.embed_batch
     outs:
     - results/clip/emb_eval_demos.h5
+  embed_val_demos:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos.log --backbone results/clip/backbone.json --data results/data/val_demos.h5 --out results/clip/emb_val_demos.h5
+    deps:
+    - onis/clip
+    - results/clip/backbone.json
+    - results/data/val_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/clip/emb_val_demos.h5
   train_s_onis:
     cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis.log --out results/skills/s_onis.pt results/data/index.json results/clip/backbone.json results/clip/emb_annotated.h5
     deps:
@@ -296,13 +322,15 @@ stages:
     outs:
     - results/skills/decoder_u_onis.pt
   eval_skills:
-    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --out results/skills/semantic_eval.json results/data/index.json results/clip/emb_eval_demos.h5 results/skills/s_onis.pt results/skills/u_onis.pt results/skills/labels_u_onis.h5 results/skills/decoder_s_onis.pt results/skills/decoder_u_onis.pt
+    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --out results/skills/semantic_eval.json results/data/index.json results/clip/emb_val_demos.h5 results/clip/emb_eval_demos.h5 results/clip/backbone.json results/skills/s_onis.pt results/skills/u_onis.pt results/skills/labels_u_onis.h5 results/skills/decoder_s_onis.pt results/skills/decoder_u_onis.pt
     deps:
     - onis/skills
     - onis/nn
     - onis/clip
     - results/data/index.json
+    - results/clip/emb_val_demos.h5
     - results/clip/emb_eval_demos.h5
+    - results/clip/backbone.json
     - results/skills/s_onis.pt
     - results/skills/u_onis.pt
     - results/skills/labels_u_onis.h5
@@ -314,6 +342,9 @@ stages:
     - skills.seed
     - skills.decoder.done_window
     - skills.u_onis.codebook_size
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - skills.selection
     outs:
     - results/skills/semantic_eval.json
   train_transfer_s_onis:
@@ -370,7 +401,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_video.json
   evaluate_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --encoder s_onis --modality language --out results/eval/onis_s_onis_language.json results/data/index.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --encoder s_onis --modality language --out results/eval/onis_s_onis_language.json results/data/index.json results/clip/backbone.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
     deps:
     - onis/evaluate
     - onis/envs
@@ -378,6 +409,7 @@ stages:
     - onis/skills
     - onis/nn
     - results/data/index.json
+    - results/clip/backbone.json
     - results/skills/s_onis.pt
     - results/skills/decoder_s_onis.pt
     - results/dynamics/transfer_s_onis.pt
@@ -392,7 +424,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --encoder u_onis --modality video --out results/eval/onis_u_onis_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/skills/u_onis.pt results/clip/backbone.json results/dynamics/transfer_u_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --encoder u_onis --modality video --out results/eval/onis_u_onis_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/clip/backbone.json results/skills/u_onis.pt results/dynamics/transfer_u_onis.pt
     deps:
     - onis/evaluate
     - onis/envs
@@ -401,8 +433,8 @@ stages:
     - onis/nn
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
-    - results/skills/u_onis.pt
     - results/clip/backbone.json
+    - results/skills/u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -415,7 +447,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --encoder u_onis --modality language --out results/eval/onis_u_onis_language.json results/data/index.json results/skills/u_onis.pt results/clip/backbone.json results/dynamics/transfer_u_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --encoder u_onis --modality language --out results/eval/onis_u_onis_language.json results/data/index.json results/clip/backbone.json results/skills/u_onis.pt results/dynamics/transfer_u_onis.pt
     deps:
     - onis/evaluate
     - onis/envs
@@ -423,8 +455,8 @@ stages:
     - onis/skills
     - onis/nn
     - results/data/index.json
-    - results/skills/u_onis.pt
     - results/clip/backbone.json
+    - results/skills/u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -437,7 +469,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_language.json
   evaluate_unseen_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --encoder s_onis --modality language --specs unseen_stationary --out results/eval/unseen_s_onis_language.json results/data/index.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --encoder s_onis --modality language --specs unseen_stationary --out results/eval/unseen_s_onis_language.json results/data/index.json results/clip/backbone.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
     deps:
     - onis/evaluate
     - onis/envs
@@ -445,6 +477,7 @@ stages:
     - onis/skills
     - onis/nn
     - results/data/index.json
+    - results/clip/backbone.json
     - results/skills/s_onis.pt
     - results/skills/decoder_s_onis.pt
     - results/dynamics/transfer_s_onis.pt
@@ -459,7 +492,7 @@ stages:
     outs:
     - results/eval/unseen_s_onis_language.json
   evaluate_unseen_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --encoder u_onis --modality language --specs unseen_stationary --out results/eval/unseen_u_onis_language.json results/data/index.json results/skills/u_onis.pt results/clip/backbone.json results/dynamics/transfer_u_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --encoder u_onis --modality language --specs unseen_stationary --out results/eval/unseen_u_onis_language.json results/data/index.json results/clip/backbone.json results/skills/u_onis.pt results/dynamics/transfer_u_onis.pt
     deps:
     - onis/evaluate
     - onis/envs
@@ -467,8 +500,8 @@ stages:
     - onis/skills
     - onis/nn
     - results/data/index.json
-    - results/skills/u_onis.pt
     - results/clip/backbone.json
+    - results/skills/u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile

@@ -33,6 +33,7 @@ data:
   episodes_per_task: 15
   annotated_episodes: 24      # subset with subtask-level instructions (S-OnIS prompts)
   eval_demos_per_task: 4      # one-shot demonstrations for the 8 eval tasks
+  val_demos_per_task: 2       # ours: VALIDATION demonstrations of the 16 train tasks (model selection only)
   render_size: 224
   frame_stride: 1             # keep every n-th rendered frame
   seed: 0
@@ -107,6 +108,9 @@ skills:
     done_window: 5            # skill-done label on [t-5, t+5] (Appendix B.1)
     batch_size: 1024          # ours (the paper's batch size of the other modules)
     steps: 20000              # ours
+  selection:                  # ours: S-OnIS video decoding candidates, scored on the VALIDATION demos of the
+    sequence: [segment, sticky, argmax]           # train tasks (eval_skills; never the eval demos); the
+    switch_penalty: [0.0, 0.02, 0.05, 0.1, 0.2]   # table "Model selection" shows whether s_onis.{sequence, switch_penalty} is the best
 
 # Dynamics encoder psi_enc and inverse dynamics decoder psi_dec (both variants).
 dynamics_encoder:
@@ -207,6 +211,7 @@ profiles:
       episodes_per_task: 1
       annotated_episodes: 4
       eval_demos_per_task: 1
+      val_demos_per_task: 1
       render_size: 64
       frame_stride: 10
       config_ids: [0, 6, 12]

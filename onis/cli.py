@@ -182,6 +182,12 @@ def cmd_generate_eval_demos(args, cfg):
     return _generate("generate_eval_demos", args, cfg, "generate_eval_demos")
 
 
+@command("generate-val-demos", "generate the validation demonstrations of the train tasks (model selection)",
+         arg("--out", required=True, help="output HDF5, e.g. results/data/val_demos.h5"))
+def cmd_generate_val_demos(args, cfg):
+    return _generate("generate_val_demos", args, cfg, "generate_val_demos")
+
+
 @command("index-data", "validate dataset files and write the dataset index",
          arg("--out", required=True, help="output JSON, e.g. results/data/index.json"),
          arg("inputs", nargs="+", help="HDF5 dataset files"))

@@ -80,7 +80,8 @@ def cmd_embed_frames(args, cfg):
     t0 = time.time()
     with h5py.File(args.data, "r") as f:  # the pipeline stage this command runs as
         kind = str(f.attrs.get("kind", "train"))
-    stage = {"annotated": "embed_annotated", "eval_demos": "embed_eval_demos"}.get(kind, "embed_frames")
+    stage = {"annotated": "embed_annotated", "eval_demos": "embed_eval_demos",
+             "val_demos": "embed_val_demos"}.get(kind, "embed_frames")
     with _tracked(stage, cfg, args, {"out": args.out, "data": args.data}) as rec:
         bb = load_backbone(args.backbone, precision=cfg.get("clip.precision"))
         rec.set_tag("backbone", bb.name)

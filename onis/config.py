@@ -288,6 +288,7 @@ SCHEMA = Section({
         "episodes_per_task": Int(1, 1000),
         "annotated_episodes": Int(1, 10_000),
         "eval_demos_per_task": Int(1, 1000),
+        "val_demos_per_task": Int(1, 1000),
         "render_size": Int(choices=RENDER_SIZES),
         "frame_stride": Int(1, 100),
         "seed": Int(0, 2**31 - 1),
@@ -356,6 +357,11 @@ SCHEMA = Section({
             "steps": Int(1, 10_000_000),
         }, validator=_check_u_onis),
         "decoder": _mlp(done_window=Int(0, 100), batch_size=_batch, steps=Int(1, 10_000_000)),
+        # ours: the S-OnIS video decoding candidates scored on the VALIDATION demos (eval_skills)
+        "selection": Section({
+            "sequence": List(Str(("segment", "sticky", "argmax")), min_len=1, unique=True),
+            "switch_penalty": List(Float(0.0, 1000.0), min_len=1, unique=True),
+        }),
     }),
     "dynamics_encoder": Section({
         "batch_size": _batch,

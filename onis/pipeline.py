@@ -90,6 +90,7 @@ _COMMON = "--params {params} --profile {profile} --threads {threads} --log {log}
 CFG_H5 = "results/data/cfg{cfg}.h5"
 ANNOTATED_H5 = "results/data/annotated.h5"
 EVAL_DEMOS_H5 = "results/data/eval_demos.h5"
+VAL_DEMOS_H5 = "results/data/val_demos.h5"
 INDEX_JSON = "results/data/index.json"
 TABLES_MD = "results/tables.md"
 FIGURES_DIR = "paper_figures"
@@ -100,6 +101,7 @@ BACKBONE_JSON = "results/clip/backbone.json"
 EMB_CFG_H5 = "results/clip/emb_cfg{cfg}.h5"
 EMB_ANNOTATED_H5 = "results/clip/emb_annotated.h5"
 EMB_EVAL_DEMOS_H5 = "results/clip/emb_eval_demos.h5"
+EMB_VAL_DEMOS_H5 = "results/clip/emb_val_demos.h5"
 _CLIP_CODE = ("onis/clip",)
 S_ONIS_PT = "results/skills/s_onis.pt"
 U_ONIS_PT = "results/skills/u_onis.pt"
@@ -117,8 +119,10 @@ _EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skil
 
 def _eval_inputs(enc: str, mod: str) -> tuple[str, ...]:
     """What the deployed agent of ``enc`` needs for a ``mod`` demonstration."""
-    own = (S_ONIS_PT, SKILL_DECODER_PT.format(enc=enc)) if enc == "s_onis" else (U_ONIS_PT, BACKBONE_JSON)
-    demo = (EMB_EVAL_DEMOS_H5,) if mod == "video" else ()
+    own = (S_ONIS_PT, SKILL_DECODER_PT.format(enc=enc)) if enc == "s_onis" else (U_ONIS_PT,)
+    # the text tower embeds instructions (both encoders) and U-OnIS's candidate instructions
+    demo = (EMB_EVAL_DEMOS_H5,) if mod == "video" and enc == "s_onis" else (
+        (EMB_EVAL_DEMOS_H5, BACKBONE_JSON) if mod == "video" else (BACKBONE_JSON,))
     return (INDEX_JSON, *demo, *own, TRANSFER_PT.format(enc=enc))
 _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
 
@@ -162,9 +166,15 @@ STAGES: tuple[Stage, ...] = (
         doc="one-shot demonstrations of the 8 eval tasks",
     ),
     Stage(
+        name="generate_val_demos", group="data",
+        cmd=f"onis generate-val-demos {_COMMON} --out {{out}}",
+        outs=(Out(VAL_DEMOS_H5),), params=_DATA_PARAMS, code=_DATA_CODE,
+        doc="validation demonstrations of the 16 train tasks at training dynamics (model selection only)",
+    ),
+    Stage(
         name="index_data", group="data", local=True,
         cmd=f"onis index-data {_COMMON} --out {{out}} {{inputs}}",
-        inputs=(CFG_H5, ANNOTATED_H5, EVAL_DEMOS_H5),
+        inputs=(CFG_H5, ANNOTATED_H5, EVAL_DEMOS_H5, VAL_DEMOS_H5),
         outs=(Out(INDEX_JSON),), params=("data",), code=("onis/data",),
         doc="validate every dataset file and write the index",
     ),
@@ -210,6 +220,12 @@ STAGES: tuple[Stage, ...] = (
         inputs=(BACKBONE_JSON, EVAL_DEMOS_H5), outs=(Out(EMB_EVAL_DEMOS_H5),), params=_EMBED_PARAMS,
         code=_CLIP_CODE, doc="CLIP embedding of the eval demonstrations' frames",
     ),
+    Stage(
+        name="embed_val_demos", group="clip",
+        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {VAL_DEMOS_H5} --out {{out}}",
+        inputs=(BACKBONE_JSON, VAL_DEMOS_H5), outs=(Out(EMB_VAL_DEMOS_H5),), params=_EMBED_PARAMS,
+        code=_CLIP_CODE, doc="CLIP embedding of the validation demonstrations' frames",
+    ),
     # ---------------------------------------------------------------- skills (S-OnIS, U-OnIS, Phi_dec)
     Stage(
         name="train_s_onis", group="skills",
@@ -243,12 +259,13 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="eval_skills", group="skills",
         cmd=f"onis eval-skills {_COMMON} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, EMB_EVAL_DEMOS_H5, S_ONIS_PT, U_ONIS_PT, SKILL_LABELS_H5.format(enc="u_onis"),
+        inputs=(INDEX_JSON, EMB_VAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, BACKBONE_JSON, S_ONIS_PT, U_ONIS_PT, SKILL_LABELS_H5.format(enc="u_onis"),
                 SKILL_DECODER_PT.format(enc="s_onis"), SKILL_DECODER_PT.format(enc="u_onis")),
         outs=(Out(SEMANTIC_EVAL_JSON),),
-        params=("env.subtasks", "skills.seed", "skills.decoder.done_window", "skills.u_onis.codebook_size"),
+        params=("env.subtasks", "skills.seed", "skills.decoder.done_window", "skills.u_onis.codebook_size",
+                "skills.s_onis.sequence", "skills.s_onis.switch_penalty", "skills.selection"),
         code=_SKILLS_CODE,
-        doc="skill accuracy / sequence match / decoder boundaries on the eval-task demonstrations",
+        doc="skill accuracy / sequence match / decoder boundaries on the validation (selection) and eval demos",
     ),
     # ---------------------------------------------------------------- dynamics (Algorithm 1)
     *(Stage(

@@ -257,3 +257,38 @@ def test_tiny_domain_training_loss_falls(tmp_path):
     assert 0.0 <= m["zero_shot_heldout_frame_accuracy"] <= 1.0
     bb = B.load_backbone({"name": "domain", "path": str(out)})
     assert bb.image_size == 32 and bb.embed_dim == 32
+
+
+def _train_prefixes(max_len=None):
+    from onis.envs import TASKS, TRAIN_TASK_IDS
+
+    return {tuple(TASKS[i][:k]) for i in TRAIN_TASK_IDS for k in range(0, len(TASKS[i]) + 1)
+            if max_len is None or k <= max_len}
+
+
+def test_corpus_follows_train_task_prefixes_only():
+    """Issue 10: no corpus clip follows an eval-task order beyond the prefixes train tasks share."""
+    from onis.config import load_config
+    from onis.envs import TASKS
+
+    allowed = _train_prefixes()
+    for profile in ("quick", "tiny", "paper"):
+        cfg = load_config("params.yaml", profile)
+        specs = D.corpus_specs(cfg)
+        for s in specs:
+            run = tuple(s["prefix"]) + (s["subtask"],)
+            assert run in allowed, (profile, run)
+            assert tuple(TASKS[s["task_id"]][:len(run)]) == run
+        # every prefix length the train tasks offer is drawn for some clip (diverse scene states)
+        if profile == "quick":
+            assert {len(s["prefix"]) for s in specs} == set(range(int(cfg.get("clip.domain.max_prefix")) + 1))
+            assert len({tuple(s["prefix"]) + (s["subtask"],) for s in specs}) >= 30
+
+
+def test_corpus_check_bites_on_an_eval_prefix():
+    """The membership test above can fail: an eval task's full order is no train prefix."""
+    from onis.envs import EVAL_TASK_IDS, TASKS
+
+    allowed = _train_prefixes()
+    assert all(tuple(TASKS[i]) not in allowed for i in EVAL_TASK_IDS)
+    assert all(tuple(TASKS[i][:3]) not in allowed for i in EVAL_TASK_IDS)

@@ -134,4 +134,5 @@ def test_changing_params_reruns_only_dependent_rules(tmp_path):
     p.write_text(yaml.safe_dump(raw))
     pipe3 = Pipeline.from_params(str(p), profile="tiny")
     changed = {st.name for st in STAGES if not st.is_aggregate and pipe3.params_hash(st) != a[st.name]}
-    assert changed == {"generate_data", "generate_annotated", "generate_eval_demos", "index_data", "report"}
+    assert changed == {"generate_data", "generate_annotated", "generate_eval_demos", "generate_val_demos",
+                       "index_data", "report"}

@@ -105,7 +105,8 @@ def test_s_onis_prompt_loss_falls_and_only_theta_p_learns():
         assert torch.equal(v, frozen[k]), f"backbone parameter {k} changed"
     enc = SOnIS(z_L=pl().detach().numpy(), skill_names=["slide puck", "close drawer", "push button", "open door"],
                 instructions=[], H=30)
-    assert enc.encode_language("open the door, then slide puck") == [3, 0]
+    text_enc = lambda c: pl.encode_with_prompt(c).detach().numpy()  # noqa: E731
+    assert enc.encode_language("open door, then slide puck", text_enc) == [3, 0]
     assert (enc.encode_video(X) == Y).mean() > 0.4
 
 

@@ -5,9 +5,12 @@ For machines without OpenAI's ViT-B-32 weights.  Honest by construction (DESIGN.
 * **Its own corpus** (stage ``domain_corpus``, :func:`generate_corpus`): single-subtask clips
   rolled out with the env and the expert under their own seeds
   (``derive_seed(data.seed, "domain_corpus", ...)``, kind code 3: never an episode of the
-  OnIS datasets).  A clip is one subtask of the scene: the episode first runs a random
-  prefix of 0..``max_prefix`` *other* subtasks (not rendered; it puts the scene in a varied
-  state: doors open, drawers shut, ...) and then the target subtask, whose frames are
+  OnIS datasets).  A clip is one subtask of the scene: the episode first runs a prefix of
+  0..``max_prefix`` other subtasks (not rendered; it puts the scene in a varied state:
+  doors open, drawers shut, ...) and then the target subtask.  The prefix is always the
+  beginning of a TRAIN task (:func:`train_prefixes`): the episode is that train task, stopped
+  when the clip's subtask is done, so no clip follows an eval-task order beyond the prefixes
+  that train tasks share.  The target subtask's frames are
   rendered like the datasets' (same camera and ``data.render_size``; every
   ``clip.domain.frame_stride`` steps: rendering dominates the corpus' cost, and more clips
   with fewer frames each give more diversity).  Dynamics: b = 0 and m drawn from ``dynamics.train_m``.
@@ -194,8 +197,28 @@ def _get(cfg, dotted, default=None):
     return cfg.get(dotted, default) if hasattr(cfg, "get") else default
 
 
+def train_prefixes(cfg, max_prefix: int) -> dict[str, list[tuple[tuple[str, ...], int]]]:
+    """Per subtask, the (prefix, train task id) pairs a corpus clip may follow: the prefix is
+    the part of a TRAIN task (``onis.envs.TRAIN_TASK_IDS``) before that subtask, at most
+    ``max_prefix`` long; the task is the first train task (by id) with that prefix and subtask.
+    So no clip follows an eval-task order beyond the prefixes that train tasks share."""
+    import onis.envs as api
+    from onis.data.generate import task_list
+
+    tasks = task_list(cfg, api)
+    out: dict[str, dict[tuple[str, ...], int]] = {}
+    for tid in sorted(int(i) for i in api.TRAIN_TASK_IDS):
+        t = tasks[tid]
+        for k, s in enumerate(t):
+            if k <= max_prefix:
+                out.setdefault(s, {}).setdefault(tuple(t[:k]), tid)
+    return {s: sorted(d.items()) for s, d in out.items()}
+
+
 def corpus_specs(cfg) -> list[dict]:
-    """The clips to generate: target subtask, prefix, seed, m, split (deterministic)."""
+    """The clips to generate: target subtask, prefix (a train-task prefix), train task, seed, m,
+    split (deterministic).  The prefix length is drawn uniformly among the lengths 0..max_prefix
+    that train tasks offer for the subtask, then the prefix uniformly among those of that length."""
     from onis.data.generate import derive_seed
 
     subtasks = list(cfg.get("env.subtasks"))
@@ -204,19 +227,26 @@ def corpus_specs(cfg) -> list[dict]:
     train_m = list(cfg.get("dynamics.train_m"))
     n = int(d["clips_per_subtask"])
     n_held = max(1, int(math.ceil(float(d["heldout_fraction"]) * n))) if n > 1 else 0
+    allowed = train_prefixes(cfg, int(d["max_prefix"]))
     specs = []
     for si, s in enumerate(subtasks):
         held = set(np.random.default_rng(derive_seed(base, "domain_corpus", 0, si, -1))
                    .permutation(n)[:n_held].tolist())
-        others = [o for o in subtasks if o != s]
+        by_len: dict[int, list] = {}
+        for prefix, tid in allowed.get(s, []):
+            by_len.setdefault(len(prefix), []).append((prefix, tid))
+        if not by_len:
+            raise ValueError(f"clip.domain: no train task reaches subtask {s!r} within max_prefix "
+                             f"= {d['max_prefix']} other subtasks")
+        lengths = sorted(by_len)
         for i in range(n):
             seed = derive_seed(base, "domain_corpus", -1, si, i)
             rng = np.random.default_rng(seed)
-            k = int(rng.integers(0, min(int(d["max_prefix"]), len(others)) + 1))
-            prefix = [others[j] for j in rng.permutation(len(others))[:k]]
+            k = lengths[int(rng.integers(len(lengths)))]
+            prefix, tid = by_len[k][int(rng.integers(len(by_len[k])))]
             m = float(train_m[int(rng.integers(len(train_m)))])
-            specs.append({"subtask": s, "subtask_index": si, "clip": i, "prefix": prefix, "seed": seed,
-                          "m": m, "split": "heldout" if i in held else "train"})
+            specs.append({"subtask": s, "subtask_index": si, "clip": i, "prefix": list(prefix), "task_id": tid,
+                          "seed": seed, "m": m, "split": "heldout" if i in held else "train"})
     return specs
 
 
@@ -251,15 +281,15 @@ def generate_corpus(cfg, out_path: str, progress: bool = True) -> dict:
     import h5py
 
     import onis.envs as api
-    from onis.data.generate import make_env
+    from onis.data.generate import make_env, task_list
     from onis.utils.io import atomic_path
 
     specs = corpus_specs(cfg)
     stride = int(cfg.get("clip.domain.frame_stride"))
     size = int(cfg.get("data.render_size"))
     t0 = time.time()
-    seq = lambda sp: tuple(sp["prefix"]) + (sp["subtask"],) + tuple(  # noqa: E731
-        s for s in cfg.get("env.subtasks") if s != sp["subtask"] and s not in sp["prefix"])
+    tasks = task_list(cfg, api)
+    seq = lambda sp: tuple(tasks[sp["task_id"]])  # noqa: E731  (the train task the clip's prefix belongs to)
     order = sorted(range(len(specs)), key=lambda j: (seq(specs[j]), j))
     results: dict[int, tuple] = {}
     bar = None
@@ -299,7 +329,7 @@ def generate_corpus(cfg, out_path: str, progress: bool = True) -> dict:
         for j, sp in enumerate(specs):
             frames, steps, ok, length = results[j]
             c = g.create_group(f"clip_{j:05d}")
-            for a in ("subtask", "subtask_index", "seed", "m", "split"):
+            for a in ("subtask", "subtask_index", "task_id", "seed", "m", "split"):
                 c.attrs[a] = sp[a]
             c.attrs["prefix"] = json.dumps(sp["prefix"])
             c.attrs["success"] = bool(ok)

@@ -10,6 +10,8 @@ Three entry points, called by the CLI:
   subtask-level instructions per step.  Episode i uses train task ``train_tasks[i % 16]``
   and config ``config_ids[i % n_configs]`` (``data.config_ids`` or all 13); because 16 and
   13 are coprime, the first 208 episodes are all distinct (task, config) pairs.
+* ``generate_val_demos(cfg, out_path)``: the validation split, demonstrations of the TRAIN
+  tasks at training dynamics with their own seeds (model selection only).
 * ``generate_eval_demos(cfg, out_path)``: ``data.eval_demos_per_task`` demonstrations of each
   of the 8 eval tasks, stationary dynamics m = b = l = 0.
 
@@ -54,7 +56,7 @@ __all__ = [
 ]
 
 # 3: the domain CLIP corpus (onis.clip.domain): its own episodes, never an OnIS dataset's
-KIND_CODES = {"train": 0, "annotated": 1, "eval_demos": 2, "domain_corpus": 3}
+KIND_CODES = {"train": 0, "annotated": 1, "eval_demos": 2, "domain_corpus": 3, "val_demos": 4}
 _MISSING = object()
 
 
@@ -484,3 +486,27 @@ def generate_eval_demos(cfg: Any, out_path: str, *, _env_api_override: Any = Non
     ]
     return _write(cfg, api, out_path, "eval_demos", specs, -1, _dyn_dict(dyn), False,
                   desc="eval demos")
+
+
+def generate_val_demos(cfg: Any, out_path: str, *, _env_api_override: Any = None
+                       ) -> Dict[str, Any]:
+    """The VALIDATION split: ``data.val_demos_per_task`` demonstrations (video and instruction)
+    of each TRAIN task at the training dynamics (demo e of task t: config
+    ``data.config_ids[(t + e) % n]``), with their own seeds (kind ``val_demos``).  Every model
+    and design choice (decoding, penalties, thresholds, checkpoints) is made on these; the
+    eval-task demonstrations are read only by the final evaluation stages."""
+    api = _env_api(_env_api_override)
+    dyns = train_dynamics(cfg, api)
+    cids = config_ids(cfg, api)
+    tasks = task_list(cfg, api)
+    base = int(_get(cfg, "data", "seed", default=0))
+    n = int(_get(cfg, "data", "val_demos_per_task"))
+    specs = []
+    for tid in train_task_ids(cfg, api):
+        for e in range(n):
+            cid = cids[(int(tid) + e) % len(cids)]
+            specs.append(_Spec(task_id=int(tid), subtasks=tasks[int(tid)], dynamics=dyns[cid],
+                               seed=derive_seed(base, "val_demos", cid, int(tid), e),
+                               env_seed=derive_seed(base, "val_demos", cid, int(tid), -1), key=(int(tid), cid)))
+    return _write(cfg, api, out_path, "val_demos", specs, -1, None, False,
+                  hash_extra={"config_ids": cids}, desc="validation demos")

@@ -43,6 +43,7 @@ __all__ = [
     "training_instructions",
     "heldout_phrases",
     "parse_instruction",
+    "split_clauses",
 ]
 
 EPISODE_SEPARATOR = ", then "
@@ -196,6 +197,28 @@ def _phrase_table(allow_variants: bool, subtasks: Optional[Sequence[str]]
                         raise AssertionError(f"ambiguous phrase {phrase!r}: {prev} / {n}")
                     table[key] = n
     return table
+
+
+_CLAUSE_SEP_RE = re.compile(
+    r"\s*(?:[,;.]|\bafter that\b|\bafterwards\b|\band then\b|\bthen\b|\band\b|\bfinally\b|\bnext\b)\s*")
+
+
+def split_clauses(text: str) -> List[str]:
+    """Split an episode-level instruction into its clauses by SEPARATORS only (commas,
+    semicolons, full stops, "then", "and", "after that", "afterwards", "finally", "next"): no
+    subtask name, verb or noun is looked up, so any wording survives (this is the S-OnIS
+    language path; the clauses go to the CLIP text tower).
+
+    >>> split_clauses("Press the button, then shut the drawer and finally open the door.")
+    ['press the button', 'shut the drawer', 'open the door']
+    """
+    if not isinstance(text, str):
+        raise TypeError(f"instruction must be str, got {type(text).__name__}")
+    parts = [" ".join(p.split()) for p in _CLAUSE_SEP_RE.split(text.lower())]
+    parts = [p for p in parts if p]
+    if not parts:
+        raise UnknownInstructionError(f"instruction {text!r} has no clause")
+    return parts
 
 
 def parse_instruction(text: str, allow_variants: bool = False,

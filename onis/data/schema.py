@@ -1,10 +1,11 @@
 """HDF5 layout of the OnIS datasets (schema version 1) and its validator.
 
 One file per dataset unit: a training dynamics config (``kind="train"``), the annotated
-subset (``kind="annotated"``) or the evaluation demonstrations (``kind="eval_demos"``).
+subset (``kind="annotated"``), the evaluation demonstrations (``kind="eval_demos"``) or the
+validation demonstrations of the train tasks (``kind="val_demos"``).
 Layout (robomimic-like; the authoritative description is ``onis/data/SCHEMA.md``)::
 
-    /                      attrs: schema_version (int), kind (train|annotated|eval_demos),
+    /                      attrs: schema_version (int), kind (train|annotated|eval_demos|val_demos),
                                   env_name, config_id (int; -1 = mixed/none),
                                   dynamics (json: {"m","b","l"} or null when mixed),
                                   params_hash (sha256 of the generating params), onis_version,
@@ -45,7 +46,7 @@ __all__ = [
 ]
 
 SCHEMA_VERSION = 1
-KINDS = ("train", "annotated", "eval_demos")
+KINDS = ("train", "annotated", "eval_demos", "val_demos")
 STATE_DIM = 140
 ACTION_DIM = 4
 GZIP_LEVEL = 4  # fixed: changing it changes file bytes

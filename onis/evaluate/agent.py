@@ -115,6 +115,12 @@ class OnISAgent:
     def backbone(self):
         return self.text_embedding.backbone
 
+    def s_onis_text_encoder(self):
+        """S-OnIS's Phi_L(.; theta_p) on the pipeline's backbone (built on first use)."""
+        if getattr(self, "_s_text", None) is None:
+            self._s_text = self.enc.text_encoder(self.backbone)
+        return self._s_text
+
     def candidate_texts(self) -> np.ndarray:
         """U-OnIS video: the instruction set L = the instructions of every task prefix."""
         from onis.data.instructions import episode_instruction
@@ -130,7 +136,7 @@ class OnISAgent:
         from onis.skills.common import clip_window_embeddings, collapse
 
         if demo.modality == "language":
-            return self.enc.encode_language(demo.instruction)
+            return self.enc.encode_language(demo.instruction, self.s_onis_text_encoder())
         if demo.frame_emb is None or len(demo.frame_emb) == 0:
             raise ValueError("empty video demonstration")
         phi = clip_window_embeddings(demo.frame_emb, demo.frame_index, int(demo.steps), self.H)

@@ -91,7 +91,10 @@ def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = N
     if (instruction is None) == (video is None):
         raise BadInput("give exactly one demonstration: an instruction or a video")
     if instruction is not None:
-        subtasks = parse_instruction(instruction, allow_variants=True)   # unknown words raise here
+        # the parser only tells the ENVIRONMENT which subtasks to build (``task`` says it
+        # separately, so any wording works then); the agent reads the instruction through its
+        # learned language encoder
+        subtasks = None if task is not None else parse_instruction(instruction, allow_variants=True)
         demo = DemoContext("language", instruction=instruction)
     else:
         frames = read_video(video)

@@ -23,11 +23,12 @@ log = logging.getLogger(__name__)
 METHOD_NAMES = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
 
 
-def _tasks(cfg) -> tuple[list, int]:
-    """The eval tasks and the episodes per task of one cell."""
-    from onis.envs import EVAL_TASK_IDS
+def _tasks(cfg, seen: bool = False) -> tuple[list, int]:
+    """The first ``evaluation.tasks`` eval tasks (``seen``: train tasks) and the episodes per
+    task of one cell."""
+    from onis.envs import EVAL_TASK_IDS, TRAIN_TASK_IDS
 
-    tasks = list(EVAL_TASK_IDS[: int(cfg.evaluation.tasks)])
+    tasks = list((TRAIN_TASK_IDS if seen else EVAL_TASK_IDS)[: int(cfg.evaluation.tasks)])
     return tasks, max(1, math.ceil(int(cfg.evaluation.episodes_per_cell) / len(tasks)))
 
 
@@ -42,14 +43,15 @@ def specs_from_config(cfg):
 
 
 def unseen_stationary_specs(cfg):
-    """The episodes of the paper's table ``table:language_stationary``: stationary dynamics
-    (b = 0) with m ~ U(``evaluation.unseen_m``) (paper: m from -0.6 to 0, beyond the train
-    range on the negative side), ``evaluation.K`` x ``episodes_per_cell`` episodes per K
-    spread over the same eval tasks; seeds from ``evaluation.seed + 1``."""
+    """The episodes of the paper's table ``table:language_stationary``, the paper's protocol:
+    the SEEN (train) tasks -- the first ``evaluation.tasks`` of ``TRAIN_TASK_IDS`` -- in
+    stationary dynamics (b = 0) with unseen offsets m ~ U(``evaluation.unseen_m``) (paper: m
+    from -0.6 to 0, beyond the train range on the negative side); ``evaluation.K`` x
+    ``episodes_per_cell`` episodes per K; seeds from ``evaluation.seed + 1``."""
     from .harness import episode_specs
 
     ev = cfg.evaluation
-    tasks, per_task = _tasks(cfg)
+    tasks, per_task = _tasks(cfg, seen=True)
     return episode_specs(task_ids=tasks, Ks=list(ev.K), levels=["stationary"], episodes=per_task,
                          seed=int(ev.seed) + 1, m_range=tuple(ev.unseen_m), level_b={"stationary": [0.0, 0.0]})
 

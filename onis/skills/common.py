@@ -50,7 +50,7 @@ class Inputs:
     baselines: dict | None = None    # variant -> path (results/baselines/<variant>.pt, onis.baselines)
 
 
-_EMB_RE = re.compile(r"^emb_(cfg\d+|annotated|eval_demos)\.h5$")
+_EMB_RE = re.compile(r"^emb_(cfg\d+|annotated|eval_demos|val_demos)\.h5$")
 _LAB_RE = re.compile(r"^labels_(s_onis|u_onis)\.h5$")
 _DEC_RE = re.compile(r"^decoder_(s_onis|u_onis)\.pt$")
 _TR_RE = re.compile(r"^transfer_(s_onis|u_onis)\.pt$")

@@ -1,8 +1,13 @@
-"""Evaluation of the semantic skills on the held-out EVAL-task demonstrations.
+"""Evaluation of the semantic skills, on two splits.
 
-For each encoder (S-OnIS, U-OnIS) and modality (video, language), over the one-shot
-demonstrations of the eval tasks (``eval_demos.h5`` + ``emb_eval_demos.h5``; never used
-in training):
+* ``validation`` (``val_demos.h5`` + ``emb_val_demos.h5``): demonstrations of the TRAIN tasks
+  at training dynamics, own seeds.  Model and design choices are made here only: the S-OnIS
+  video decoding candidates ``skills.selection`` are scored and the best is reported beside
+  the configured one (``decoding_selection``).
+* ``encoders`` (the table): the one-shot demonstrations of the EVAL tasks (``eval_demos.h5``
+  + ``emb_eval_demos.h5``; never used in training or selection).
+
+For each encoder (S-OnIS, U-OnIS) and modality (video, language):
 
 * **per-step accuracy**: inferred skill (as a subtask) == the ground-truth subtask of the
   step, pooled over all steps.  Ground truth (``common.ground_truth``): S-OnIS, whose skill
@@ -22,8 +27,10 @@ Modalities:
 * S-OnIS video: ``argmax_{z in z_L} sim(z, Phi_V(v_{t:t+H}))`` per step (``accuracy_argmax``),
   and the sequence decoded from these similarities as ``skills.s_onis.sequence`` says
   (``accuracy``, sequence match, boundaries; :mod:`onis.skills.sequence`).
-* S-OnIS language: ``Phi_enc(l)`` = the prompted embeddings of the parsed subtask
-  instructions (the sequence scored by *sequence match*); per step, the skills are
+* S-OnIS language: ``Phi_enc(l)``: the instruction's clauses (split by separators only), each
+  embedded by the text tower with the learned prompt and mapped to the most similar learned
+  skill of ``z_L`` (the sequence scored by *sequence match*; ``clause_accuracy``: clauses
+  mapped to their true subtask); per step, the skills are
   assigned online as in Alg. 2 on the demonstration's states: start with the first skill,
   move to the next one when the decoder fires (output > 0.5 after having been <= 0.5 since
   the last switch), with ``s_{t0}`` reset to the current state.
@@ -43,6 +50,7 @@ import numpy as np
 import torch
 
 from onis.skills import common
+from onis.skills.sequence import decode
 
 log = logging.getLogger(__name__)
 
@@ -123,12 +131,85 @@ def code_to_subtask(cfg, labels_path: str, index, H: int) -> np.ndarray:
     return m, counts
 
 
+SPLITS = ("val", "eval")   # validation demos of the train tasks (selection) | eval-task demos (the table)
+
+
+def _s_onis_split(enc, dec, demos, emb, names, tol, seq_method, seq_pen, text_enc) -> dict:
+    zl = torch.from_numpy(enc.z_L)
+    acc = {m: _Acc() for m in MODALITIES}
+    argmax_correct = 0
+    clause_ok = clauses = 0
+    for ep in demos:
+        st, gt, gseq, tb = _demo_truth(ep, names, "s_onis", enc.H)
+        fe, fi = emb.frames(ep.key)
+        sim = enc.scores(common.clip_window_embeddings(fe, fi, ep.length, enc.H))
+        zv = decode(sim, seq_method, seq_pen)
+        argmax_correct += int((sim.argmax(1) == gt).sum())
+        acc["video"].add(zv, gt, common.collapse(zv), gseq, _decoder_boundaries(dec, st, zv, zl), tb, tol)
+        seq = enc.encode_language(ep.instruction, text_enc)   # clauses -> text tower -> nearest z_L
+        true = [names.index(s) for s in ep.subtasks]
+        clauses += len(true)
+        clause_ok += sum(int(a == b) for a, b in zip(seq, true)) if len(seq) == len(true) else 0
+        zlang, fired = rollout_language(dec, st, seq, zl)
+        acc["language"].add(zlang, gt, common.collapse(seq), gseq, common.predicted_boundaries(fired), tb, tol)
+    out = {m: a.result() for m, a in acc.items()}
+    out["video"]["accuracy_argmax"] = argmax_correct / max(1, acc["video"].steps)
+    out["language"]["clause_accuracy"] = clause_ok / max(1, clauses)
+    return out
+
+
+def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol) -> dict:
+    book = model.vq.codebook.weight.detach()
+    texts_all = ck["texts"]
+    text_of = {s: texts_all[i] for i, s in enumerate(ck["instructions"])}
+    acc = {m: _Acc() for m in MODALITIES}
+    for ep in demos:
+        st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
+        fe, _ = emb.frames(ep.key)
+        vt = torch.from_numpy(common.video_tokens(fe, int(model.n_video_tokens)))
+        codes_v = model.encode_video(vt, st, texts_all).numpy()
+        if ep.instruction not in text_of:
+            raise ValueError(f"instruction {ep.instruction!r} not among the stored instruction set")
+        codes_l = model.encode_language(text_of[ep.instruction], st).numpy()
+        for m, codes in (("video", codes_v), ("language", codes_l)):
+            sub = cmap[codes]
+            acc[m].add(sub, gt, common.collapse(sub), gseq, _decoder_boundaries(dec, st, codes, book), tb, tol)
+    return {m: a.result() for m, a in acc.items()}
+
+
+def decoding_selection(enc, demos, emb, names, sequences, penalties) -> list[dict]:
+    """S-OnIS video decoding candidates scored on ``demos`` (the VALIDATION split): per
+    (method, penalty), per-step accuracy and sequence match; ``argmax`` ignores the penalty."""
+    cache = []
+    for ep in demos:
+        d = ep.load(["subtask_ids"])
+        gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, "s_onis", enc.H)
+        fe, fi = emb.frames(ep.key)
+        cache.append((gt, enc.scores(common.clip_window_embeddings(fe, fi, ep.length, enc.H))))
+    rows = []
+    for method in sequences:
+        for pen in ([0.0] if method == "argmax" else penalties):
+            correct = steps = seq_ok = 0
+            for gt, sim in cache:
+                z = decode(sim, method, float(pen))
+                correct += int((z == gt).sum())
+                steps += len(gt)
+                seq_ok += int(common.collapse(z) == common.collapse(gt))
+            rows.append({"sequence": method, "switch_penalty": float(pen), "accuracy": correct / max(1, steps),
+                         "sequence_match": seq_ok / max(1, len(cache)), "demos": len(cache)})
+    return rows
+
+
+def best_decoding(rows: list[dict]) -> dict:
+    """The selection rule: highest sequence match, then per-step accuracy, then the smaller penalty."""
+    return max(rows, key=lambda r: (r["sequence_match"], r["accuracy"], -r["switch_penalty"]))
+
+
 def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
     from onis.data.index import DatasetIndex
     from onis.skills import decoder as decmod
     from onis.skills import u_onis
     from onis.skills.s_onis import SOnIS
-    from onis.skills.sequence import decode
     from onis.utils.io import atomic_write_json
     from onis.utils.seeding import derive_seed
 
@@ -137,69 +218,52 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     tol = int(cfg.skills.decoder.done_window)
     names = common.skill_names(cfg)
     idx = DatasetIndex(inputs.index)
-    demos = list(idx.episodes(kind="eval_demos"))
-    emb = common.Embeddings(inputs.emb["eval_demos"])
-    res: dict = {"definitions": __doc__.strip(), "done_window": tol, "skill_names": names, "encoders": {}}
+    kinds = {"val": "val_demos", "eval": "eval_demos"}
+    demos = {sp: list(idx.episodes(kind=kinds[sp])) for sp in SPLITS}
+    emb = {sp: common.Embeddings(inputs.emb[kinds[sp]]) for sp in SPLITS}
+    res: dict = {"definitions": __doc__.strip(), "done_window": tol, "skill_names": names, "encoders": {},
+                 "validation": {"encoders": {}}}
+    where = {"eval": res["encoders"], "val": res["validation"]["encoders"]}
 
     # ------------------------------------------------------------ S-OnIS
     if inputs.s_onis:
         enc = SOnIS.load(inputs.s_onis)
         dec, _ = decmod.load(inputs.decoders["s_onis"])
-        zl = torch.from_numpy(enc.z_L)
-        acc = {m: _Acc() for m in MODALITIES}
         seq_method, seq_pen = str(cfg.skills.s_onis.sequence), float(cfg.skills.s_onis.switch_penalty)
-        argmax_correct = 0
-        for ep in demos:
-            st, gt, gseq, tb = _demo_truth(ep, names, "s_onis", enc.H)
-            fe, fi = emb.frames(ep.key)
-            sim = enc.scores(common.clip_window_embeddings(fe, fi, ep.length, enc.H))
-            zv = decode(sim, seq_method, seq_pen)
-            raw = sim.argmax(1)
-            argmax_correct += int((raw == gt).sum())
-            acc["video"].add(zv, gt, common.collapse(zv), gseq, _decoder_boundaries(dec, st, zv, zl), tb, tol)
-            seq = enc.encode_language(ep.instruction)
-            zlang, fired = rollout_language(dec, st, seq, zl)
-            acc["language"].add(zlang, gt, common.collapse(seq), gseq, common.predicted_boundaries(fired), tb, tol)
-        res["encoders"]["s_onis"] = {m: a.result() for m, a in acc.items()}
-        res["encoders"]["s_onis"]["video"]["accuracy_argmax"] = argmax_correct / max(1, acc["video"].steps)
-        res["encoders"]["s_onis"]["sequence_decoding"] = {"method": seq_method, "switch_penalty": seq_pen}
-        res["encoders"]["s_onis"]["backbone"] = enc.backbone
-        res["encoders"]["s_onis"]["H"] = enc.H
-        res["encoders"]["s_onis"]["annotated_train_accuracy"] = enc.train_accuracy
-        res["encoders"]["s_onis"]["annotated_probe_accuracy"] = enc.probe_accuracy
+        text_enc = enc.text_encoder(common.load_backbone(inputs.backbone))
+        for sp in SPLITS:
+            r = _s_onis_split(enc, dec, demos[sp], emb[sp], names, tol, seq_method, seq_pen, text_enc)
+            r["sequence_decoding"] = {"method": seq_method, "switch_penalty": seq_pen}
+            r.update(backbone=enc.backbone, H=enc.H, annotated_train_accuracy=enc.train_accuracy,
+                     annotated_probe_accuracy=enc.probe_accuracy)
+            where[sp]["s_onis"] = r
+        sel = cfg.skills.selection
+        rows = decoding_selection(enc, demos["val"], emb["val"], names, list(sel.sequence),
+                                  [float(x) for x in sel.switch_penalty])
+        best = best_decoding(rows)
+        res["validation"]["decoding_selection"] = {
+            "rule": "max sequence match, then per-step accuracy, then the smaller penalty (validation demos)",
+            "candidates": rows, "best": best, "configured": {"sequence": seq_method, "switch_penalty": seq_pen},
+            "configured_is_best": best["sequence"] == seq_method and (
+                seq_method == "argmax" or abs(best["switch_penalty"] - seq_pen) < 1e-12)}
 
     # ------------------------------------------------------------ U-OnIS
     if inputs.u_onis:
         model, ck = u_onis.load(inputs.u_onis)
         dec, _ = decmod.load(inputs.decoders["u_onis"])
         cmap, counts = code_to_subtask(cfg, inputs.labels["u_onis"], idx, model.H)
-        book = model.vq.codebook.weight.detach()
-        texts_all = ck["texts"]
-        text_of = {s: texts_all[i] for i, s in enumerate(ck["instructions"])}
-        acc = {m: _Acc() for m in MODALITIES}
-        p = cfg.skills.u_onis
-        for ep in demos:
-            st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
-            fe, _ = emb.frames(ep.key)
-            vt = torch.from_numpy(common.video_tokens(fe, int(model.n_video_tokens)))
-            codes_v = model.encode_video(vt, st, texts_all).numpy()
-            if ep.instruction not in text_of:
-                raise ValueError(f"eval instruction {ep.instruction!r} not among the stored instruction set")
-            codes_l = model.encode_language(text_of[ep.instruction], st).numpy()
-            for m, codes in (("video", codes_v), ("language", codes_l)):
-                sub = cmap[codes]
-                acc[m].add(sub, gt, common.collapse(sub), gseq, _decoder_boundaries(dec, st, codes, book), tb, tol)
-        res["encoders"]["u_onis"] = {m: a.result() for m, a in acc.items()}
-        res["encoders"]["u_onis"]["backbone"] = ck.get("backbone", "?")
-        res["encoders"]["u_onis"]["H"] = model.H
-        res["encoders"]["u_onis"]["code_to_subtask"] = cmap.tolist()
-        res["encoders"]["u_onis"]["codes_used_train"] = int((counts.sum(1) > 0).sum())
-        res["encoders"]["u_onis"]["codebook_size"] = int(p.codebook_size)
-    emb.close()
-    res["eval_demos"] = len(demos)
+        for sp in SPLITS:
+            r = _u_onis_split(model, ck, dec, cmap, demos[sp], emb[sp], names, tol)
+            r.update(backbone=ck.get("backbone", "?"), H=model.H, code_to_subtask=cmap.tolist(),
+                     codes_used_train=int((counts.sum(1) > 0).sum()), codebook_size=int(cfg.skills.u_onis.codebook_size))
+            where[sp]["u_onis"] = r
+    for e in emb.values():
+        e.close()
+    res["eval_demos"] = len(demos["eval"])
+    res["validation"]["val_demos"] = len(demos["val"])
     res["profile"] = cfg.profile
     atomic_write_json(out, res)
-    stats = {f"{e}.{m}.{k}": v for e, r in res["encoders"].items() for m in MODALITIES
+    stats = {f"{sp}.{e}.{m}.{k}": v for sp in SPLITS for e, r in where[sp].items() for m in MODALITIES
              for k, v in r[m].items() if isinstance(v, (int, float))}
     stats["seconds"] = time.time() - t_start
     log.info("eval skills: %s", {k: round(v, 3) for k, v in stats.items() if "accuracy" in k or "match" in k})

@@ -6,8 +6,12 @@ Paper Sec. 3.2, ``eqn:semantic_skill_encoder_forward``, ``loss:prompt``, ``loss:
   ``L`` = the subtask-level instructions of the scene's subtasks (``env.subtasks``).
 * video: ``Phi_enc(v_{t:t+H}) = argmax_{z in z_L} sim(z, Phi_V(v_{t:t+H}))`` per step
   (sim is monotone in the cosine, so the argmax of the cosine).
-* language: ``Phi_enc(l) = {Phi_L(l_k; theta_p)}``: the prompted embeddings of the subtask
-  instructions of ``l`` (``parse_instruction``), i.e. rows of ``z_L``.
+* language: the instruction is split into clauses by separators only
+  (:func:`onis.data.instructions.split_clauses`); each clause ``l_k`` is embedded by the
+  backbone's text tower with the learned prompt, ``Phi_L(l_k; theta_p)``, and translated to
+  the learned skill most similar to it: ``argmax_{z in z_L} cos(z, Phi_L(l_k; theta_p))``
+  (:meth:`SOnIS.encode_language`).  No subtask name is looked up anywhere on this path, so a
+  reworded instruction can map to a wrong skill (the instruction-variation table measures it).
 * the skill *sequence* of a video: ``skills.s_onis.sequence`` = ``segment`` (default;
   each subtask one contiguous run, :mod:`onis.skills.sequence`), ``sticky`` or ``argmax``.
 * ``theta_p`` (``prompt_tokens`` context vectors at the text width) is trained with
@@ -26,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from onis.data.instructions import parse_instruction, subtask_instruction
+from onis.data.instructions import split_clauses, subtask_instruction
 from onis.nn import cosine_logits, info_nce
 from onis.skills import common
 from onis.skills.train import fit
@@ -45,6 +49,7 @@ class SOnIS:
     backbone: str = "?"
     train_accuracy: float | None = None
     probe_accuracy: float | None = None
+    theta_p: "torch.Tensor | None" = None   # the learned context (n_ctx, text width)
 
     # -- Phi_enc
     def scores(self, phi: np.ndarray) -> np.ndarray:
@@ -60,10 +65,38 @@ class SOnIS:
 
         return decode(self.scores(phi), method, penalty)
 
-    def encode_language(self, instruction: str, allow_variants: bool = True) -> list[int]:
-        """The skill sequence of an (episode-level) instruction: one skill per subtask."""
-        names = parse_instruction(instruction, allow_variants=allow_variants)
-        return [self.skill_names.index(n) for n in names]
+    def prompt_learner(self, backbone):
+        """``Phi_L(.; theta_p)`` on ``backbone``'s text tower with the learned context."""
+        from onis.clip.prompt import PromptLearner
+
+        if self.theta_p is None:
+            raise ValueError("this S-OnIS checkpoint has no theta_p")
+        return PromptLearner(backbone, self.instructions, init=self.theta_p).eval()
+
+    def text_encoder(self, backbone):
+        """A function clauses -> prompted text embeddings (N, D) float32, cached per clause."""
+        pl = self.prompt_learner(backbone)
+        cache: dict[str, np.ndarray] = {}
+
+        def enc(clauses):
+            new = [c for c in dict.fromkeys(clauses) if c not in cache]
+            if new:
+                with torch.no_grad():
+                    z = pl.encode_with_prompt(new).float().numpy()
+                cache.update(zip(new, z))
+            return np.stack([cache[c] for c in clauses])
+
+        return enc
+
+    def language_scores(self, instruction: str, text_encoder) -> tuple[list[str], np.ndarray]:
+        """The clauses of ``instruction`` and their cosines to every learned skill (n_clauses, n_skills)."""
+        clauses = split_clauses(instruction)
+        return clauses, self.scores(np.asarray(text_encoder(clauses), np.float32))
+
+    def encode_language(self, instruction: str, text_encoder) -> list[int]:
+        """The skill sequence of an instruction: per clause, the most similar learned skill."""
+        _, sim = self.language_scores(instruction, text_encoder)
+        return [int(i) for i in sim.argmax(1)]
 
     def embedding(self, idx) -> np.ndarray:
         return self.z_L[np.asarray(idx, np.int64)]
@@ -79,27 +112,25 @@ class SOnIS:
             raise ValueError(f"{path}: not an S-OnIS checkpoint")
         return cls(z_L=ck["z_L"].numpy().astype(np.float32), skill_names=list(ck["skill_names"]),
                    instructions=list(ck["instructions"]), H=int(ck["H"]), backbone=ck.get("backbone", "?"),
-                   train_accuracy=ck.get("train_accuracy"), probe_accuracy=ck.get("probe_accuracy"))
+                   train_accuracy=ck.get("train_accuracy"), probe_accuracy=ck.get("probe_accuracy"),
+                   theta_p=(ck.get("theta_p") or {}).get("ctx"))
 
 
 def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, label_at: str = "start"):
     """(Phi_V(v_{t:t+H}) (N, D) float32, skill index of l_t (N,)) over the annotated episodes."""
-    cache: dict[str, int] = {}
+    # the annotation's subtask-level instruction IS the label: canonical phrase -> its skill
+    label_of = {subtask_instruction(n): i for i, n in enumerate(skill_names)}
     X, Y = [], []
     for ep in index.episodes(kind="annotated"):
         d = ep.load(["subtask_instructions"])
         fe, fi = emb.frames(ep.key)
         T = ep.length
         X.append(common.clip_window_embeddings(fe, fi, T, H))
-        lab = []
-        for s in d["subtask_instructions"]:
-            if s not in cache:
-                names = parse_instruction(s)
-                if len(names) != 1:
-                    raise ValueError(f"subtask instruction {s!r} names {len(names)} subtasks")
-                cache[s] = skill_names.index(names[0])
-            lab.append(cache[s])
-        lab = np.asarray(lab, np.int64)
+        unknown = sorted({s for s in d["subtask_instructions"] if s not in label_of})
+        if unknown:
+            raise ValueError(f"annotated episode {ep.key}: subtask instructions {unknown} are not among L = "
+                             f"{sorted(label_of)}")
+        lab = np.asarray([label_of[s] for s in d["subtask_instructions"]], np.int64)
         if label_at == "middle":
             lab = lab[common.window_middle(T, H)]
         Y.append(lab)
