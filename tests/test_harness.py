@@ -6,7 +6,6 @@ import torch
 
 from onis.envs import EVAL_TASK_IDS
 from onis.evaluate import ExpertPolicy, ZeroPolicy, episode_specs, evaluate, mean_ci, summarise
-from onis.evaluate.harness import BatchPolicy
 
 
 def test_specs_are_deterministic_and_levels_respected():
@@ -26,40 +25,74 @@ def test_expert_scores_high_and_zero_policy_scores_zero():
     assert res0[0].score == 0.0 and res0[0].steps == 40
 
 
-class _WrongOrderExpert(BatchPolicy):
-    """Runs the expert of the task with its first two subtasks swapped."""
+def _drive(env, stage, obs, info, until, max_steps, log):
+    """Step ``env`` with the real scripted expert doing subtask ``stage`` of the task (which
+    need not be the env's current stage) until ``until(env, info)``; the env's progress
+    count after every step goes to ``log``.  Returns (obs, info, the phase's counts)."""
+    from onis.envs import Expert
 
-    def reset(self, envs, specs):
-        from onis.envs import Expert, MultiStageMetaWorld
-
-        self.shadow = []
-        for env, sp in zip(envs, specs):
-            sub = list(sp.subtasks)
-            sub[0], sub[1] = sub[1], sub[0]
-            sh = MultiStageMetaWorld(subtasks=sub)
-            sh.reset(seed=sp.seed)
-            self.shadow.append((sh, Expert(sh)))
-        self.sh_obs = [None] * len(envs)
-
-    def act(self, obs, infos, alive):
-        out = np.zeros((len(obs), 4), dtype=np.float32)
-        for k in np.flatnonzero(alive):
-            sh, ex = self.shadow[k]
-            o, i = sh._obs(), sh._info()
-            out[k] = ex.act(o, i)
-            sh.step(out[k]) if not sh._needs_reset else None
-        return out
+    ex = Expert(env)
+    phase = []
+    for _ in range(max_steps):
+        obs, _, term, trunc, info = env.step(ex.act(obs, {**info, "stage": stage}))
+        phase.append(info["n_completed"])
+        if until(env, info) or term or trunc:
+            break
+    log.extend(phase)
+    return obs, info, phase
 
 
-def test_metric_counts_only_in_order_subtasks():
-    specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(2,), levels=("stationary",), episodes=1)
-    res = evaluate(_WrongOrderExpert(), specs, progress=False)
-    # the second subtask was done first: only one of the two counts, in order
-    assert res[0].completed <= 1 and res[0].score <= 0.5
+def _satisfied(j):
+    return lambda env, info: bool(env.task_specs[j].success_fn(env))
+
+
+def _released(j):
+    return lambda env, info: not env.task_specs[j].success_fn(env)
+
+
+def _runs(xs):
+    return [x for i, x in enumerate(xs) if i == 0 or xs[i - 1] != x]
+
+
+def test_progress_counts_only_in_order_and_latches():
+    """The real expert drives the env through subtasks out of order and in order; the env's
+    progress count must follow the in-order, latched rule exactly."""
+    from onis.envs import MultiStageMetaWorld
+
+    # (a) task (close drawer, push button): the button first, out of order -> 0; the drawer
+    #     -> 1; the button again, now at its turn -> 2 (done)
+    env = MultiStageMetaWorld(subtasks=("close drawer", "push button"), max_steps=1000)
+    obs, info = env.reset(seed=0)
+    log = [info["n_completed"]]
+    obs, info, ph = _drive(env, 1, obs, info, _satisfied(1), 300, log)
+    assert _satisfied(1)(env, info) and set(ph) == {0}               # pushed out of order: not counted
+    obs, info, ph = _drive(env, 0, obs, info, lambda e, i: i["n_completed"] > 0, 300, log)
+    assert info["n_completed"] == 1 and list(info["subtask_success"]) == [True, False]
+    assert _released(1)(env, info)                                     # the button is up again
+    obs, info, ph = _drive(env, 1, obs, info, lambda e, i: False, 300, log)
+    assert info["n_completed"] == 2 and info["success"] and env._needs_reset
+    assert _runs(log) == [0, 1, 2]
+
+    # (b) task (push button, close drawer): the drawer first, out of order -> 0; the button
+    #     -> 1, and the drawer, still closed from before, does not count (it never became
+    #     satisfied at its turn); the button springs back up (undone): still 1
+    env = MultiStageMetaWorld(subtasks=("push button", "close drawer"), max_steps=1000)
+    obs, info = env.reset(seed=1)
+    log = [info["n_completed"]]
+    obs, info, ph = _drive(env, 1, obs, info, _satisfied(1), 300, log)
+    assert _satisfied(1)(env, info) and set(ph) == {0}
+    obs, info, ph = _drive(env, 0, obs, info, lambda e, i: i["n_completed"] > 0, 300, log)
+    assert _satisfied(0)(env, info) and _satisfied(1)(env, info)      # both satisfied now ...
+    assert info["n_completed"] == 1 and list(info["subtask_success"]) == [True, False]   # ... one counts
+    obs, info, ph = _drive(env, 1, obs, info, _released(0), 200, log)  # retreat: the button comes up
+    assert _released(0)(env, info) and set(ph) == {1}                 # undone, still counted
+    obs, info, ph = _drive(env, 1, obs, info, lambda e, i: False, 60, log)
+    assert set(ph) == {1} and not info["success"]
+    assert _runs(log) == [0, 1]
 
 
 def test_summary_and_interval():
-    m, lo, hi = mean_ci([1, 0, 1, 1])
+    m, lo, hi = mean_ci([1, 0, 1, 1], 1)
     assert m == 0.75 and 0 <= lo < m < hi <= 1
     specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(1,), levels=("stationary", "low"), episodes=2)
     rows = summarise(evaluate(ExpertPolicy(), specs, progress=False))

@@ -22,7 +22,7 @@ from tqdm import tqdm
 from onis.envs import EVAL_TASK_IDS, TASKS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
 __all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
-           "summarise", "mean_ci"]
+           "summarise", "mean_ci", "wilson_interval"]
 
 
 @dataclass(frozen=True)
@@ -163,25 +163,59 @@ def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
     return results
 
 
-def mean_ci(scores: Sequence[float], z: float = 1.96) -> tuple[float, float, float]:
-    """Mean and normal-approximation 95% interval (clipped to [0, 1]) of per-episode scores."""
-    x = np.asarray(scores, dtype=float)
-    if len(x) == 0:
+def wilson_interval(x: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """Wilson score interval of a binomial proportion: ``x`` successes out of ``n`` trials.
+
+    (centre -+ half) / (1 + z^2/n) with centre = p + z^2/(2n) and
+    half = z sqrt(p(1-p)/n + z^2/(4n^2)), p = x/n.  Unlike the normal approximation it has
+    positive width at p = 0 and p = 1 (0/24 -> [0, 0.138]).  ``n = 0``: (nan, nan).
+    """
+    x, n = int(x), int(n)
+    if n < 0 or not 0 <= x <= n:
+        raise ValueError(f"wilson_interval: need 0 <= x <= n, got x = {x}, n = {n}")
+    if n == 0:
+        return math.nan, math.nan
+    p = x / n
+    z2 = z * z
+    den = 1.0 + z2 / n
+    centre = p + z2 / (2 * n)
+    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n))
+    lo, hi = (centre - half) / den, (centre + half) / den
+    # exact ends where the formula's rounding would leave them a hair off
+    return (0.0 if x == 0 else max(0.0, lo)), (1.0 if x == n else min(1.0, hi))
+
+
+def mean_ci(scores: Sequence[float], Ks: Sequence[int] | int, z: float = 1.96) -> tuple[float, float, float]:
+    """Point estimate and 95% interval of a cell's success rate.
+
+    The point estimate is the mean per-episode score (subtasks completed in order / K).
+    The interval is the Wilson score interval on the subtask count: an episode with K
+    subtasks and score s contributes round(s K) successes out of K trials, pooled over the
+    cell's episodes (x = sum of successes, n = sum of K).  ``Ks``: the K of each episode,
+    or one K for all.  No episodes: (nan, nan, nan).
+    """
+    s = np.asarray(scores, dtype=float)
+    if len(s) == 0:
         return math.nan, math.nan, math.nan
-    m = float(x.mean())
-    half = z * float(x.std(ddof=1)) / math.sqrt(len(x)) if len(x) > 1 else math.nan
-    return m, max(0.0, m - half), min(1.0, m + half)
+    k = np.broadcast_to(np.asarray(Ks, dtype=np.int64), s.shape)
+    if (k < 1).any():
+        raise ValueError("mean_ci: every episode needs K >= 1")
+    x = int(np.rint(s * k).sum())
+    lo, hi = wilson_interval(x, int(k.sum()), z)
+    return float(s.mean()), lo, hi
 
 
 def summarise(results: Sequence[EpisodeResult], keys=("K", "level")) -> list[dict[str, Any]]:
-    """Rows of mean score, 95% interval, full-completion rate per group of ``keys``."""
+    """Rows of mean score, 95% Wilson interval (:func:`mean_ci`), full-completion rate per
+    group of ``keys``."""
     groups: dict[tuple, list[EpisodeResult]] = {}
     for r in results:
         groups.setdefault(tuple(getattr(r, k) for k in keys), []).append(r)
     rows = []
     for key, rs in sorted(groups.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
-        m, lo, hi = mean_ci([r.score for r in rs])
+        m, lo, hi = mean_ci([r.score for r in rs], [r.K for r in rs])
         rows.append({**dict(zip(keys, key)), "episodes": len(rs), "score": m, "ci_low": lo, "ci_high": hi,
+                     "ci_method": "wilson",
                      "full_completion": float(np.mean([r.success for r in rs])),
                      "mean_steps": float(np.mean([r.steps for r in rs]))})
     return rows
