@@ -24,7 +24,8 @@ TITLES = {"video": ("Table 1 (`main:visual`): one-shot imitation from a video de
 # methods shown in a table of their own, not in Tables 1/2
 OWN_TABLE = {"Multi-DT"}
 _CELL_NOTE = ("Success rate in %: **ours [95% interval] (paper)**; per episode, subtasks completed in order / K; "
-              "an interval is the normal approximation over the episodes of the cell. "
+              "an interval is the 95% Wilson score interval on the subtasks completed in order, pooled over "
+              "the cell's episodes (successes: subtasks completed in order; trials: the sum of the episodes' K). "
               "Methods without an artifact show only the paper's number.")
 
 
