@@ -101,7 +101,8 @@ def setup_logging(log_path: str | None, verbose: bool = False) -> None:
 def _tracked(stage: str, cfg, args, tags: dict | None = None):
     from onis import tracking
 
-    return tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **(tags or {})})
+    over = {"overrides": " ".join(getattr(args, "overrides", None) or [])} if getattr(args, "overrides", None) else {}
+    return tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **over, **(tags or {})})
 
 
 def _stage(stage: str, args, cfg, fn, *fn_args) -> int:
@@ -249,6 +250,22 @@ def cmd_report(args, cfg):
     return 0
 
 
+@command("seeds", "training-seed replicates of the headline chain (domain CLIP -> skills -> transfer -> OnIS "
+         "evaluation) under results/seeds/seed<N>/, then their spread (results/seeds/spread.json)",
+         arg("--seeds", type=int, nargs="+", required=True, help="training seeds of the replicates, e.g. 1 2"),
+         arg("--cores", type=int, default=2, help="threads in use at once (default 2)"))
+def cmd_seeds(args, cfg):
+    from onis import pipeline as pl
+    from onis import seeds
+
+    pipe = pl.Pipeline.from_params(args.params, profile=cfg.profile)
+    stats = seeds.run_replicas(pipe, args.seeds, cores=args.cores)
+    main = [pl.ONESHOT_JSON.format(enc=e, mod=m) for e in pl.ENCODERS for m in pl.MODALITIES]
+    res = seeds.write_spread(main)
+    log.info("seeds: %s; runs %s -> %s", stats, res["runs"], seeds.SPREAD_JSON)
+    return 0
+
+
 @command("aggregate", "aggregate target (no-op: its inputs are the work), e.g. ablations",
          arg("name", help="aggregate stage name"), config=False)
 def cmd_aggregate(args, cfg):
@@ -293,13 +310,19 @@ def cmd_env_info(args, cfg):
 
 @command("config", "print the resolved config (YAML) and its hash",
          arg("--params", default="params.yaml"), arg("--profile", default=None),
+         arg("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+             help="override a key after the profile (repeatable)"),
          arg("--hash", action="store_true", help="print only the hash"), config=False)
 def cmd_config(args, cfg):
     import yaml
 
-    from onis.config import load_config
+    from onis.config import ConfigError, load_config, parse_overrides
 
-    c = load_config(args.params, profile=args.profile)
+    try:
+        c = load_config(args.params, profile=args.profile, overrides=parse_overrides(args.overrides))
+    except ConfigError as e:
+        print(f"onis config: {e}", file=sys.stderr)
+        return 2
     if args.hash:
         print(c.hash)
     else:
@@ -393,6 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
             g.add_argument("--params", default="params.yaml", help="parameter file (default: params.yaml)")
             g.add_argument("--profile", default=None,
                            help="profile (default: $ONIS_PROFILE, else params.yaml's `profile`)")
+            g.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                           help="override a params.yaml key after the profile (YAML value; repeatable), "
+                                "validated like the file and part of the params hash, e.g. --set skills.seed=1")
             g.add_argument("--threads", type=int, default=1, help="CPU threads (default: 1)")
             g.add_argument("--log", default=None, help="also write the log to this file")
             g.add_argument("-v", "--verbose", action="store_true")
@@ -419,15 +445,16 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")
         os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
         setup_logging(args.log, args.verbose)
-        from onis.config import ConfigError, load_config
+        from onis.config import ConfigError, load_config, parse_overrides
 
         try:
-            cfg = load_config(args.params, profile=args.profile)
+            cfg = load_config(args.params, profile=args.profile, overrides=parse_overrides(args.overrides))
         except ConfigError as e:
             log.error("%s", e)
             print(f"onis {c.name}: {e}", file=sys.stderr)
             return 2
-        log.info("onis %s: profile=%s params_hash=%s threads=%d", c.name, cfg.profile, cfg.hash[:12], args.threads)
+        log.info("onis %s: profile=%s params_hash=%s threads=%d%s", c.name, cfg.profile, cfg.hash[:12], args.threads,
+                 f" overrides={args.overrides}" if args.overrides else "")
     else:
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
     try:

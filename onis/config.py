@@ -542,8 +542,41 @@ def profile_names(raw: Mapping) -> list[str]:
     return list(profs) if isinstance(profs, Mapping) else []
 
 
-def resolve(raw: Mapping, profile: str | None = None, path: str = "params.yaml") -> Config:
-    """Validate the raw params dict and apply ``profile`` (see module docstring)."""
+def parse_overrides(items) -> dict:
+    """``["a.b=1", "c=[x, y]"]`` -> ``{"a.b": 1, "c": ["x", "y"]}`` (values parsed as YAML)."""
+    import yaml
+
+    out: dict = {}
+    for it in items or ():
+        key, sep, val = str(it).partition("=")
+        if not sep or not key.strip():
+            raise ConfigError(f"--set {it!r}: expected KEY=VALUE, e.g. skills.seed=1")
+        out[key.strip()] = yaml.safe_load(val) if val.strip() else None
+    return out
+
+
+def apply_overrides(values: dict, overrides: Mapping) -> dict:
+    """Set dotted keys (``--set``) on a merged params dict; the key must exist."""
+    out = copy.deepcopy(values)
+    for dotted, v in overrides.items():
+        d = out
+        parts = dotted.split(".")
+        for i, part in enumerate(parts):
+            if not isinstance(d, dict) or part not in d:
+                where = ".".join(parts[:i]) or "the top level"
+                allowed = sorted(d) if isinstance(d, dict) else []
+                raise ConfigError(f"--set {dotted}: unknown key '{part}' under {where} (allowed: {', '.join(allowed)})")
+            if i == len(parts) - 1:
+                d[part] = v
+            else:
+                d = d[part]
+    return out
+
+
+def resolve(raw: Mapping, profile: str | None = None, path: str = "params.yaml",
+            overrides: Mapping | None = None) -> Config:
+    """Validate the raw params dict and apply ``profile``, then ``overrides`` (dotted keys,
+    ``onis ... --set key=value``), validated like the file (see module docstring)."""
     try:
         for k in raw:
             if k not in TOP_LEVEL_KEYS:
@@ -571,6 +604,8 @@ def resolve(raw: Mapping, profile: str | None = None, path: str = "params.yaml")
         for name in [chosen] + [n for n in profiles if n != chosen]:
             merged = deep_merge(base, profiles[name] or {})
             merged["profile"] = name
+            if name == chosen and overrides:
+                merged = apply_overrides(merged, overrides)
             try:
                 checked = SCHEMA.check(merged, "")
                 _cross_checks(checked)
@@ -586,10 +621,12 @@ def resolve(raw: Mapping, profile: str | None = None, path: str = "params.yaml")
     return Config(values, chosen, str(path))
 
 
-def load_config(path: str | os.PathLike = "params.yaml", profile: str | None = None) -> Config:
-    """Load, override with the profile, validate.  Raises :class:`ConfigError`."""
-    return resolve(read_params(path), profile=profile, path=str(path))
+def load_config(path: str | os.PathLike = "params.yaml", profile: str | None = None,
+                overrides: Mapping | None = None) -> Config:
+    """Load, override with the profile and ``overrides``, validate.  Raises :class:`ConfigError`."""
+    return resolve(read_params(path), profile=profile, path=str(path), overrides=overrides)
 
 
-__all__ = ["Config", "ConfigError", "load_config", "resolve", "read_params", "config_hash",
+__all__ = ["Config", "ConfigError", "load_config", "resolve", "read_params", "config_hash", "parse_overrides",
+           "apply_overrides",
            "deep_merge", "SCHEMA", "LEVELS", "RENDER_SIZES", "PROFILE_ENV"]

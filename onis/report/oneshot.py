@@ -100,8 +100,9 @@ def unseen_stationary_table(results: dict) -> str:
     methods = list(next(iter(paper.values())).keys())
     ks = sorted(set(paper) | {K for m in methods if ("language", m) in results for (K, _) in results[("language", m)]["rows"]})
     out = ["## Table `table:language_stationary`: language instructions, unseen stationary dynamics", "",
-           "Dynamics m ~ U[-0.6, 0] (`evaluation.unseen_m`), b = 0 (stationary), the same eval tasks and "
-           "instructions as Table 2. " + _CELL_NOTE + " " + _episodes_note(results, "language", methods), "",
+           "The paper's protocol: the SEEN tasks (the first `evaluation.tasks` train tasks, their episode-level "
+           "instructions) in unseen stationary dynamics, m ~ U(`evaluation.unseen_m`) = U[-0.6, 0] by default, b = 0; "
+           "m < -0.3 is beyond every training config. " + _CELL_NOTE + " " + _episodes_note(results, "language", methods), "",
            "| K | " + " | ".join(methods) + " |", "|---|" + "---:|" * len(methods)]
     for K in ks:
         cells = [_cell(results.get(("language", m), {}).get("rows", {}).get((K, "stationary")), paper.get(K, {}).get(m))
@@ -133,10 +134,36 @@ def oneshot_figure(results: dict, out_path: str) -> str:
     return _save(fig, out_path)
 
 
+def protocol_notes(Ks: Sequence[int] = (1, 2, 4)) -> str:
+    """What the one-shot protocol does and does not hold out, computed from the task split."""
+    from onis.envs import EVAL_TASK_IDS, TASKS, TRAIN_TASK_IDS
+
+    rows = []
+    for K in Ks:
+        train = {tuple(TASKS[i][:K]) for i in TRAIN_TASK_IDS}
+        ev = [tuple(TASKS[i][:K]) for i in EVAL_TASK_IDS]
+        seen = sum(p in train for p in ev)
+        rows.append(f"| {K} | {len(set(ev))} | {seen} of {len(ev)} |")
+    return "\n".join([
+        "## Protocol notes", "",
+        "* Tables 1 and 2 run the EVAL tasks (`onis.envs.EVAL_TASK_IDS`: orders of the four subtasks that no training "
+        "episode follows in full). At K = 1 and K = 2 only the first K subtasks are imitated, and every eval-task "
+        "prefix of that length is also a prefix of some TRAIN task (table below): there the K = 1/2 columns measure "
+        "one-shot imitation in unseen dynamics of seen subtask orders; only K = 4 is an unseen order.",
+        "* `table:language_stationary` follows the paper: the SEEN (train) tasks in unseen stationary dynamics.",
+        "* Model and design choices are made on the VALIDATION split (demonstrations of the train tasks at training "
+        "dynamics, own seeds; \"Model selection\" below the semantic-skills table); the eval-task demonstrations are "
+        "read only by the final evaluation stages (`eval_skills`' eval split, the `evaluate_*` stages, this report).",
+        "* No training corpus follows an eval-task order beyond the prefixes that train tasks share: the domain CLIP "
+        "corpus draws its prefixes from train tasks only (`onis.clip.domain.train_prefixes`).",
+        "", "| K | distinct eval-task prefixes | eval tasks whose K-prefix is a train-task prefix |", "|---|---:|---:|",
+        *rows, ""])
+
+
 def write_oneshot(paths: Sequence[str], figures_dir: str) -> tuple[str, list[str]]:
     paths = [p for p in paths if os.path.exists(p)]
     res = load_results(paths)
-    text = "\n".join([oneshot_table(res, m) for m in ("video", "language")] + [multi_dt_table(res)]
+    text = "\n".join([protocol_notes()] + [oneshot_table(res, m) for m in ("video", "language")] + [multi_dt_table(res)]
                      + [unseen_stationary_table(load_results(paths, specs="unseen_stationary"))])
     fig = oneshot_figure(res, os.path.join(figures_dir, "oneshot_levels.png"))
     return text, [fig]

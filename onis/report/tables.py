@@ -123,6 +123,12 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         t, f = write_oneshot(oneshot_paths, figures_dir)
         text += "\n" + t
         figs += f
+    from onis.report.seeds_table import seed_spread_table
+    from onis.seeds import SPREAD_JSON
+
+    spread = seed_spread_table(SPREAD_JSON)   # written by `onis seeds` (not a DAG stage: optional)
+    if spread:
+        text += "\n" + spread
     text += "\n## Figures\n\n" + "\n".join(f"![{os.path.basename(f)}]({os.path.relpath(f, os.path.dirname(out_path) or '.')})" for f in figs) + "\n"
     atomic_write_text(out_path, text)
     log.info("report: wrote %s and %d figures", out_path, len(figs))
