@@ -113,16 +113,23 @@ class _StepDecoder(torch.nn.Module):
         return p
 
 
-def test_onis_policy_follows_algorithm2_switching_and_acts():
+def tiny_transfer():
+    """A skill-transfer model (skill dim 2) trained for 3 steps on the toy episodes, 140-d states."""
     from onis.dynamics.train import TransferConfig, train_transfer
-    from onis.evaluate.onis_policy import OnISPolicy
-    from onis.evaluate.harness import run_cell
     from tests.test_dynamics import _episodes
 
     torch.set_num_threads(1)
+    torch.manual_seed(0)
     eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions, e.skills)
            for e in _episodes()]
-    model = train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)
+    return train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)
+
+
+def test_onis_policy_follows_algorithm2_switching_and_acts():
+    from onis.evaluate.onis_policy import OnISPolicy
+    from onis.evaluate.harness import run_cell
+
+    model = tiny_transfer()
     skill_set = np.eye(2, dtype=np.float32)
     # decoder on at calls 5-8 (one rising edge after min_steps=3) and 20-21
     pol = OnISPolicy(model, _StepDecoder(list(range(5, 9)) + [20, 21]), skill_set,

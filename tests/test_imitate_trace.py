@@ -14,31 +14,14 @@ import torch
 FIRE_AT = (20, 21, 22)   # the decoder is on at these calls (steps): one rising edge, at step 20
 
 
-class _StepDecoder(torch.nn.Module):
-    """Phi_dec stand-in: p = 1 on the calls in ``fire_at``, else 0 (one call per step)."""
-
-    def __init__(self, fire_at):
-        super().__init__()
-        self.fire_at, self.calls = set(fire_at), 0
-
-    def prob(self, s0, st, z):
-        p = torch.tensor([1.0 if self.calls in self.fire_at else 0.0] * len(st))
-        self.calls += 1
-        return p
-
-
 def _agent():
     from onis.data.instructions import parse_instruction
-    from onis.dynamics.train import TransferConfig, train_transfer
     from onis.envs import DEFAULT_SUBTASKS
     from onis.evaluate.agent import OnISAgent
     from onis.skills.s_onis import SOnIS
-    from tests.test_dynamics import _episodes
+    from tests.test_harness import _StepDecoder, tiny_transfer
 
-    torch.manual_seed(0)
-    eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions, e.skills)
-           for e in _episodes()]
-    transfer = train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)   # skill dim 2
+    transfer = tiny_transfer()   # skill dim 2
     agent = object.__new__(OnISAgent)     # the artifacts' loading skipped; everything else is the agent's
     agent.encoder = "s_onis"
     agent.transfer = transfer
