@@ -62,3 +62,37 @@ def test_agent_language_demo_uses_the_learned_encoder():
     agent.text_embedding._bb = bb
     seq = agent.skill_sequence(DemoContext("language", instruction="push button, then close drawer"))
     assert seq == [perm.index(2), perm.index(1)] == [3, 0]
+
+
+def test_decoding_selection_scores_candidates_on_the_given_demos():
+    """The validation-split selection: the rule picks the candidate with the best sequence match."""
+    from onis.skills import evaluate as ev
+    from onis.skills.s_onis import SOnIS
+
+    g = np.random.default_rng(0)
+    D, run = 8, 40
+    z_L = np.eye(4, D, dtype=np.float32)
+    enc = SOnIS(z_L=z_L, skill_names=list(NAMES), instructions=list(NAMES), H=1)
+
+    class _Ep:   # a demonstration with ground truth 2, 0, 3, 1 and noisy frame embeddings
+        def __init__(self, k):
+            self.key, self.subtasks, self.length = f"demo_{k}", [NAMES[i] for i in (2, 0, 3, 1)], 4 * run
+            self.ids = np.repeat(np.arange(4), run)
+
+        def load(self, keys):
+            return {"subtask_ids": self.ids}
+
+    class _Emb:
+        def frames(self, key):
+            gt = np.repeat([2, 0, 3, 1], run)
+            fe = z_L[gt] + 0.9 * g.normal(size=(len(gt), D)).astype(np.float32)
+            return fe, np.arange(len(gt))
+
+    rows = ev.decoding_selection(enc, [_Ep(0), _Ep(1)], _Emb(), list(NAMES), ["argmax", "sticky"], [0.0, 2.0])
+    assert [(r["sequence"], r["switch_penalty"]) for r in rows] == [("argmax", 0.0), ("sticky", 0.0), ("sticky", 2.0)]
+    by = {(r["sequence"], r["switch_penalty"]): r for r in rows}
+    assert by[("argmax", 0.0)]["sequence_match"] == by[("sticky", 0.0)]["sequence_match"] == 0.0   # flicker
+    assert by[("sticky", 2.0)]["sequence_match"] == 1.0
+    assert ev.best_decoding(rows) is by[("sticky", 2.0)]
+    # ties go to the smaller penalty
+    assert ev.best_decoding([{**by[("sticky", 2.0)], "switch_penalty": 5.0}, by[("sticky", 2.0)]]) is by[("sticky", 2.0)]
