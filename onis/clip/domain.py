@@ -506,7 +506,27 @@ def save_domain_checkpoint(path: str, model, model_cfg: dict, model_name: str, m
 
 def train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, rec=None,
                       progress: bool = True) -> dict:
-    """Stage ``train_domain_clip``: contrastive pretraining; writes domain.pt + metrics JSON."""
+    """Stage ``train_domain_clip``: contrastive pretraining; writes domain.pt + metrics JSON.
+
+    Deterministic: byte-identical outputs when rerun with the same threads on the same
+    machine (README, "Determinism").  The returned metrics also hold the wall time
+    (``training.seconds``, for the log and MLflow); the metrics JSON does not."""
+    import torch
+
+    was_deterministic = torch.are_deterministic_algorithms_enabled()
+    # the gather tok_delta[row_of[tt]] backpropagates through index_put_(accumulate=True),
+    # whose CPU kernel adds with atomics on several threads (float sums in a varying order)
+    # unless deterministic algorithms are on; its serial version costs nothing measurable here
+    torch.use_deterministic_algorithms(True)
+    try:
+        return _train_domain_clip(cfg, corpus_path, out_path, metrics_path, rec, progress)
+    finally:
+        torch.use_deterministic_algorithms(was_deterministic)
+
+
+def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, rec, progress: bool) -> dict:
+    import copy
+
     import torch
 
     from onis.clip.backbone import build_model, run_text_tower
@@ -616,7 +636,7 @@ def train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, r
                    "train_frames": int(len(train_idx)), "heldout_frames": int(corpus["heldout"].sum()),
                    "heldout_clips": sum(c["split"] == "heldout" for c in corpus["clips"]),
                    "captions_per_subtask": {s: len(c) for s, c in zip(subtasks, caps)}},
-        "training": {"epochs": int(d["epochs"]), "steps": step, "batch_size": bs, "seconds": train_s,
+        "training": {"epochs": int(d["epochs"]), "steps": step, "batch_size": bs,
                      "loss_first": float(np.mean(losses[:k])), "loss_last": float(np.mean(losses[-k:])),
                      "epoch_losses": epoch_losses, "logit_scale": model.logit_scale.exp().item()},
         "heldout": held, "train_subset": train_eval,
@@ -626,7 +646,9 @@ def train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, r
     }
     save_domain_checkpoint(out_path, model, mcfg, name, {"subtasks": subtasks, "seed": seed,
                                                          "corpus": os.fspath(corpus_path)})
-    atomic_write_json(metrics_path, metrics)
+    atomic_write_json(metrics_path, metrics)  # no wall time in the file: reruns give the same bytes
+    metrics = copy.deepcopy(metrics)
+    metrics["training"]["seconds"] = train_s
     if rec is not None:
         rec.log_curve("train_loss", list(range(len(losses))), losses)
         rec.log_metrics({"zero_shot_heldout_frame_accuracy": metrics["zero_shot_heldout_frame_accuracy"],

@@ -8,6 +8,12 @@ need a file name (h5py, matplotlib, imageio)::
         with h5py.File(tmp, "w") as f:
             ...
     # now results/data/cfg0.h5 exists; on an exception the temp file is removed
+
+The temporary file has the final file's own name, inside a fresh hidden directory next
+to it (``results/data/.cfg0.h5.tmp-XXXX/cfg0.h5``): writers that record their file name
+in the file write the final name, not a random one.  ``torch.save`` does (the zip
+archive's root folder is the file's stem), so a checkpoint written through
+``atomic_path`` is byte-identical when its stage is rerun (README, "Determinism").
 """
 
 from __future__ import annotations
@@ -15,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any, Iterator
@@ -44,14 +51,14 @@ def _fsync_file(path: str | os.PathLike) -> None:
 def atomic_path(path: str | os.PathLike, mode: int = 0o644) -> Iterator[str]:
     """Yield a temp path next to ``path``; on success fsync and rename it over ``path``.
 
-    The temp name keeps the suffix (``.cfg0.h5.tmp-XXXX.h5``) so libraries that look at
-    extensions behave.  Parent directories are created.
+    The temp path is ``<dir>/.<name>.tmp-XXXX/<name>``: the same name (and suffix, for
+    libraries that look at extensions) as ``path``, in a hidden directory of its own, removed
+    afterwards.  Parent directories are created.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.tmp-", suffix=path.suffix)
-    os.close(fd)
-    os.unlink(tmp)  # let the writer create it (h5py "w" / "x" modes)
+    tmpdir = tempfile.mkdtemp(dir=path.parent, prefix=f".{path.name}.tmp-")
+    tmp = os.path.join(tmpdir, path.name)  # the writer creates it (h5py "w" / "x" modes)
     try:
         yield tmp
         if not os.path.exists(tmp):
@@ -61,8 +68,7 @@ def atomic_path(path: str | os.PathLike, mode: int = 0o644) -> Iterator[str]:
         os.replace(tmp, path)
         _fsync_dir(path.parent)
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        shutil.rmtree(tmpdir, ignore_errors=True)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
