@@ -102,3 +102,21 @@ FAKE_STATS = {
 @pytest.fixture
 def no_mlflow(monkeypatch):
     monkeypatch.setenv("ONIS_MLFLOW", "0")
+
+
+@pytest.fixture(scope="session")
+def tiny_run(tmp_path_factory):
+    """A copy of the repo after `snakemake -j2 all --config profile=tiny`: ONE run per
+    session, shared by tests/test_e2e_tiny.py and tests/test_determinism.py.
+
+    ``ONIS_TINY_RUN=<dir>``: reuse that finished run (a repo copy after the same command)
+    instead of making one; nothing is run in it, and its code (``<dir>/onis``) is what the
+    tests run."""
+    reuse = os.environ.get("ONIS_TINY_RUN")
+    tmp = tmp_path_factory.mktemp("e2e")
+    repo = Path(reuse).resolve() if reuse else copy_repo(tmp / "repo")
+    env = sm_env(tmp, PYTHONPATH=repo)  # the copy's code, not the checkout's
+    if reuse:
+        return repo, env, None
+    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=1500)
+    return repo, env, p

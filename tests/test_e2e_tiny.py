@@ -8,7 +8,7 @@ import sqlite3
 import pytest
 import yaml
 
-from conftest import copy_repo, run, sm_env, tool
+from conftest import run, tool
 
 try:  # the data stages need the real dataset code
     import onis.data.generate  # noqa: F401
@@ -18,16 +18,6 @@ except Exception:  # pragma: no cover
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow,
               pytest.mark.skipif(not HAVE_DATA, reason="onis.data.generate cannot be imported")]
-
-
-@pytest.fixture(scope="module")
-def tiny_run(tmp_path_factory):
-    """A copy of the repo after `snakemake -j2 all --config profile=tiny`."""
-    tmp = tmp_path_factory.mktemp("e2e")
-    repo = copy_repo(tmp / "repo")
-    env = sm_env(tmp, PYTHONPATH=repo)  # the copy's code, not the checkout's
-    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=1500)
-    return repo, env, p
 
 
 def test_tiny_pipeline_outputs(tiny_run):
