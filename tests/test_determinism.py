@@ -32,14 +32,6 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 NOT_SAMPLING = {"index_data", "resolve_backbone", "report"}
 RERUN_STAGES = [st.name for st in STAGES if not st.is_aggregate and st.name not in NOT_SAMPLING]
 SLOTS = 2  # cores of the CI runner
-# stages whose fix is in a file of another change in flight: strict xfail, so the test
-# fails (XPASS) once the fix lands and the entry must go
-_DECODER = "onis/skills/decoder.py writes the wall time (stats['seconds']) into the checkpoint's 'train'"
-_EVAL = "onis/evaluate/stage.py write_results writes the wall-clock throughput (seconds, env_steps_per_s)"
-PENDING = {"train_skill_decoder_s_onis": _DECODER, "train_skill_decoder_u_onis": _DECODER,
-           **{st.name: _EVAL for st in STAGES if st.name.startswith(("evaluate_s_onis", "evaluate_u_onis",
-                                                                      "evaluate_unseen_s_onis",
-                                                                      "evaluate_unseen_u_onis"))}}
 
 
 def sha256(path: Path) -> str:
@@ -133,8 +125,7 @@ def reruns(tiny_run, tmp_path_factory, request):
     return out
 
 
-@pytest.mark.parametrize("stage", [pytest.param(s, marks=pytest.mark.xfail(reason=PENDING[s], strict=True))
-                                   if s in PENDING else s for s in RERUN_STAGES])
+@pytest.mark.parametrize("stage", RERUN_STAGES)
 def test_rerun_gives_identical_bytes(reruns, stage):
     job, hashes, _, err = reruns[stage]
     assert err is None, f"{stage}: rerun of `{job.cmd}` failed: {err}"

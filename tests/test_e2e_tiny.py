@@ -9,6 +9,7 @@ import pytest
 import yaml
 
 from conftest import run, tool
+from onis.envs import TRAIN_TASK_IDS
 
 try:  # the data stages need the real dataset code
     import onis.data.generate  # noqa: F401
@@ -53,7 +54,15 @@ def test_tiny_pipeline_outputs(tiny_run):
     for f in ("multistage_task.png", "expert_success.png", "oneshot_levels.png"):
         assert (repo / "paper_figures" / f).stat().st_size > 1000
     index = json.loads((repo / "results" / "data" / "index.json").read_text())
-    assert len(index["files"]) == 5
+    assert len(index["files"]) == 6 and {f["kind"] for f in index["files"]} == {"train", "annotated", "eval_demos",
+                                                                                 "val_demos"}
+    assert "## Protocol notes" in tables and "| val | S-OnIS | language |" in tables
+    assert "### Model selection (validation split)" in tables
+    assert set(ev["validation"]["encoders"]) == {"s_onis", "u_onis"} and ev["validation"]["val_demos"] == 16
+    assert ev["encoders"]["s_onis"]["language"]["clause_accuracy"] is not None
+    for name in ("s_onis", "u_onis"):   # table:language_stationary runs the SEEN (train) tasks
+        r = json.loads((repo / "results" / "eval" / f"unseen_{name}_language.json").read_text())
+        assert {e["task_id"] for e in r["episodes"]} <= set(TRAIN_TASK_IDS)
     for log in ("generate_data/cfg0.log", "generate_data/cfg12.log", "index_data.log", "report.log"):
         assert "profile=tiny" in (repo / "results" / "logs" / log).read_text()
 

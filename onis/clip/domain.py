@@ -516,8 +516,11 @@ def train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, r
     was_deterministic = torch.are_deterministic_algorithms_enabled()
     # the gather tok_delta[row_of[tt]] backpropagates through index_put_(accumulate=True),
     # whose CPU kernel adds with atomics on several threads (float sums in a varying order)
-    # unless deterministic algorithms are on; its serial version costs nothing measurable here
-    torch.use_deterministic_algorithms(True)
+    # unless deterministic algorithms are on (without the NaN fill of new tensors: see
+    # onis.utils.seeding.deterministic_kernels; with it a quick step was 3.7x slower)
+    from onis.utils.seeding import deterministic_kernels
+
+    deterministic_kernels()
     try:
         return _train_domain_clip(cfg, corpus_path, out_path, metrics_path, rec, progress)
     finally:

@@ -87,7 +87,8 @@ def write_results(out: str, cfg, method: str, modality: str, results, throughput
                             "params": {"evaluation": cfg.get("evaluation"), "env": cfg.get("env"),
                                        "dynamics": cfg.get("dynamics")},
                             "episodes": results_to_records(results), "summary": summary,
-                            "throughput": throughput, **(extra or {})})
+                            # wall-clock rates go to the log / MLflow, not into the file (same bytes on rerun)
+                            "throughput": {"env_steps": throughput["env_steps"]}, **(extra or {})})
     return summary
 
 

@@ -242,10 +242,10 @@ def setup_torch(threads: int, seed: int) -> None:
     """Fixed seeds, deterministic kernels, the command's thread count."""
     import torch
 
-    from onis.utils.seeding import seed_everything
+    from onis.utils.seeding import deterministic_kernels, seed_everything
 
     torch.set_num_threads(max(1, int(threads)))
-    torch.use_deterministic_algorithms(True)
+    deterministic_kernels()
     seed_everything(seed)
 
 

@@ -117,7 +117,8 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
              "seed": seed, "seconds": time.time() - t_start,
              "loss_first": curves["loss"][0], "loss_last": curves["loss"][-1]}
     ck = {"kind": "skill_decoder", "encoder": encoder, "arch": arch, "state_dict": dec.state_dict(),
-          "seed": seed, "params": cfg.get("skills.decoder"), "curves": curves, "train": stats,
+          "seed": seed, "params": cfg.get("skills.decoder"), "curves": curves,
+          "train": {k: v for k, v in stats.items() if k != "seconds"},   # no wall time: reruns give the same bytes
           "backbone": attrs.get("backbone", "?")}
     with atomic_path(out) as tmp:
         torch.save(ck, tmp)

@@ -41,3 +41,15 @@ def seed_everything(seed: int) -> None:
     except ImportError:
         return
     torch.manual_seed(seed)
+
+
+def deterministic_kernels(on: bool = True) -> None:
+    """``torch.use_deterministic_algorithms`` WITHOUT its NaN-filling of every new tensor
+    (``torch.utils.deterministic.fill_uninitialized_memory``): the filling only guards against
+    reading uninitialised memory, changes no result of correct code, and made a quick
+    ``train_domain_clip`` step 3.7x slower (3.64 vs 0.97 s on one thread, same losses)."""
+    import torch
+    import torch.utils.deterministic
+
+    torch.use_deterministic_algorithms(on)
+    torch.utils.deterministic.fill_uninitialized_memory = False
