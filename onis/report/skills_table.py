@@ -79,7 +79,7 @@ def _selection_table(sel: dict) -> list[str]:
            f"S-OnIS video skill-sequence decoding, scored on the {best.get('demos', '?')} validation demonstrations of the",
            f"train tasks; rule: {sel['rule']}. Configured (`skills.s_onis`): `{conf['sequence']}`, penalty "
            f"{conf['switch_penalty']:g}; best on validation: `{best['sequence']}`, penalty {best['switch_penalty']:g}"
-           f" ({'the configured choice is the best' if sel.get('configured_is_best') else 'the configured choice is NOT the best'}).",
+           f" ({'the configured choice scores as well as the best' if sel.get('configured_is_best') else 'the configured choice is NOT the best'}).",
            "", "| decoding | switch penalty | per-step accuracy | sequence match |", "|---|---:|---:|---:|"]
     for r in sel["candidates"]:
         mark = " **(best)**" if r == best else ""

@@ -244,8 +244,10 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         res["validation"]["decoding_selection"] = {
             "rule": "max sequence match, then per-step accuracy, then the smaller penalty (validation demos)",
             "candidates": rows, "best": best, "configured": {"sequence": seq_method, "switch_penalty": seq_pen},
-            "configured_is_best": best["sequence"] == seq_method and (
-                seq_method == "argmax" or abs(best["switch_penalty"] - seq_pen) < 1e-12)}
+            # the configured choice is (one of) the best when its validation scores tie the best's
+            "configured_is_best": any(
+                r["sequence"] == seq_method and (seq_method == "argmax" or abs(r["switch_penalty"] - seq_pen) < 1e-12)
+                and (r["sequence_match"], r["accuracy"]) == (best["sequence_match"], best["accuracy"]) for r in rows)}
 
     # ------------------------------------------------------------ U-OnIS
     if inputs.u_onis:
