@@ -106,9 +106,10 @@ def replica_results(seeds_root: str = ROOT) -> dict[int, list[str]]:
     for d in sorted(os.listdir(seeds_root)):
         if d.startswith("seed") and d[4:].isdigit():
             ev = os.path.join(seeds_root, d, "eval")
-            paths = sorted(os.path.join(ev, f) for f in os.listdir(ev)) if os.path.isdir(ev) else []
-            if paths:
-                out[int(d[4:])] = [p for p in paths if os.path.basename(p).startswith("onis_")]
+            paths = sorted(os.path.join(ev, f) for f in os.listdir(ev) if f.startswith("onis_")) \
+                if os.path.isdir(ev) else []
+            if paths:   # a replicate counts once it has OnIS results
+                out[int(d[4:])] = paths
     return out
 
 
