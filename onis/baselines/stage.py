@@ -101,8 +101,6 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
     pol = _module(v.family).policy(model, modality, eval_demo_source(demos, modality), text_embed)
     results, thr = evaluate_policy(cfg, pol, specs=specs)
     demos.close()
-    # the results JSON gets the step count only: wall time goes to the log and MLflow (log_stats),
-    # so a rerun writes the same bytes (README, "Determinism")
-    summary = write_results(out, cfg, v.method(modality), modality, results, {"env_steps": thr["env_steps"]},
+    summary = write_results(out, cfg, v.method(modality), modality, results, thr,
                             {"baseline": name, "checkpoint_backbone": ck.get("backbone")}, specs)
     return log_stats(f"evaluate {name} {modality} ({specs})", results, summary, thr)
