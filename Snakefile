@@ -1,7 +1,8 @@
-# onis pipeline (Snakemake).  Stages are defined once, in onis/pipeline.py; the rules in
-# workflow/rules/*.smk are generated from it.  dvc.yaml is rendered from the same module
-# (`onis dvc-yaml`).  Profile: `snakemake -j2 all --config profile=tiny` (default: the
-# `profile` key of params.yaml).  Execution profiles: workflow/profiles/{local,slurm}.
+# onis pipeline (Snakemake).  Stages are defined once, in onis/pipeline.py (variants in
+# onis/variants.py); workflow/rules/stages.smk turns each into a rule, and dvc.yaml is
+# rendered from the same module (`onis dvc-yaml`).  Profile: `snakemake -j2 all --config
+# profile=tiny` (default: the `profile` key of params.yaml).  Execution profiles:
+# workflow/profiles/{local,slurm}.
 import os
 import sys
 
@@ -20,15 +21,7 @@ PIPE = Pipeline.from_params("params.yaml", profile=config.get("profile"))
 wildcard_constraints:
     cfg=r"\d+",
 
-include: "workflow/rules/common.smk"
-include: "workflow/rules/data.smk"
-include: "workflow/rules/clip.smk"
-include: "workflow/rules/skills.smk"
-include: "workflow/rules/dynamics.smk"
-include: "workflow/rules/evaluate.smk"
-include: "workflow/rules/baselines.smk"
-include: "workflow/rules/ablations.smk"
-include: "workflow/rules/report.smk"
+include: "workflow/rules/stages.smk"
 
 
 rule all:

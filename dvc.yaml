@@ -18,7 +18,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data/cfg${item}.log --config-id ${item} --out results/data/cfg${item}.h5
+      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data/cfg${item}.log --stage generate_data --config-id ${item} --out results/data/cfg${item}.h5
       deps:
       - onis/envs
       - onis/data
@@ -31,7 +31,7 @@ stages:
       outs:
       - results/data/cfg${item}.h5
   generate_annotated:
-    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated.log --out results/data/annotated.h5
+    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated.log --stage generate_annotated --out results/data/annotated.h5
     deps:
     - onis/envs
     - onis/data
@@ -44,7 +44,7 @@ stages:
     outs:
     - results/data/annotated.h5
   generate_eval_demos:
-    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos.log --out results/data/eval_demos.h5
+    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos.log --stage generate_eval_demos --out results/data/eval_demos.h5
     deps:
     - onis/envs
     - onis/data
@@ -57,7 +57,7 @@ stages:
     outs:
     - results/data/eval_demos.h5
   generate_val_demos:
-    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos.log --out results/data/val_demos.h5
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos.log --stage generate_val_demos --out results/data/val_demos.h5
     deps:
     - onis/envs
     - onis/data
@@ -70,7 +70,7 @@ stages:
     outs:
     - results/data/val_demos.h5
   index_data:
-    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data.log --out results/data/index.json results/data/cfg0.h5 results/data/cfg1.h5 results/data/cfg2.h5 results/data/cfg3.h5 results/data/cfg4.h5 results/data/cfg5.h5 results/data/cfg6.h5 results/data/cfg7.h5 results/data/cfg8.h5 results/data/cfg9.h5 results/data/cfg10.h5 results/data/cfg11.h5 results/data/cfg12.h5 results/data/annotated.h5 results/data/eval_demos.h5 results/data/val_demos.h5
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data.log --stage index_data --data results/data/cfg0.h5 results/data/cfg1.h5 results/data/cfg2.h5 results/data/cfg3.h5 results/data/cfg4.h5 results/data/cfg5.h5 results/data/cfg6.h5 results/data/cfg7.h5 results/data/cfg8.h5 results/data/cfg9.h5 results/data/cfg10.h5 results/data/cfg11.h5 results/data/cfg12.h5 results/data/annotated.h5 results/data/eval_demos.h5 results/data/val_demos.h5 --out results/data/index.json
     deps:
     - onis/data
     - results/data/cfg0.h5
@@ -96,7 +96,7 @@ stages:
     outs:
     - results/data/index.json
   domain_corpus:
-    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus.log --out results/clip/domain_corpus.h5
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus.log --stage domain_corpus --out results/clip/domain_corpus.h5
     deps:
     - onis/clip
     - onis/envs
@@ -117,7 +117,7 @@ stages:
     outs:
     - results/clip/domain_corpus.h5
   train_domain_clip:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip.log --corpus results/clip/domain_corpus.h5 --out results/clip/domain.pt --metrics results/clip/domain_metrics.json
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip.log --stage train_domain_clip --corpus results/clip/domain_corpus.h5 --out results/clip/domain.pt --metrics results/clip/domain_metrics.json
     deps:
     - onis/clip
     - results/clip/domain_corpus.h5
@@ -130,7 +130,7 @@ stages:
     - results/clip/domain.pt
     - results/clip/domain_metrics.json
   resolve_backbone:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone.log --domain results/clip/domain.pt --out results/clip/backbone.json
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone.log --stage resolve_backbone --domain results/clip/domain.pt --out results/clip/backbone.json
     deps:
     - onis/clip
     - results/clip/domain.pt
@@ -156,7 +156,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames/cfg${item}.log --backbone results/clip/backbone.json --data results/data/cfg${item}.h5 --out results/clip/emb_cfg${item}.h5
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames/cfg${item}.log --stage embed_frames --backbone results/clip/backbone.json --data results/data/cfg${item}.h5 --out results/clip/emb_cfg${item}.h5
       deps:
       - onis/clip
       - results/clip/backbone.json
@@ -168,7 +168,7 @@ stages:
       outs:
       - results/clip/emb_cfg${item}.h5
   embed_annotated:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated.log --backbone results/clip/backbone.json --data results/data/annotated.h5 --out results/clip/emb_annotated.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated.log --stage embed_annotated --backbone results/clip/backbone.json --data results/data/annotated.h5 --out results/clip/emb_annotated.h5
     deps:
     - onis/clip
     - results/clip/backbone.json
@@ -180,7 +180,7 @@ stages:
     outs:
     - results/clip/emb_annotated.h5
   embed_eval_demos:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
     deps:
     - onis/clip
     - results/clip/backbone.json
@@ -192,7 +192,7 @@ stages:
     outs:
     - results/clip/emb_eval_demos.h5
   embed_val_demos:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos.log --backbone results/clip/backbone.json --data results/data/val_demos.h5 --out results/clip/emb_val_demos.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos.log --stage embed_val_demos --backbone results/clip/backbone.json --data results/data/val_demos.h5 --out results/clip/emb_val_demos.h5
     deps:
     - onis/clip
     - results/clip/backbone.json
@@ -204,7 +204,7 @@ stages:
     outs:
     - results/clip/emb_val_demos.h5
   train_s_onis:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis.log --out results/skills/s_onis.pt results/data/index.json results/clip/backbone.json results/clip/emb_annotated.h5
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis.log --stage train_s_onis --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/skills/s_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -221,7 +221,7 @@ stages:
     outs:
     - results/skills/s_onis.pt
   train_u_onis:
-    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis.log --out results/skills/u_onis.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis.log --stage train_u_onis --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/skills/u_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -249,7 +249,7 @@ stages:
     outs:
     - results/skills/u_onis.pt
   label_skills_s_onis:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis.log --encoder s_onis --out results/skills/labels_s_onis.h5 results/data/index.json results/skills/s_onis.pt results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis.log --stage label_skills_s_onis --encoder s_onis --index results/data/index.json --s-onis results/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/skills/labels_s_onis.h5
     deps:
     - onis/skills
     - onis/nn
@@ -277,7 +277,7 @@ stages:
     outs:
     - results/skills/labels_s_onis.h5
   label_skills_u_onis:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis.log --encoder u_onis --out results/skills/labels_u_onis.h5 results/data/index.json results/skills/u_onis.pt
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis.log --stage label_skills_u_onis --encoder u_onis --index results/data/index.json --u-onis results/skills/u_onis.pt --out results/skills/labels_u_onis.h5
     deps:
     - onis/skills
     - onis/nn
@@ -292,7 +292,7 @@ stages:
     outs:
     - results/skills/labels_u_onis.h5
   train_skill_decoder_s_onis:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis.log --encoder s_onis --out results/skills/decoder_s_onis.pt results/data/index.json results/skills/labels_s_onis.h5
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis.log --stage train_skill_decoder_s_onis --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/skills/decoder_s_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -307,7 +307,7 @@ stages:
     outs:
     - results/skills/decoder_s_onis.pt
   train_skill_decoder_u_onis:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis.log --encoder u_onis --out results/skills/decoder_u_onis.pt results/data/index.json results/skills/labels_u_onis.h5
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis.log --stage train_skill_decoder_u_onis --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --out results/skills/decoder_u_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -322,7 +322,7 @@ stages:
     outs:
     - results/skills/decoder_u_onis.pt
   eval_skills:
-    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --out results/skills/semantic_eval.json results/data/index.json results/clip/emb_val_demos.h5 results/clip/emb_eval_demos.h5 results/clip/backbone.json results/skills/s_onis.pt results/skills/u_onis.pt results/skills/labels_u_onis.h5 results/skills/decoder_s_onis.pt results/skills/decoder_u_onis.pt
+    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --stage eval_skills --index results/data/index.json --emb results/clip/emb_val_demos.h5 results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --u-onis results/skills/u_onis.pt --labels-u-onis results/skills/labels_u_onis.h5 --decoder-s-onis results/skills/decoder_s_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --out results/skills/semantic_eval.json
     deps:
     - onis/skills
     - onis/nn
@@ -348,7 +348,7 @@ stages:
     outs:
     - results/skills/semantic_eval.json
   train_transfer_s_onis:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis.log --encoder s_onis --out results/dynamics/transfer_s_onis.pt results/data/index.json results/skills/labels_s_onis.h5
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis.log --stage train_transfer_s_onis --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/dynamics/transfer_s_onis.pt
     deps:
     - onis/dynamics
     - onis/nn
@@ -363,7 +363,7 @@ stages:
     outs:
     - results/dynamics/transfer_s_onis.pt
   train_transfer_u_onis:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --encoder u_onis --out results/dynamics/transfer_u_onis.pt results/data/index.json results/skills/labels_u_onis.h5
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --stage train_transfer_u_onis --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --out results/dynamics/transfer_u_onis.pt
     deps:
     - onis/dynamics
     - onis/nn
@@ -378,7 +378,7 @@ stages:
     outs:
     - results/dynamics/transfer_u_onis.pt
   evaluate_s_onis_video:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video.log --encoder s_onis --modality video --out results/eval/onis_s_onis_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video.log --stage evaluate_s_onis_video --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_video.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -401,7 +401,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_video.json
   evaluate_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --encoder s_onis --modality language --out results/eval/onis_s_onis_language.json results/data/index.json results/clip/backbone.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --stage evaluate_s_onis_language --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -424,7 +424,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --encoder u_onis --modality video --out results/eval/onis_u_onis_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/clip/backbone.json results/skills/u_onis.pt results/dynamics/transfer_u_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --stage evaluate_u_onis_video --encoder u_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_video.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -447,7 +447,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --encoder u_onis --modality language --out results/eval/onis_u_onis_language.json results/data/index.json results/clip/backbone.json results/skills/u_onis.pt results/dynamics/transfer_u_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --stage evaluate_u_onis_language --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -469,7 +469,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_language.json
   evaluate_unseen_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --encoder s_onis --modality language --specs unseen_stationary --out results/eval/unseen_s_onis_language.json results/data/index.json results/clip/backbone.json results/skills/s_onis.pt results/skills/decoder_s_onis.pt results/dynamics/transfer_s_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --stage evaluate_unseen_s_onis_language --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/unseen_s_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -492,7 +492,7 @@ stages:
     outs:
     - results/eval/unseen_s_onis_language.json
   evaluate_unseen_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --encoder u_onis --modality language --specs unseen_stationary --out results/eval/unseen_u_onis_language.json results/data/index.json results/clip/backbone.json results/skills/u_onis.pt results/dynamics/transfer_u_onis.pt
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --stage evaluate_unseen_u_onis_language --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/unseen_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -514,7 +514,7 @@ stages:
     outs:
     - results/eval/unseen_u_onis_language.json
   train_bcz:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --baseline bcz --out results/baselines/bcz.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/bcz.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -544,7 +544,7 @@ stages:
     outs:
     - results/baselines/bcz.pt
   train_dt_video:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --baseline dt_video --out results/baselines/dt_video.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --stage train_dt_video --baseline dt_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/dt_video.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -574,7 +574,7 @@ stages:
     outs:
     - results/baselines/dt_video.pt
   train_dt_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --baseline dt_language --out results/baselines/dt_language.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --stage train_dt_language --baseline dt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/dt_language.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -604,7 +604,7 @@ stages:
     outs:
     - results/baselines/dt_language.pt
   train_mgdt_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --baseline mgdt_language --out results/baselines/mgdt_language.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --stage train_mgdt_language --baseline mgdt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/mgdt_language.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -634,7 +634,7 @@ stages:
     outs:
     - results/baselines/mgdt_language.pt
   train_spirl_video:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --baseline spirl_video --out results/baselines/spirl_video.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --stage train_spirl_video --baseline spirl_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/spirl_video.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -664,7 +664,7 @@ stages:
     outs:
     - results/baselines/spirl_video.pt
   train_spirl_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --baseline spirl_language --out results/baselines/spirl_language.pt results/data/index.json results/clip/backbone.json results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --stage train_spirl_language --baseline spirl_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/spirl_language.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -694,7 +694,7 @@ stages:
     outs:
     - results/baselines/spirl_language.pt
   evaluate_bcz_video:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video.log --baseline bcz --modality video --out results/eval/bcz_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/baselines/bcz.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video.log --stage evaluate_bcz_video --baseline bcz --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/eval/bcz_video.json
     deps:
     - onis/baselines
     - onis/nn
@@ -714,7 +714,7 @@ stages:
     outs:
     - results/eval/bcz_video.json
   evaluate_bcz_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language.log --baseline bcz --modality language --out results/eval/bcz_language.json results/data/index.json results/clip/backbone.json results/baselines/bcz.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language.log --stage evaluate_bcz_language --baseline bcz --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/bcz_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -734,7 +734,7 @@ stages:
     outs:
     - results/eval/bcz_language.json
   evaluate_dt_video:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video.log --baseline dt_video --modality video --out results/eval/dt_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/baselines/dt_video.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video.log --stage evaluate_dt_video --baseline dt_video --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/dt_video.pt --out results/eval/dt_video.json
     deps:
     - onis/baselines
     - onis/nn
@@ -754,7 +754,7 @@ stages:
     outs:
     - results/eval/dt_video.json
   evaluate_dt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language.log --baseline dt_language --modality language --out results/eval/dt_language.json results/data/index.json results/clip/backbone.json results/baselines/dt_language.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language.log --stage evaluate_dt_language --baseline dt_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/dt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -774,7 +774,7 @@ stages:
     outs:
     - results/eval/dt_language.json
   evaluate_mgdt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language.log --baseline mgdt_language --modality language --out results/eval/mgdt_language.json results/data/index.json results/clip/backbone.json results/baselines/mgdt_language.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language.log --stage evaluate_mgdt_language --baseline mgdt_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/mgdt_language.pt --out results/eval/mgdt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -794,7 +794,7 @@ stages:
     outs:
     - results/eval/mgdt_language.json
   evaluate_spirl_video:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video.log --baseline spirl_video --modality video --out results/eval/spirl_video.json results/data/index.json results/clip/emb_eval_demos.h5 results/baselines/spirl_video.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video.log --stage evaluate_spirl_video --baseline spirl_video --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/eval/spirl_video.json
     deps:
     - onis/baselines
     - onis/nn
@@ -814,7 +814,7 @@ stages:
     outs:
     - results/eval/spirl_video.json
   evaluate_spirl_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language.log --baseline spirl_language --modality language --out results/eval/spirl_language.json results/data/index.json results/clip/backbone.json results/baselines/spirl_language.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language.log --stage evaluate_spirl_language --baseline spirl_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/spirl_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -834,7 +834,7 @@ stages:
     outs:
     - results/eval/spirl_language.json
   evaluate_unseen_bcz_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language.log --baseline bcz --modality language --specs unseen_stationary --out results/eval/unseen_bcz_language.json results/data/index.json results/clip/backbone.json results/baselines/bcz.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language.log --stage evaluate_unseen_bcz_language --baseline bcz --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/unseen_bcz_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -854,7 +854,7 @@ stages:
     outs:
     - results/eval/unseen_bcz_language.json
   evaluate_unseen_dt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language.log --baseline dt_language --modality language --specs unseen_stationary --out results/eval/unseen_dt_language.json results/data/index.json results/clip/backbone.json results/baselines/dt_language.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language.log --stage evaluate_unseen_dt_language --baseline dt_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/unseen_dt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -874,7 +874,7 @@ stages:
     outs:
     - results/eval/unseen_dt_language.json
   evaluate_unseen_spirl_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language.log --baseline spirl_language --modality language --specs unseen_stationary --out results/eval/unseen_spirl_language.json results/data/index.json results/clip/backbone.json results/baselines/spirl_language.pt
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language.log --stage evaluate_unseen_spirl_language --baseline spirl_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/unseen_spirl_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -894,11 +894,639 @@ stages:
     outs:
     - results/eval/unseen_spirl_language.json
   ablations:
-    cmd: onis aggregate ablations
+    cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
     - results/data/index.json
+  train_domain_clip__seed1:
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/clip
+    - results/clip/domain_corpus.h5
+    params:
+    - profile
+    - clip.domain
+    - skills.s_onis.clip_frames
+    - profiles.quick.clip.domain
+    outs:
+    - results/seeds/seed1/clip/domain.pt
+    - results/seeds/seed1/clip/domain_metrics.json
+  resolve_backbone__seed1:
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed1.log --stage resolve_backbone__seed1 --domain results/seeds/seed1/clip/domain.pt --out results/seeds/seed1/clip/backbone.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/clip
+    - results/seeds/seed1/clip/domain.pt
+    params:
+    - profile
+    - clip
+    - profiles.quick.clip
+    outs:
+    - results/seeds/seed1/clip/backbone.json
+  embed_eval_demos__seed1:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/clip
+    - results/seeds/seed1/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed1/clip/emb_eval_demos.h5
+  embed_annotated__seed1:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed1.log --stage embed_annotated__seed1 --backbone results/seeds/seed1/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed1/clip/emb_annotated.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/clip
+    - results/seeds/seed1/clip/backbone.json
+    - results/data/annotated.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed1/clip/emb_annotated.h5
+  train_s_onis__seed1:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed1.log --stage train_s_onis__seed1 --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_annotated.h5 --out results/seeds/seed1/skills/s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/seeds/seed1/skills/s_onis.pt
+  embed_frames__seed1:
+    foreach:
+    - 0
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    do:
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed1/cfg${item}.log --stage embed_frames__seed1 --backbone results/seeds/seed1/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed1/clip/emb_cfg${item}.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+      deps:
+      - onis/clip
+      - results/seeds/seed1/clip/backbone.json
+      - results/data/cfg${item}.h5
+      params:
+      - profile
+      - clip.precision
+      - clip.embed_batch
+      outs:
+      - results/seeds/seed1/clip/emb_cfg${item}.h5
+  label_skills_s_onis__seed1:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed1.log --stage label_skills_s_onis__seed1 --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed1/skills/s_onis.pt --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/labels_s_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed1/skills/s_onis.pt
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/seeds/seed1/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__seed1:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed1.log --stage train_skill_decoder_s_onis__seed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/skills/decoder_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed1/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/seeds/seed1/skills/decoder_s_onis.pt
+  train_transfer_s_onis__seed1:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed1.log --stage train_transfer_s_onis__seed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/dynamics/transfer_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed1/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/seeds/seed1/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__seed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed1.log --stage evaluate_s_onis_video__seed1 --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed1/clip/emb_eval_demos.h5
+    - results/seeds/seed1/skills/s_onis.pt
+    - results/seeds/seed1/skills/decoder_s_onis.pt
+    - results/seeds/seed1/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed1/eval/onis_s_onis_video.json
+  evaluate_s_onis_language__seed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed1.log --stage evaluate_s_onis_language__seed1 --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/skills/s_onis.pt
+    - results/seeds/seed1/skills/decoder_s_onis.pt
+    - results/seeds/seed1/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed1/eval/onis_s_onis_language.json
+  train_u_onis__seed1:
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed1.log --stage train_u_onis__seed1 --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.u_onis
+    - profiles.quick.skills.u_onis
+    outs:
+    - results/seeds/seed1/skills/u_onis.pt
+  label_skills_u_onis__seed1:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed1.log --stage label_skills_u_onis__seed1 --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed1/skills/u_onis.pt --out results/seeds/seed1/skills/labels_u_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed1/skills/u_onis.pt
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/seeds/seed1/skills/labels_u_onis.h5
+  train_transfer_u_onis__seed1:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed1/skills/labels_u_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/seeds/seed1/dynamics/transfer_u_onis.pt
+  evaluate_u_onis_video__seed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed1/clip/emb_eval_demos.h5
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed1/eval/onis_u_onis_video.json
+  evaluate_u_onis_language__seed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed1/eval/onis_u_onis_language.json
+  train_domain_clip__seed2:
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed2.log --stage train_domain_clip__seed2 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed2/clip/domain.pt --metrics results/seeds/seed2/clip/domain_metrics.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/clip/domain_corpus.h5
+    params:
+    - profile
+    - clip.domain
+    - skills.s_onis.clip_frames
+    - profiles.quick.clip.domain
+    outs:
+    - results/seeds/seed2/clip/domain.pt
+    - results/seeds/seed2/clip/domain_metrics.json
+  resolve_backbone__seed2:
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed2.log --stage resolve_backbone__seed2 --domain results/seeds/seed2/clip/domain.pt --out results/seeds/seed2/clip/backbone.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/domain.pt
+    params:
+    - profile
+    - clip
+    - profiles.quick.clip
+    outs:
+    - results/seeds/seed2/clip/backbone.json
+  embed_eval_demos__seed2:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+  embed_annotated__seed2:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed2.log --stage embed_annotated__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed2/clip/emb_annotated.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/backbone.json
+    - results/data/annotated.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed2/clip/emb_annotated.h5
+  train_s_onis__seed2:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed2.log --stage train_s_onis__seed2 --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_annotated.h5 --out results/seeds/seed2/skills/s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/seeds/seed2/skills/s_onis.pt
+  embed_frames__seed2:
+    foreach:
+    - 0
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    do:
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed2/cfg${item}.log --stage embed_frames__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed2/clip/emb_cfg${item}.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+      deps:
+      - onis/clip
+      - results/seeds/seed2/clip/backbone.json
+      - results/data/cfg${item}.h5
+      params:
+      - profile
+      - clip.precision
+      - clip.embed_batch
+      outs:
+      - results/seeds/seed2/clip/emb_cfg${item}.h5
+  label_skills_s_onis__seed2:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed2.log --stage label_skills_s_onis__seed2 --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed2/skills/s_onis.pt --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/labels_s_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/seeds/seed2/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__seed2:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed2.log --stage train_skill_decoder_s_onis__seed2 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/skills/decoder_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+  train_transfer_s_onis__seed2:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed2.log --stage train_transfer_s_onis__seed2 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/dynamics/transfer_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed2.log --stage evaluate_s_onis_video__seed2 --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+  evaluate_s_onis_language__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed2.log --stage evaluate_s_onis_language__seed2 --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+  train_u_onis__seed2:
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed2.log --stage train_u_onis__seed2 --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.u_onis
+    - profiles.quick.skills.u_onis
+    outs:
+    - results/seeds/seed2/skills/u_onis.pt
+  label_skills_u_onis__seed2:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed2.log --stage label_skills_u_onis__seed2 --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed2/skills/u_onis.pt --out results/seeds/seed2/skills/labels_u_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/u_onis.pt
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/seeds/seed2/skills/labels_u_onis.h5
+  train_transfer_u_onis__seed2:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_u_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+  evaluate_u_onis_video__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+  evaluate_u_onis_language__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_u_onis_language.json
+  seeds:
+    cmd: onis aggregate seeds --params params.yaml --profile quick
+    deps:
+    - results/data/index.json
+    - results/seeds/seed1/eval/onis_s_onis_video.json
+    - results/seeds/seed1/eval/onis_s_onis_language.json
+    - results/seeds/seed1/eval/onis_u_onis_video.json
+    - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+    - results/seeds/seed2/eval/onis_u_onis_language.json
+  seed_spread:
+    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json --out results/seeds/spread.json
+    deps:
+    - onis/report
+    - results/eval/onis_s_onis_video.json
+    - results/eval/onis_s_onis_language.json
+    - results/eval/onis_u_onis_video.json
+    - results/eval/onis_u_onis_language.json
+    - results/seeds/seed1/eval/onis_s_onis_video.json
+    - results/seeds/seed1/eval/onis_s_onis_language.json
+    - results/seeds/seed1/eval/onis_u_onis_video.json
+    - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+    - results/seeds/seed2/eval/onis_u_onis_language.json
+    outs:
+    - results/seeds/spread.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json --out results/tables.md --figures paper_figures
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json --seed-spread results/seeds/spread.json --out results/tables.md
     deps:
     - onis/report
     - results/data/index.json
@@ -921,6 +1549,7 @@ stages:
     - results/eval/unseen_bcz_language.json
     - results/eval/unseen_dt_language.json
     - results/eval/unseen_spirl_language.json
+    - results/seeds/spread.json
     params:
     - profile
     - data

@@ -6,7 +6,9 @@ the command declares ``config=True``, else ``None``) and returns an exit code (o
 To add a subcommand (e.g. the env's ``env-info``): write such a function here, or in a
 module listed in ``COMMAND_MODULES`` (imported when the CLI starts).
 
-Stage commands share ``--params``, ``--profile``, ``--threads`` and ``--log``:
+Stage commands share ``--params``, ``--profile``, ``--threads``, ``--log``, ``--stage`` and
+``--set``; their inputs are named flags (:data:`INPUTS`, the names of
+``onis.pipeline.Stage.inputs``) and their outputs too (``--out``, ``--metrics``).
 ``--threads N`` sets OMP/MKL/OpenBLAS/NumExpr thread counts before numpy/torch are
 imported (Snakemake does the same from a rule's ``threads``, so a command behaves the
 same inside and outside Snakemake); ``--log PATH`` also writes the log to PATH.
@@ -105,12 +107,37 @@ def _tracked(stage: str, cfg, args, tags: dict | None = None):
     return tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **over, **(tags or {})})
 
 
-def _stage(stage: str, args, cfg, fn, *fn_args) -> int:
-    """A stage command: ``fn(cfg, *fn_args, inputs, args.out, args.threads, rec)`` with the
-    positional inputs sorted by name (``onis.skills.common.classify_inputs``), tracked."""
-    from onis.skills.common import classify_inputs
+# --------------------------------------------------------------------------- named inputs
+# every input flag of a stage command, once: onis.pipeline renders Stage.inputs {name: path(s)}
+# as --<name> PATH...; the command reads them into an onis.skills.common.Inputs
+_ENC_ARTIFACTS = {"labels": "skill labels HDF5, e.g. results/skills/labels_{e}.h5",
+                  "decoder": "skill decoder checkpoint, e.g. results/skills/decoder_{e}.pt",
+                  "transfer": "skill transfer checkpoint, e.g. results/dynamics/transfer_{e}.pt"}
+INPUTS: dict[str, tuple] = {
+    "index": arg("--index", required=True, help="dataset index, e.g. results/data/index.json"),
+    "backbone": arg("--backbone", default=None, help="CLIP backbone record, e.g. results/clip/backbone.json"),
+    "emb": arg("--emb", nargs="+", default=[], help="frame embeddings (results/clip/emb_*.h5; each file says "
+                                                     "which dataset it embeds)"),
+    "s_onis": arg("--s-onis", default=None, help="S-OnIS checkpoint, e.g. results/skills/s_onis.pt"),
+    "u_onis": arg("--u-onis", default=None, help="U-OnIS checkpoint, e.g. results/skills/u_onis.pt"),
+    **{f"{kind}_{e}": arg(f"--{kind}-{e.replace('_', '-')}", default=None, help=h.format(e=e))
+       for kind, h in _ENC_ARTIFACTS.items() for e in ("s_onis", "u_onis")},
+    "checkpoint": arg("--checkpoint", default=None, help="baseline checkpoint, e.g. results/baselines/bcz.pt"),
+}
 
-    inputs = classify_inputs(args.inputs)
+
+def inputs(*names: str) -> tuple:
+    """The argument specs of the named inputs ``names`` (for ``@command``)."""
+    return tuple(INPUTS[n] for n in names)
+
+
+def _stage(args, cfg, fn, *fn_args) -> int:
+    """A stage command: ``fn(cfg, *fn_args, inputs, args.out, args.threads, rec)`` with the
+    named inputs (``onis.skills.common.stage_inputs``), tracked as stage ``args.stage``."""
+    from onis.skills.common import stage_inputs
+
+    inputs = stage_inputs(args)
+    stage = args.stage
     with _tracked(stage, cfg, args, {"out": args.out}) as rec:
         stats = fn(cfg, *fn_args, inputs, args.out, args.threads, rec)
         log.info("%s: wrote %s: %s", stage, args.out, _short(stats or {}))
@@ -143,7 +170,7 @@ def _generate(kind: str, args, cfg, fn_name: str, *fn_args) -> int:
     from onis.utils.io import atomic_path
 
     t0 = time.time()
-    with _tracked(kind, cfg, args, {"out": args.out}) as rec:
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         with atomic_path(args.out) as tmp:
             stats = getattr(generate, fn_name)(cfg, *fn_args, tmp)
             schema.validate_file(tmp)
@@ -190,15 +217,15 @@ def cmd_generate_val_demos(args, cfg):
 
 
 @command("index-data", "validate dataset files and write the dataset index",
-         arg("--out", required=True, help="output JSON, e.g. results/data/index.json"),
-         arg("inputs", nargs="+", help="HDF5 dataset files"))
+         arg("--data", nargs="+", required=True, help="HDF5 dataset files"),
+         arg("--out", required=True, help="output JSON, e.g. results/data/index.json"))
 def cmd_index_data(args, cfg):
     from onis.data import index
 
-    with _tracked("index_data", cfg, args, {"out": args.out}) as rec:
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         # build_index validates every file (onis.data.schema) before indexing it
-        stats = index.build_index(list(args.inputs), args.out)  # writes atomically
-        log.info("index-data: %d files -> %s", len(args.inputs), args.out)
+        stats = index.build_index(list(args.data), args.out)  # writes atomically
+        log.info("index-data: %d files -> %s", len(args.data), args.out)
         _finish(rec, dict((stats or {}).get("totals", {})), args)
     return 0
 
@@ -226,6 +253,7 @@ def cmd_validate_data(args, cfg):
          arg("--backbone", default=None, help="CLIP backbone record, e.g. results/clip/backbone.json"),
          arg("--semantic-eval", default=None, help="semantic skills results, e.g. results/skills/semantic_eval.json"),
          arg("--oneshot", nargs="*", default=(), help="one-shot evaluation results, e.g. results/eval/onis_s_onis_video.json"),
+         arg("--seed-spread", default=None, help="between-seed spread, e.g. results/seeds/spread.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
 def cmd_report(args, cfg):
@@ -240,7 +268,9 @@ def cmd_report(args, cfg):
         kw["semantic_eval_path"] = args.semantic_eval
     if getattr(args, "oneshot", None):
         kw["oneshot_paths"] = list(args.oneshot)
-    with _tracked("report", cfg, args, {"out": args.out}) as rec:
+    if getattr(args, "seed_spread", None):
+        kw["seed_spread_path"] = args.seed_spread
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)
         rec.log_artifact(args.out)
@@ -250,33 +280,43 @@ def cmd_report(args, cfg):
     return 0
 
 
-@command("seeds", "training-seed replicates of the headline chain (domain CLIP -> skills -> transfer -> OnIS "
-         "evaluation) under results/seeds/seed<N>/, then their spread (results/seeds/spread.json)",
-         arg("--seeds", type=int, nargs="+", required=True, help="training seeds of the replicates, e.g. 1 2"),
-         arg("--cores", type=int, default=2, help="threads in use at once (default 2)"))
-def cmd_seeds(args, cfg):
-    from onis import pipeline as pl
-    from onis import seeds
+@command("seed-spread", "between-seed range of the OnIS cells of Tables 1/2: the main run and the seed variants",
+         arg("--main", nargs="+", required=True, help="the main run's results/eval/onis_*.json"),
+         arg("--replicates", nargs="*", default=[], help="the seed variants' onis_*.json (results/seeds/seed<N>/eval/)"),
+         arg("--out", required=True, help="output JSON, e.g. results/seeds/spread.json"))
+def cmd_seed_spread(args, cfg):
+    from onis.report.seeds_table import spread
+    from onis.utils.io import atomic_write_json
+    from onis.variants import SEED_KEYS, VARIANTS
 
-    pipe = pl.Pipeline.from_params(args.params, profile=cfg.profile)
-    stats = seeds.run_replicas(pipe, args.seeds, cores=args.cores)
-    main = [pl.ONESHOT_JSON.format(enc=e, mod=m) for e in pl.ENCODERS for m in pl.MODALITIES]
-    res = seeds.write_spread(main)
-    log.info("seeds: %s; runs %s -> %s", stats, res["runs"], seeds.SPREAD_JSON)
+    roots = {v.out_root + "/": v.name for v in VARIANTS if v.group == "seeds"}
+    runs: dict[str, list[str]] = {"main": list(args.main)}
+    for p in args.replicates:
+        name = next((n for r, n in roots.items() if p.startswith(r)), None)
+        if name is None:
+            raise SystemExit(f"onis seed-spread: {p} lies under no seed variant's root ({sorted(roots)})")
+        runs.setdefault(name, []).append(p)
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
+        res = spread(runs, SEED_KEYS)
+        atomic_write_json(args.out, res)
+        log.info("seed-spread: runs %s -> %s", res["runs"], args.out)
+        _finish(rec, None, args)
     return 0
 
 
 @command("aggregate", "aggregate target (no-op: its inputs are the work), e.g. ablations",
-         arg("name", help="aggregate stage name"), config=False)
+         arg("name", help="aggregate stage name"), arg("--params", default="params.yaml"),
+         arg("--profile", default=None, help="default: the profile named in params.yaml"), config=False)
 def cmd_aggregate(args, cfg):
-    from onis.pipeline import stage
+    from onis.pipeline import Pipeline
 
-    st = stage(args.name)
-    missing = [p for p in st.inputs if not os.path.exists(p)]
+    pipe = Pipeline.from_params(args.params, profile=args.profile)
+    paths = pipe.inputs(pipe.stage(args.name))
+    missing = [p for p in paths if not os.path.exists(p)]
     if missing:
         print(f"onis aggregate {args.name}: missing inputs {missing}", file=sys.stderr)
         return 1
-    print(f"{args.name}: up to date ({len(st.inputs)} inputs)")
+    print(f"{args.name}: up to date ({len(paths)} inputs)")
     return 0
 
 
@@ -421,6 +461,8 @@ def build_parser() -> argparse.ArgumentParser:
                                 "validated like the file and part of the params hash, e.g. --set skills.seed=1")
             g.add_argument("--threads", type=int, default=1, help="CPU threads (default: 1)")
             g.add_argument("--log", default=None, help="also write the log to this file")
+            g.add_argument("--stage", default=None, help="the pipeline stage this runs as (MLflow run name; "
+                                                         f"default: {c.stage or c.name.replace('-', '_')})")
             g.add_argument("-v", "--verbose", action="store_true")
         for flags, kw in c.args:
             sp.add_argument(*flags, **kw)
@@ -445,6 +487,8 @@ def main(argv: list[str] | None = None) -> int:
         os.environ.setdefault("MUJOCO_GL", "egl")
         os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
         setup_logging(args.log, args.verbose)
+        if args.stage is None:
+            args.stage = c.stage or c.name.replace("-", "_")
         from onis.config import ConfigError, load_config, parse_overrides
 
         try:

@@ -3,7 +3,6 @@ resolution, frame embeddings (registered through ``onis.cli.COMMAND_MODULES``)."
 from __future__ import annotations
 
 import logging
-import os
 import time
 
 from onis.cli import _finish, _short, _tracked, arg, command
@@ -16,7 +15,7 @@ log = logging.getLogger("onis")
 def cmd_domain_corpus(args, cfg):
     from onis.clip.domain import generate_corpus
 
-    with _tracked("domain_corpus", cfg, args, {"out": args.out}) as rec:
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         stats = generate_corpus(cfg, args.out)
         log.info("domain-corpus: wrote %s: %s", args.out, _short(stats))
         _finish(rec, stats, args)
@@ -30,7 +29,7 @@ def cmd_domain_corpus(args, cfg):
 def cmd_train_domain_clip(args, cfg):
     from onis.clip.domain import train_domain_clip
 
-    with _tracked("train_domain_clip", cfg, args, {"out": args.out}) as rec:
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         m = train_domain_clip(cfg, args.corpus, args.out, args.metrics, rec=rec)
         log.info("train-domain-clip: loss %.3f -> %.3f; held-out zero-shot retrieval: frame %.1f%%, "
                  "window %.1f%% (%d frames) in %.0fs", m["training"]["loss_first"], m["training"]["loss_last"],
@@ -49,7 +48,7 @@ def cmd_resolve_backbone(args, cfg):
     from onis.utils.io import atomic_write_json
 
     c = cfg.get("clip")
-    with _tracked("resolve_backbone", cfg, args, {"out": args.out}) as rec:
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         try:
             r = resolve_backbone(c["backbone"], openai_path=c.get("openai_path"), domain_path=args.domain,
                                  hf_hub=c["openai_hf_hub"], model_name=c["openai_model"])
@@ -75,14 +74,8 @@ def cmd_embed_frames(args, cfg):
     from onis.clip.backbone import load_backbone
     from onis.clip.embed import embed_dataset
 
-    import h5py
-
     t0 = time.time()
-    with h5py.File(args.data, "r") as f:  # the pipeline stage this command runs as
-        kind = str(f.attrs.get("kind", "train"))
-    stage = {"annotated": "embed_annotated", "eval_demos": "embed_eval_demos",
-             "val_demos": "embed_val_demos"}.get(kind, "embed_frames")
-    with _tracked(stage, cfg, args, {"out": args.out, "data": args.data}) as rec:
+    with _tracked(args.stage, cfg, args, {"out": args.out, "data": args.data}) as rec:
         bb = load_backbone(args.backbone, precision=cfg.get("clip.precision"))
         rec.set_tag("backbone", bb.name)
         rec.set_tag("weights_sha256", bb.weights_sha256)

@@ -6,27 +6,28 @@ from __future__ import annotations
 import logging
 import sys
 
-from onis.cli import _finish, _short, _tracked, arg, command
+from onis.cli import _finish, _short, _tracked, arg, command, inputs
+from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS
 
 log = logging.getLogger("onis")
 
-_ENC = arg("--encoder", required=True, choices=("s_onis", "u_onis"), help="skill sequence encoder")
-_IN = arg("inputs", nargs="+", help="input files (recognised by name, onis.skills.common.classify_inputs)")
-_MOD = arg("--modality", required=True, choices=("video", "language"), help="demonstration modality")
-_SPECS = arg("--specs", default="oneshot", choices=("oneshot", "unseen_stationary"),
+_ENC = arg("--encoder", required=True, choices=ENCODERS, help="skill sequence encoder")
+_MOD = arg("--modality", required=True, choices=MODALITIES, help="demonstration modality")
+_SPECS = arg("--specs", default="oneshot", choices=SPEC_SETS,
              help="episode set (onis.evaluate.stage.SPEC_SETS; default: the Tables 1/2 episodes)")
 
 
 @command("train-transfer", "Algorithm 1: psi_enc + q, psi_dec and pi_tr on the skill-labelled train data",
-         _ENC, arg("--out", required=True, help="checkpoint, e.g. results/dynamics/transfer_s_onis.pt"), _IN)
+         _ENC, *inputs("index", "labels_s_onis", "labels_u_onis"),
+         arg("--out", required=True, help="checkpoint, e.g. results/dynamics/transfer_s_onis.pt"))
 def cmd_train_transfer(args, cfg):
     from onis.dynamics import stage
-    from onis.skills.common import classify_inputs
+    from onis.skills.common import stage_inputs
 
-    inp = classify_inputs(args.inputs)
-    if not inp.index or args.encoder not in inp.labels:
-        raise SystemExit(f"onis train-transfer: needs index.json and labels_{args.encoder}.h5 among the inputs")
-    name = f"train_transfer_{args.encoder}"
+    inp = stage_inputs(args)
+    if args.encoder not in inp.labels:
+        raise SystemExit(f"onis train-transfer: needs --labels-{args.encoder.replace('_', '-')}")
+    name = args.stage
     with _tracked(name, cfg, args, {"out": args.out}) as rec:
         stats = stage.run_stage(cfg, args.encoder, inp.index, inp.labels[args.encoder], args.out, args.threads, rec)
         log.info("%s: wrote %s: %s", name, args.out, _short(stats))
@@ -35,14 +36,15 @@ def cmd_train_transfer(args, cfg):
 
 
 @command("evaluate", "one-shot imitation of the eval tasks (K x levels x episodes) by a trained agent",
-         _ENC, _MOD, _SPECS, arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"), _IN)
+         _ENC, _MOD, _SPECS,
+         *inputs("index", "emb", "backbone", "s_onis", "decoder_s_onis", "u_onis", "transfer_s_onis", "transfer_u_onis"),
+         arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"))
 def cmd_evaluate(args, cfg):
     from onis.evaluate import stage
-    from onis.skills.common import classify_inputs
+    from onis.skills.common import stage_inputs
 
-    inp = classify_inputs(args.inputs)
-    name = f"evaluate_{args.encoder}_{args.modality}" if args.specs == "oneshot" else \
-        f"evaluate_unseen_{args.encoder}_{args.modality}"
+    inp = stage_inputs(args)
+    name = args.stage
     with _tracked(name, cfg, args, {"out": args.out}) as rec:
         stats = stage.run_stage(cfg, args.encoder, args.modality, inp, args.out, args.threads, rec, args.specs)
         log.info("%s: wrote %s: %s", name, args.out, _short(stats))
@@ -54,9 +56,9 @@ def cmd_evaluate(args, cfg):
 @command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",
          arg("--instruction", default=None, help='e.g. "slide the puck, then open the door"'),
          arg("--video", default=None, help="demonstration video (.mp4, .gif, or .npy/.npz frames (N,H,W,3))"),
-         arg("--encoder", default="s_onis", choices=("s_onis", "u_onis"), help="skill encoder (default s_onis)"),
+         arg("--encoder", default="s_onis", choices=ENCODERS, help="skill encoder (default s_onis)"),
          arg("--task", default=None, help="the environment's subtasks (default: those of the demonstration)"),
-         arg("--level", default="stationary", choices=("stationary", "low", "medium", "high"),
+         arg("--level", default="stationary", choices=LEVELS,
              help="non-stationarity level"),
          arg("--m", type=float, default=None, help="override the dynamics offset m"),
          arg("--seed", type=int, default=0, help="episode seed"),

@@ -30,16 +30,12 @@ from typing import Any, Callable, Mapping
 
 import yaml
 
+from onis.constants import CAMERAS, LEVELS, PAIR_STRATEGIES, SUBTASKS
+
 PROFILE_ENV = "ONIS_PROFILE"
 REQUIRED_PROFILES = ("tiny", "quick", "paper")
 RENDER_SIZES = (64, 96, 112, 128, 224)
-LEVELS = ("stationary", "low", "medium", "high")
 ACTIVATIONS = ("leaky_relu", "relu", "gelu", "tanh")
-# subtask names known to onis.envs (CONTRACT.md); extend together with the env.
-# choices come from the environment itself (one source of truth)
-from onis.envs import CAMERAS, SUBTASKS  # noqa: E402
-from onis.dynamics.sampling import PAIR_STRATEGIES  # noqa: E402
-
 SUBTASK_NAMES = tuple(sorted(SUBTASKS))
 
 

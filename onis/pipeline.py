@@ -1,41 +1,47 @@
 """The pipeline's stage graph: the ONE source of truth for Snakemake and DVC.
 
-Every stage is a :class:`Stage`: its name, group (``data``, ``report``, ... ; one
-``workflow/rules/<group>.smk`` per group), the ``onis`` command line with explicit input
-and output paths, its file inputs, outputs, the ``params.yaml`` keys it reads, the
-source directories it depends on (DVC ``deps``), whether it runs once per dynamics
-config (wildcard ``{cfg}``) and its thread count.
+Every stage is a :class:`Stage`: its name, group, the ``onis`` subcommand and its fixed
+arguments, its named inputs (``{"index": INDEX_JSON, "labels_s_onis": ...}``), its outputs
+(each with its flag, ``--out`` / ``--metrics``), the ``params.yaml`` keys it reads, the source
+directories it depends on (DVC ``deps``), whether it runs once per dynamics config (wildcard
+``{cfg}``) and its thread count.  :meth:`Pipeline.command` renders it::
 
-* Snakemake: ``workflow/rules/common.smk`` turns each stage into a rule
-  (``onis_stage_rule``); the group files call it for their group.  The shell command is
-  :meth:`Pipeline.command` with ``{cfg}`` -> ``{wildcards.cfg}``.
+    onis <command> --params P --profile PR --threads N --log L --stage NAME <args>
+         --<input> PATH... --<out-flag> PATH [--set KEY=VALUE ...]
+
+* Snakemake: ``workflow/rules/stages.smk`` turns each stage of :attr:`Pipeline.stages` into
+  a rule (named inputs = the command's flags); the shell command is :meth:`Pipeline.command`
+  with ``{cfg}`` -> ``{wildcards.cfg}``.
 * DVC: ``onis dvc-yaml`` renders ``dvc.yaml`` with :func:`render_dvc_yaml`; wildcard
-  stages become ``foreach`` stages over ``data.config_ids``.  The commands are the same
-  strings (``${item}`` for ``{cfg}``).  ``tests/test_pipeline_dag.py`` checks that the
-  committed ``dvc.yaml`` equals the rendering and that Snakemake's dry run has the same
-  jobs and commands.
+  stages become ``foreach`` stages over ``data.config_ids``, with the same command strings
+  (``${item}`` for ``{cfg}``).  ``tests/test_pipeline_dag.py`` checks that the committed
+  ``dvc.yaml`` equals the rendering and that Snakemake's dry run has the same jobs and
+  commands.
+* Variants (:mod:`onis.variants`): :func:`expand_variants` adds, per variant, copies of the
+  stages its overrides reach (``<stage>__<variant>``, outputs under the variant's root,
+  ``--set`` overrides); :meth:`Pipeline.from_params` expands them for the profile.
 
 Path templates may contain ``{cfg}``.  In a wildcard stage it is the stage's own config;
 in a non-wildcard stage an input with ``{cfg}`` is expanded over all config ids of the
-profile (an aggregation, e.g. ``index_data``).  Command templates may use ``{params}``,
-``{profile}``, ``{threads}``, ``{log}``, ``{cfg}``, ``{inputs}`` (the stage's expanded
-data inputs, space separated) and ``{out}`` (its first output).
+profile (an aggregation, e.g. ``index_data``).  The profile is explicit in every command, so
+a command means the same under Snakemake, DVC and by hand.  ``dvc.yaml`` is rendered for the
+profile named in params.yaml (``onis dvc-yaml --profile tiny`` renders another).
 
-The profile is explicit in every command (``--profile NAME``), so a command means the
-same under Snakemake, DVC and by hand.  ``dvc.yaml`` is rendered for the profile named
-in params.yaml (``onis dvc-yaml --profile tiny`` renders another).
-
-Adding a stage (later issues): append a ``Stage(...)`` to ``STAGES`` below (new group:
-also add ``workflow/rules/<group>.smk`` with ``for _st in PIPE.group("<group>"):
-onis_stage_rule(_st)`` and include it in the Snakefile), implement its ``onis``
-subcommand in ``onis/cli.py``, add its params to ``params.yaml`` and the schema in
-``onis/config.py``, then run ``onis dvc-yaml --out dvc.yaml``.
+Adding a stage: append a ``Stage(...)`` to ``STAGES`` below, implement its ``onis``
+subcommand (its input flags from ``onis.cli.INPUTS``), add its params to ``params.yaml`` and
+the schema in ``onis/config.py``, then run ``onis dvc-yaml --out dvc.yaml``.  Adding a
+variant: one entry in ``onis.variants.VARIANTS``.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Any, Iterable
+import shlex
+from dataclasses import dataclass, field, replace
+from typing import Any, Iterable, Mapping
+
+from onis.baselines.registry import BASELINES
+from onis.constants import ENCODERS, MODALITIES
+from onis.variants import VARIANTS
 
 PARAMS_FILE = "params.yaml"
 GROUPS = ("data", "clip", "skills", "dynamics", "baselines", "evaluate", "ablations", "report")
@@ -48,15 +54,20 @@ DVC_HEADER = (
 @dataclass(frozen=True)
 class Out:
     path: str
-    cache: bool = True  # False: small, git-tracked (tables.md, figures)
+    flag: str | None = "out"   # the command's flag for it; None: written inside another output's place (figures)
+    cache: bool = True         # False: small, git-tracked (tables.md, figures)
+
+
+Inputs = Mapping[str, "str | tuple[str, ...]"]
 
 
 @dataclass(frozen=True)
 class Stage:
     name: str
     group: str
-    cmd: str | None  # None: an aggregate target (no command, no outputs)
-    inputs: tuple[str, ...] = ()
+    command: str | None  # the `onis` subcommand; None: an aggregate target (no command, no outputs)
+    args: str = ""       # fixed arguments of the command (may contain {cfg})
+    inputs: Inputs = field(default_factory=dict)  # flag -> path template(s), rendered as --flag PATH...
     outs: tuple[Out, ...] = ()
     params: tuple[str, ...] = ()  # dotted params.yaml keys the stage reads
     code: tuple[str, ...] = ()  # source paths the stage depends on (DVC deps)
@@ -64,28 +75,44 @@ class Stage:
     threads: int = 1
     local: bool = False  # run on the submit host under cluster executors
     doc: str = ""
+    sets: tuple[str, ...] = ()  # --set KEY=VALUE overrides (a variant's)
+    variant: str | None = None  # the variant this stage is a copy for
 
     def __post_init__(self):
         if self.group not in GROUPS:
             raise ValueError(f"stage {self.name}: unknown group {self.group!r} (allowed: {GROUPS})")
-        if self.cmd is None and self.outs:
+        if self.command is None and self.outs:
             raise ValueError(f"stage {self.name}: an aggregate has no outputs")
         for o in self.outs:
             if ("{cfg}" in o.path) != self.wildcard:
                 raise ValueError(f"stage {self.name}: output {o.path} vs wildcard={self.wildcard}")
+        for k in self.inputs:
+            if not k.isidentifier():
+                raise ValueError(f"stage {self.name}: input name {k!r} is not an identifier")
 
     @property
     def is_aggregate(self) -> bool:
-        return self.cmd is None
+        return self.command is None
 
     @property
     def log(self) -> str:
         return f"results/logs/{self.name}/cfg{{cfg}}.log" if self.wildcard else f"results/logs/{self.name}.log"
 
+    def input_paths(self) -> tuple[str, ...]:
+        """Every input path template, in flag order."""
+        return tuple(p for v in self.inputs.values() for p in _paths(v))
+
+
+def _paths(v) -> tuple[str, ...]:
+    return (v,) if isinstance(v, str) else tuple(v)
+
+
+def _flag(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
 
 _DATA_PARAMS = ("env", "dynamics", "data")
 _DATA_CODE = ("onis/envs", "onis/data")
-_COMMON = "--params {params} --profile {profile} --threads {threads} --log {log}"
 
 CFG_H5 = "results/data/cfg{cfg}.h5"
 ANNOTATED_H5 = "results/data/annotated.h5"
@@ -111,77 +138,75 @@ SEMANTIC_EVAL_JSON = "results/skills/semantic_eval.json"
 _SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
 TRANSFER_PT = "results/dynamics/transfer_{enc}.pt"
 ONESHOT_JSON = "results/eval/onis_{enc}_{mod}.json"
-ENCODERS = ("s_onis", "u_onis")
-MODALITIES = ("video", "language")
+SEED_SPREAD_JSON = "results/seeds/spread.json"
 _EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn")
 _EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
-
-
-def _eval_inputs(enc: str, mod: str) -> tuple[str, ...]:
-    """What the deployed agent of ``enc`` needs for a ``mod`` demonstration."""
-    own = (S_ONIS_PT, SKILL_DECODER_PT.format(enc=enc)) if enc == "s_onis" else (U_ONIS_PT,)
-    # the text tower embeds instructions (both encoders) and U-OnIS's candidate instructions
-    demo = (EMB_EVAL_DEMOS_H5,) if mod == "video" and enc == "s_onis" else (
-        (EMB_EVAL_DEMOS_H5, BACKBONE_JSON) if mod == "video" else (BACKBONE_JSON,))
-    return (INDEX_JSON, *demo, *own, TRANSFER_PT.format(enc=enc))
 _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
+
+
+def _eval_inputs(enc: str, mod: str) -> dict:
+    """What the deployed agent of ``enc`` needs for a ``mod`` demonstration."""
+    inp: dict = {"index": INDEX_JSON}
+    if mod == "video":
+        inp["emb"] = EMB_EVAL_DEMOS_H5
+    if mod == "language" or enc == "u_onis":
+        # the text tower embeds instructions (both encoders) and U-OnIS's candidate instructions
+        inp["backbone"] = BACKBONE_JSON
+    inp.update({"s_onis": S_ONIS_PT, "decoder_s_onis": SKILL_DECODER_PT.format(enc=enc)} if enc == "s_onis"
+               else {"u_onis": U_ONIS_PT})
+    inp[f"transfer_{enc}"] = TRANSFER_PT.format(enc=enc)
+    return inp
+
 
 BASELINE_PT = "results/baselines/{name}.pt"
 BASELINE_EVAL_JSON = "results/eval/{name}_{mod}.json"
 UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stationary
-from onis.baselines import VARIANTS as _VARIANTS  # noqa: E402  (a light import: names only)
-
 _BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/skills/common.py", "onis/clip")
 UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
 
 
-def _baseline_eval_inputs(name: str, mod: str) -> tuple[str, ...]:
-    demo = (EMB_EVAL_DEMOS_H5,) if mod == "video" else (BACKBONE_JSON,)
-    return (INDEX_JSON, *demo, BASELINE_PT.format(name=name))
+def _baseline_eval_inputs(name: str, mod: str) -> dict:
+    demo = {"emb": EMB_EVAL_DEMOS_H5} if mod == "video" else {"backbone": BACKBONE_JSON}
+    return {"index": INDEX_JSON, **demo, "checkpoint": BASELINE_PT.format(name=name)}
 
 
-_BASELINE_EVALS = tuple(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=m) for v in _VARIANTS.values()
+_BASELINE_EVALS = tuple(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=m) for v in BASELINES.values()
                         for m in v.modalities)
-_UNSEEN = tuple(UNSEEN_JSON.format(name=n) for n in (*ENCODERS, *(_VARIANTS[b].eval_name for b in UNSEEN_BASELINES)))
-_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES) + _BASELINE_EVALS + _UNSEEN
+_UNSEEN = tuple(UNSEEN_JSON.format(name=n) for n in (*ENCODERS, *(BASELINES[b].eval_name for b in UNSEEN_BASELINES)))
+_ONIS_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES)
+_ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
     Stage(
-        name="generate_data", group="data", wildcard=True,
-        cmd=f"onis generate-data {_COMMON} --config-id {{cfg}} --out {{out}}",
+        name="generate_data", group="data", wildcard=True, command="generate-data", args="--config-id {cfg}",
         outs=(Out(CFG_H5),), params=_DATA_PARAMS, code=_DATA_CODE,
         doc="expert episodes of the 16 train tasks in one stationary dynamics config",
     ),
     Stage(
-        name="generate_annotated", group="data",
-        cmd=f"onis generate-annotated {_COMMON} --out {{out}}",
+        name="generate_annotated", group="data", command="generate-annotated",
         outs=(Out(ANNOTATED_H5),), params=_DATA_PARAMS, code=_DATA_CODE,
         doc="the small subset with subtask-level instructions (S-OnIS prompt learning)",
     ),
     Stage(
-        name="generate_eval_demos", group="data",
-        cmd=f"onis generate-eval-demos {_COMMON} --out {{out}}",
+        name="generate_eval_demos", group="data", command="generate-eval-demos",
         outs=(Out(EVAL_DEMOS_H5),), params=_DATA_PARAMS, code=_DATA_CODE,
         doc="one-shot demonstrations of the 8 eval tasks",
     ),
     Stage(
-        name="generate_val_demos", group="data",
-        cmd=f"onis generate-val-demos {_COMMON} --out {{out}}",
+        name="generate_val_demos", group="data", command="generate-val-demos",
         outs=(Out(VAL_DEMOS_H5),), params=_DATA_PARAMS, code=_DATA_CODE,
         doc="validation demonstrations of the 16 train tasks at training dynamics (model selection only)",
     ),
     Stage(
-        name="index_data", group="data", local=True,
-        cmd=f"onis index-data {_COMMON} --out {{out}} {{inputs}}",
-        inputs=(CFG_H5, ANNOTATED_H5, EVAL_DEMOS_H5, VAL_DEMOS_H5),
+        name="index_data", group="data", local=True, command="index-data",
+        inputs={"data": (CFG_H5, ANNOTATED_H5, EVAL_DEMOS_H5, VAL_DEMOS_H5)},
         outs=(Out(INDEX_JSON),), params=("data",), code=("onis/data",),
         doc="validate every dataset file and write the index",
     ),
     # ---------------------------------------------------------------- clip
     Stage(
-        name="domain_corpus", group="clip",
-        cmd=f"onis domain-corpus {_COMMON} --out {{out}}",
+        name="domain_corpus", group="clip", command="domain-corpus",
         outs=(Out(DOMAIN_CORPUS_H5),),
         params=("env", "dynamics.train_m", "data.seed", "data.render_size",
                 "clip.domain.clips_per_subtask", "clip.domain.heldout_fraction", "clip.domain.max_prefix",
@@ -190,77 +215,59 @@ STAGES: tuple[Stage, ...] = (
         doc="the domain CLIP corpus: single-subtask clips with their own seeds (never OnIS episodes)",
     ),
     Stage(
-        name="train_domain_clip", group="clip", threads=2,
-        cmd=f"onis train-domain-clip {_COMMON} --corpus {DOMAIN_CORPUS_H5} --out {{out}} --metrics {DOMAIN_METRICS_JSON}",
-        inputs=(DOMAIN_CORPUS_H5,), outs=(Out(DOMAIN_PT), Out(DOMAIN_METRICS_JSON)),
+        name="train_domain_clip", group="clip", threads=2, command="train-domain-clip",
+        inputs={"corpus": DOMAIN_CORPUS_H5}, outs=(Out(DOMAIN_PT), Out(DOMAIN_METRICS_JSON, "metrics")),
         params=("clip.domain", "skills.s_onis.clip_frames"), code=_CLIP_CODE,
         doc="contrastive pretraining of the domain backbone; held-out zero-shot retrieval metrics",
     ),
     Stage(
-        name="resolve_backbone", group="clip", local=True,
-        cmd=f"onis resolve-backbone {_COMMON} --domain {DOMAIN_PT} --out {{out}}",
-        inputs=(DOMAIN_PT,), outs=(Out(BACKBONE_JSON),), params=("clip",), code=_CLIP_CODE,
+        name="resolve_backbone", group="clip", local=True, command="resolve-backbone",
+        inputs={"domain": DOMAIN_PT}, outs=(Out(BACKBONE_JSON),), params=("clip",), code=_CLIP_CODE,
         doc="clip.backbone (auto: openai where its weights can be had, else domain) -> backbone.json",
     ),
-    Stage(
-        name="embed_frames", group="clip", wildcard=True,
-        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {CFG_H5} --out {{out}}",
-        inputs=(BACKBONE_JSON, CFG_H5), outs=(Out(EMB_CFG_H5),), params=_EMBED_PARAMS, code=_CLIP_CODE,
-        doc="CLIP embedding of every frame of one dynamics config's dataset",
-    ),
-    Stage(
-        name="embed_annotated", group="clip",
-        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {ANNOTATED_H5} --out {{out}}",
-        inputs=(BACKBONE_JSON, ANNOTATED_H5), outs=(Out(EMB_ANNOTATED_H5),), params=_EMBED_PARAMS,
-        code=_CLIP_CODE, doc="CLIP embedding of the annotated subset's frames",
-    ),
-    Stage(
-        name="embed_eval_demos", group="clip",
-        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {EVAL_DEMOS_H5} --out {{out}}",
-        inputs=(BACKBONE_JSON, EVAL_DEMOS_H5), outs=(Out(EMB_EVAL_DEMOS_H5),), params=_EMBED_PARAMS,
-        code=_CLIP_CODE, doc="CLIP embedding of the eval demonstrations' frames",
-    ),
-    Stage(
-        name="embed_val_demos", group="clip",
-        cmd=f"onis embed-frames {_COMMON} --backbone {BACKBONE_JSON} --data {VAL_DEMOS_H5} --out {{out}}",
-        inputs=(BACKBONE_JSON, VAL_DEMOS_H5), outs=(Out(EMB_VAL_DEMOS_H5),), params=_EMBED_PARAMS,
-        code=_CLIP_CODE, doc="CLIP embedding of the validation demonstrations' frames",
-    ),
+    *(Stage(
+        name=name, group="clip", command="embed-frames", wildcard=data == CFG_H5,
+        inputs={"backbone": BACKBONE_JSON, "data": data}, outs=(Out(out),), params=_EMBED_PARAMS,
+        code=_CLIP_CODE, doc=doc,
+    ) for name, data, out, doc in (
+        ("embed_frames", CFG_H5, EMB_CFG_H5, "CLIP embedding of every frame of one dynamics config's dataset"),
+        ("embed_annotated", ANNOTATED_H5, EMB_ANNOTATED_H5, "CLIP embedding of the annotated subset's frames"),
+        ("embed_eval_demos", EVAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, "CLIP embedding of the eval demonstrations' frames"),
+        ("embed_val_demos", VAL_DEMOS_H5, EMB_VAL_DEMOS_H5, "CLIP embedding of the validation demonstrations' frames"),
+    )),
     # ---------------------------------------------------------------- skills (S-OnIS, U-OnIS, Phi_dec)
     Stage(
-        name="train_s_onis", group="skills",
-        cmd=f"onis train-s-onis {_COMMON} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, BACKBONE_JSON, EMB_ANNOTATED_H5), outs=(Out(S_ONIS_PT),),
+        name="train_s_onis", group="skills", command="train-s-onis",
+        inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": EMB_ANNOTATED_H5}, outs=(Out(S_ONIS_PT),),
         params=("env.subtasks", "skills.seed", "skills.s_onis"), code=_SKILLS_CODE,
         doc="S-OnIS: CoOp prompt theta_p by loss:prompt on the annotated subset -> theta_p, z_L",
     ),
     Stage(
-        name="train_u_onis", group="skills",
-        cmd=f"onis train-u-onis {_COMMON} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, BACKBONE_JSON, EMB_CFG_H5), outs=(Out(U_ONIS_PT),),
+        name="train_u_onis", group="skills", command="train-u-onis",
+        inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": EMB_CFG_H5}, outs=(Out(U_ONIS_PT),),
         params=("skills.seed", "skills.u_onis"), code=_SKILLS_CODE,
         doc="U-OnIS: theta_v (loss:unsup), theta_l + VQ + f (BC) on episode-level instructions",
     ),
     *(Stage(
-        name=f"label_skills_{enc}", group="skills",
-        cmd=f"onis label-skills {_COMMON} --encoder {enc} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, model, *((EMB_CFG_H5,) if enc == "s_onis" else ())),
+        name=f"label_skills_{enc}", group="skills", command="label-skills", args=f"--encoder {enc}",
+        inputs={"index": INDEX_JSON, enc: model, **({"emb": EMB_CFG_H5} if enc == "s_onis" else {})},
         outs=(Out(SKILL_LABELS_H5.format(enc=enc)),),
         params=("env.subtasks", "skills.seed", "skills.decoder.done_window"), code=_SKILLS_CODE,
         doc=f"{enc}: inferred skill z_t and skill-done label (+-w) for every train step",
     ) for enc, model in (("s_onis", S_ONIS_PT), ("u_onis", U_ONIS_PT))),
     *(Stage(
-        name=f"train_skill_decoder_{enc}", group="skills",
-        cmd=f"onis train-skill-decoder {_COMMON} --encoder {enc} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, SKILL_LABELS_H5.format(enc=enc)), outs=(Out(SKILL_DECODER_PT.format(enc=enc)),),
+        name=f"train_skill_decoder_{enc}", group="skills", command="train-skill-decoder", args=f"--encoder {enc}",
+        inputs={"index": INDEX_JSON, f"labels_{enc}": SKILL_LABELS_H5.format(enc=enc)},
+        outs=(Out(SKILL_DECODER_PT.format(enc=enc)),),
         params=("skills.seed", "skills.decoder"), code=_SKILLS_CODE,
         doc=f"{enc}: semantic skill decoder Phi_dec(s_t0, s_t, z_t), BCE on the skill-done labels",
-    ) for enc in ("s_onis", "u_onis")),
+    ) for enc in ENCODERS),
     Stage(
-        name="eval_skills", group="skills",
-        cmd=f"onis eval-skills {_COMMON} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, EMB_VAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, BACKBONE_JSON, S_ONIS_PT, U_ONIS_PT, SKILL_LABELS_H5.format(enc="u_onis"),
-                SKILL_DECODER_PT.format(enc="s_onis"), SKILL_DECODER_PT.format(enc="u_onis")),
+        name="eval_skills", group="skills", command="eval-skills",
+        inputs={"index": INDEX_JSON, "emb": (EMB_VAL_DEMOS_H5, EMB_EVAL_DEMOS_H5), "backbone": BACKBONE_JSON,
+                "s_onis": S_ONIS_PT, "u_onis": U_ONIS_PT, "labels_u_onis": SKILL_LABELS_H5.format(enc="u_onis"),
+                "decoder_s_onis": SKILL_DECODER_PT.format(enc="s_onis"),
+                "decoder_u_onis": SKILL_DECODER_PT.format(enc="u_onis")},
         outs=(Out(SEMANTIC_EVAL_JSON),),
         params=("env.subtasks", "skills.seed", "skills.decoder.done_window", "skills.u_onis.codebook_size",
                 "skills.s_onis.sequence", "skills.s_onis.switch_penalty", "skills.selection"),
@@ -269,77 +276,175 @@ STAGES: tuple[Stage, ...] = (
     ),
     # ---------------------------------------------------------------- dynamics (Algorithm 1)
     *(Stage(
-        name=f"train_transfer_{enc}", group="dynamics",
-        cmd=f"onis train-transfer {_COMMON} --encoder {enc} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, SKILL_LABELS_H5.format(enc=enc)), outs=(Out(TRANSFER_PT.format(enc=enc)),),
+        name=f"train_transfer_{enc}", group="dynamics", command="train-transfer", args=f"--encoder {enc}",
+        inputs={"index": INDEX_JSON, f"labels_{enc}": SKILL_LABELS_H5.format(enc=enc)},
+        outs=(Out(TRANSFER_PT.format(enc=enc)),),
         params=("dynamics_encoder", "skill_transfer"), code=("onis/dynamics", "onis/nn"),
         doc=f"{enc}: psi_enc + q, psi_dec, pi_tr jointly (Algorithm 1) on the {enc}-labelled train data",
     ) for enc in ENCODERS),
     # ---------------------------------------------------------------- evaluate (Algorithm 2, Tables 1-2)
     *(Stage(
-        name=f"evaluate_{enc}_{mod}", group="evaluate",
-        cmd=f"onis evaluate {_COMMON} --encoder {enc} --modality {mod} --out {{out}} {{inputs}}",
+        name=f"evaluate_{enc}_{mod}", group="evaluate", command="evaluate",
+        args=f"--encoder {enc} --modality {mod}",
         inputs=_eval_inputs(enc, mod), outs=(Out(ONESHOT_JSON.format(enc=enc, mod=mod)),),
         params=_EVAL_PARAMS, code=_EVAL_CODE,
         doc=f"{enc}, {mod} demonstrations: one-shot imitation of the eval tasks, K x levels x episodes",
     ) for enc in ENCODERS for mod in MODALITIES),
     *(Stage(
-        name=f"evaluate_unseen_{enc}_language", group="evaluate",
-        cmd=(f"onis evaluate {_COMMON} --encoder {enc} --modality language --specs unseen_stationary "
-             f"--out {{out}} {{inputs}}"),
+        name=f"evaluate_unseen_{enc}_language", group="evaluate", command="evaluate",
+        args=f"--encoder {enc} --modality language --specs unseen_stationary",
         inputs=_eval_inputs(enc, "language"), outs=(Out(UNSEEN_JSON.format(name=enc)),),
         params=_EVAL_PARAMS, code=_EVAL_CODE,
         doc=f"{enc}, language: the eval tasks in unseen stationary dynamics (table:language_stationary)",
     ) for enc in ENCODERS),
     # ---------------------------------------------------------------- baselines (Sec. 4.2, App. B.2)
     *(Stage(
-        name=f"train_{name}", group="baselines",
-        cmd=f"onis train-baseline {_COMMON} --baseline {name} --out {{out}} {{inputs}}",
-        inputs=(INDEX_JSON, BACKBONE_JSON, EMB_CFG_H5), outs=(Out(BASELINE_PT.format(name=name)),),
+        name=f"train_{name}", group="baselines", command="train-baseline", args=f"--baseline {name}",
+        inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": EMB_CFG_H5},
+        outs=(Out(BASELINE_PT.format(name=name)),),
         params=("baselines.seed", f"baselines.{v.family}", "env.max_steps_per_subtask"), code=_BASELINES_CODE,
         doc=f"baseline {name}: trained on every train episode with its instruction / video CLIP embedding",
-    ) for name, v in _VARIANTS.items()),
+    ) for name, v in BASELINES.items()),
     *(Stage(
-        name=f"evaluate_{v.eval_name}_{mod}", group="baselines",
-        cmd=f"onis evaluate-baseline {_COMMON} --baseline {name} --modality {mod} --out {{out}} {{inputs}}",
+        name=f"evaluate_{v.eval_name}_{mod}", group="baselines", command="evaluate-baseline",
+        args=f"--baseline {name} --modality {mod}",
         inputs=_baseline_eval_inputs(name, mod), outs=(Out(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=mod)),),
         params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, {mod} demonstrations: the same one-shot episodes and harness as OnIS",
-    ) for name, v in _VARIANTS.items() for mod in v.modalities),
+    ) for name, v in BASELINES.items() for mod in v.modalities),
     *(Stage(
-        name=f"evaluate_unseen_{_VARIANTS[name].eval_name}_language", group="baselines",
-        cmd=(f"onis evaluate-baseline {_COMMON} --baseline {name} --modality language --specs unseen_stationary "
-             f"--out {{out}} {{inputs}}"),
-        inputs=_baseline_eval_inputs(name, "language"), outs=(Out(UNSEEN_JSON.format(name=_VARIANTS[name].eval_name)),),
+        name=f"evaluate_unseen_{BASELINES[name].eval_name}_language", group="baselines",
+        command="evaluate-baseline", args=f"--baseline {name} --modality language --specs unseen_stationary",
+        inputs=_baseline_eval_inputs(name, "language"), outs=(Out(UNSEEN_JSON.format(name=BASELINES[name].eval_name)),),
         params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, language: unseen stationary dynamics (table:language_stationary)",
     ) for name in UNSEEN_BASELINES),
-    # ---------------------------------------------------------------- ablations (aggregate for now)
+    # ---------------------------------------------------------------- variants' aggregates (onis/variants.py)
     Stage(
-        name="ablations", group="ablations", cmd=None, local=True, inputs=(INDEX_JSON,),
-        doc="aggregate target of the ablation studies (later issues add its stages)",
+        name="ablations", group="ablations", command=None, local=True, inputs={"index": INDEX_JSON},
+        doc="aggregate target of the ablation studies: the results of every variant of group ablations",
+    ),
+    Stage(
+        name="seeds", group="evaluate", command=None, local=True, inputs={"index": INDEX_JSON},
+        doc="aggregate target of the training-seed replicates (variants of group seeds)",
+    ),
+    Stage(
+        name="seed_spread", group="report", local=True, command="seed-spread",
+        inputs={"main": _ONIS_ONESHOT, "replicates": ()}, outs=(Out(SEED_SPREAD_JSON),), code=("onis/report",),
+        doc="between-seed range of the OnIS cells of Tables 1/2 (main run + the seed variants)",
     ),
     # ---------------------------------------------------------------- report
     Stage(
-        name="report", group="report", local=True,
-        cmd=(f"onis report {_COMMON} --index {INDEX_JSON} --eval-demos {EVAL_DEMOS_H5} "
-             f"--backbone {BACKBONE_JSON} --semantic-eval {SEMANTIC_EVAL_JSON} "
-             f"--oneshot {' '.join(_ONESHOT)} --out {TABLES_MD} --figures {FIGURES_DIR}"),
-        inputs=(INDEX_JSON, EVAL_DEMOS_H5, BACKBONE_JSON, SEMANTIC_EVAL_JSON, *_ONESHOT),
-        outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", cache=False),
-              Out(f"{FIGURES_DIR}/expert_success.png", cache=False),
-              Out(f"{FIGURES_DIR}/oneshot_levels.png", cache=False)),
+        name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
+        inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
+                "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON},
+        outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
+              Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
+              Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False)),
         params=("data", "dynamics", "evaluation"), code=("onis/report",),
         doc="results/tables.md and paper_figures/*.png, from artifacts only",
     ),
 )
 
 
-def stage(name: str) -> Stage:
-    for st in STAGES:
+# --------------------------------------------------------------------------- variants
+def _reads(st: Stage, key: str) -> bool:
+    """Does ``st`` read params key ``key`` (one of its params is ``key``, inside it, or above it)?"""
+    return any(key == p or key.startswith(p + ".") or p.startswith(key + ".") for p in st.params)
+
+
+def _moved(path: str, root: str) -> str:
+    rel = path[len("results/"):] if path.startswith("results/") else path
+    return f"{root}/{rel}"
+
+
+def expand_variants(stages: tuple[Stage, ...], variants, profile: str | None = None) -> tuple[Stage, ...]:
+    """``stages`` plus, per variant (in ``profile``), copies of the stages its overrides reach
+    on the way to its targets; the variant's targets' outputs join its group's aggregate and,
+    for group ``seeds``, the ``seed_spread`` stage."""
+    by_name = {s.name: s for s in stages}
+    producer = {o.path: s.name for s in stages for o in s.outs}
+    extra: list[Stage] = []
+    joins: dict[str, list[tuple[str, tuple[str, ...]]]] = {}   # aggregate -> [(variant, its results)]
+    for v in variants:
+        if profile is not None and not v.in_profile(profile):
+            continue
+        for t in v.targets:
+            if t not in by_name:
+                raise ValueError(f"variant {v.name}: unknown target stage {t!r}")
+        for k in v.overrides:
+            if not any(_reads(s, k) for s in stages):
+                raise ValueError(f"variant {v.name}: no stage reads {k!r}")
+        # stages on the way to the targets (their ancestors and themselves)
+        wanted: set[str] = set()
+        todo = list(v.targets or by_name)
+        while todo:
+            n = todo.pop()
+            if n in wanted:
+                continue
+            wanted.add(n)
+            todo += [producer[p] for p in by_name[n].input_paths() if p in producer]
+        copied: dict[str, Stage] = {}
+        moved: dict[str, str] = {}
+        for st in stages:   # topological order
+            if st.name not in wanted or st.is_aggregate:
+                continue
+            if not (any(_reads(st, k) for k in v.overrides) or any(p in moved for p in st.input_paths())):
+                continue
+            inputs = {k: (moved.get(p, p) if isinstance(p, str) else tuple(moved.get(q, q) for q in p))
+                      for k, p in st.inputs.items()}
+            outs = tuple(replace(o, path=_moved(o.path, v.out_root)) for o in st.outs)
+            moved.update({o.path: n.path for o, n in zip(st.outs, outs)})
+            copied[st.name] = replace(st, name=f"{st.name}__{v.name}", inputs=inputs, outs=outs,
+                                      sets=st.sets + v.sets, variant=v.name,
+                                      doc=f"{st.doc} [variant {v.name}: {', '.join(v.sets)}]")
+        if not copied:
+            raise ValueError(f"variant {v.name}: its overrides reach none of its targets' stages")
+        extra += copied.values()
+        results = tuple(o.path for t in (v.targets or copied) if t in copied for o in copied[t].outs)
+        joins.setdefault(v.group, []).append((v.name, results))
+    out = []
+    for st in stages:
+        if st.name in joins and st.is_aggregate:
+            st = replace(st, inputs={**st.inputs, **{name: paths for name, paths in joins[st.name]}})
+        if st.name == "seed_spread" and "seeds" in joins:
+            st = replace(st, inputs={**st.inputs, "replicates": tuple(p for _, paths in joins["seeds"] for p in paths)})
+        out.append(st)
+    for g in joins:
+        if g not in by_name or not by_name[g].is_aggregate:
+            raise ValueError(f"variant group {g!r} is no aggregate stage (aggregates: "
+                             f"{[s.name for s in stages if s.is_aggregate]})")
+    # a variant's copies go right after the last stage they need, so the list stays topological
+    return _topological(tuple(out) + tuple(extra))
+
+
+def _topological(stages: tuple[Stage, ...]) -> tuple[Stage, ...]:
+    producer = {o.path: s.name for s in stages for o in s.outs}
+    by_name = {s.name: s for s in stages}
+    done: dict[str, Stage] = {}
+
+    def visit(s: Stage, path=()):
+        if s.name in done:
+            return
+        if s.name in path:
+            raise ValueError(f"stage graph has a cycle through {s.name}")
+        for p in s.input_paths():
+            if p in producer:
+                visit(by_name[producer[p]], path + (s.name,))
+        done[s.name] = s
+
+    for s in stages:
+        visit(s)
+    return tuple(done.values())
+
+
+def stage(name: str, stages: Iterable[Stage] | None = None) -> Stage:
+    """The stage ``name`` (of ``stages``; default: the main stages and every variant's copies)."""
+    pool = tuple(stages) if stages is not None else expand_variants(STAGES, VARIANTS)
+    for st in pool:
         if st.name == name:
             return st
-    raise KeyError(f"no stage {name!r} (stages: {[s.name for s in STAGES]})")
+    raise KeyError(f"no stage {name!r} (stages: {[s.name for s in pool]})")
 
 
 def _check_graph(stages: Iterable[Stage]) -> None:
@@ -348,7 +453,7 @@ def _check_graph(stages: Iterable[Stage]) -> None:
         if st.name in names:
             raise ValueError(f"duplicate stage {st.name}")
         names.add(st.name)
-        for i in st.inputs:
+        for i in st.input_paths():
             if i not in produced:
                 raise ValueError(f"stage {st.name}: input {i} is not produced by an earlier stage")
         for o in st.outs:
@@ -358,6 +463,7 @@ def _check_graph(stages: Iterable[Stage]) -> None:
 
 
 _check_graph(STAGES)
+_check_graph(expand_variants(STAGES, VARIANTS))
 
 
 @dataclass(frozen=True)
@@ -374,7 +480,7 @@ class Job:
 
 @dataclass
 class Pipeline:
-    """The stage graph resolved for one profile (which config ids exist)."""
+    """The stage graph resolved for one profile: which config ids exist, which variants."""
 
     profile: str
     config_ids: tuple[int, ...]
@@ -384,13 +490,22 @@ class Pipeline:
 
     @classmethod
     def from_params(cls, params_file: str = PARAMS_FILE, profile: str | None = None,
-                    params_arg: str | None = None) -> "Pipeline":
-        """Load ``params_file``; commands name ``params_arg`` (default: ``params_file``)."""
+                    params_arg: str | None = None, variants=None) -> "Pipeline":
+        """Load ``params_file``; commands name ``params_arg`` (default: ``params_file``);
+        ``variants`` (default :data:`onis.variants.VARIANTS`) are expanded for the profile."""
         from onis.config import load_config
 
         cfg = load_config(params_file, profile=profile)
-        return cls(profile=cfg.profile, config_ids=tuple(cfg.data.config_ids),
-                   params_file=params_arg or str(params_file), cfg=cfg)
+        stages = expand_variants(STAGES, VARIANTS if variants is None else variants, cfg.profile)
+        _check_graph(stages)
+        pipe = cls(profile=cfg.profile, config_ids=tuple(cfg.data.config_ids),
+                   params_file=params_arg or str(params_file), stages=stages, cfg=cfg)
+        for sets in {st.sets for st in stages}:
+            pipe.variant_config(sets)   # a bad override fails here, naming the key
+        return pipe
+
+    def stage(self, name: str) -> Stage:
+        return stage(name, self.stages)
 
     def group(self, group: str) -> list[Stage]:
         if group not in GROUPS:
@@ -406,29 +521,52 @@ class Pipeline:
             return [path.replace("{cfg}", str(c)) for c in self.config_ids]
         return [path.replace("{cfg}", str(cfg_token))]
 
+    def named_inputs(self, st: Stage, cfg_token=None) -> dict[str, list[str]]:
+        """{input name: its paths}, ``{cfg}`` resolved (wildcard stage) or expanded (aggregation)."""
+        tok = cfg_token if st.wildcard else None
+        return {k: [q for p in _paths(v) for q in self.expand(p, tok)] for k, v in st.inputs.items()}
+
     def inputs(self, st: Stage, cfg_token=None) -> list[str]:
-        out: list[str] = []
-        for p in st.inputs:
-            out += self.expand(p, cfg_token if st.wildcard else None)
-        return out
+        return [p for v in self.named_inputs(st, cfg_token).values() for p in v]
 
     def outputs(self, st: Stage, cfg_token=None) -> list[str]:
         return [o.path.replace("{cfg}", str(cfg_token)) if cfg_token is not None else o.path for o in st.outs]
 
     def command(self, st: Stage, cfg_token: str | int | None = None) -> str | None:
-        """The shell command; in a wildcard stage ``{cfg}`` becomes ``cfg_token``."""
-        if st.cmd is None:
+        """The shell command: ``onis <command> <common options> <args> --<input> PATH... --<out> PATH
+        [--set KEY=VALUE ...]``; in a wildcard stage ``{cfg}`` becomes ``cfg_token``."""
+        if st.is_aggregate:
             return None
         tok = "{cfg}" if cfg_token is None else str(cfg_token)
-        outs = self.outputs(st, tok if st.wildcard else None)
-        return st.cmd.format(
-            params=self.params_file, profile=self.profile, threads=st.threads,
-            log=st.log.replace("{cfg}", tok), cfg=tok, inputs=" ".join(self.inputs(st, tok)),
-            out=outs[0] if outs else "",
-        )
+        parts = ["onis", st.command, "--params", self.params_file, "--profile", self.profile,
+                 "--threads", str(st.threads), "--log", st.log.replace("{cfg}", tok), "--stage", st.name]
+        if st.args:
+            parts.append(st.args.replace("{cfg}", tok))
+        for k, paths in self.named_inputs(st, tok).items():
+            if paths:
+                parts += [_flag(k), *paths]
+        for o in st.outs:
+            if o.flag:
+                parts += [_flag(o.flag), o.path.replace("{cfg}", tok)]
+        for s_ in st.sets:
+            parts += ["--set", shlex.quote(s_)]
+        return " ".join(parts)
 
     def params_hash(self, st: Stage) -> str:
-        return self.cfg.section_hash(st.params) if self.cfg is not None else ""
+        if self.cfg is None:
+            return ""
+        return self.variant_config(st.sets).section_hash(st.params)
+
+    def variant_config(self, sets: tuple[str, ...]):
+        """The config with ``--set`` overrides ``sets`` (validated like params.yaml; cached)."""
+        if not sets:
+            return self.cfg
+        cache = self.__dict__.setdefault("_variant_cfgs", {})
+        if sets not in cache:
+            from onis.config import load_config, parse_overrides
+
+            cache[sets] = load_config(self.cfg.path, profile=self.profile, overrides=parse_overrides(list(sets)))
+        return cache[sets]
 
     # -- concrete jobs
     def jobs(self) -> list[Job]:
@@ -450,9 +588,9 @@ class Pipeline:
                 seen.setdefault(p)
         return list(seen)
 
-    # -- Snakemake helpers (used by workflow/rules/common.smk)
-    def sm_inputs(self, st: Stage) -> list[str]:
-        return self.inputs(st, "{cfg}" if st.wildcard else None)
+    # -- Snakemake helpers (used by workflow/rules/stages.smk)
+    def sm_inputs(self, st: Stage) -> dict[str, list[str]]:
+        return self.named_inputs(st, "{cfg}" if st.wildcard else None)
 
     def sm_outputs(self, st: Stage) -> list[str]:
         return self.outputs(st, "{cfg}" if st.wildcard else None)
@@ -485,7 +623,7 @@ def dvc_stages(pipe: Pipeline, raw_params: dict | None = None) -> dict:
         tok = "${item}" if st.wildcard else None
         body: dict[str, Any] = {}
         if st.is_aggregate:
-            body["cmd"] = f"onis aggregate {st.name}"
+            body["cmd"] = f"onis aggregate {st.name} --params {pipe.params_file} --profile {pipe.profile}"
         else:
             body["cmd"] = pipe.command(st, tok)
         deps = list(st.code) + pipe.inputs(st, tok)

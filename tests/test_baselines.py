@@ -4,12 +4,13 @@ tables' specs and rendering."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
-from onis.baselines import VARIANTS, bcz, common, dt, spirl
+from onis.baselines import BASELINES, bcz, common, dt, spirl  # noqa: F401
 
 S_DIM, D_TXT, D_VID = 140, 8, 6
 
@@ -58,15 +59,10 @@ def test_each_baseline_loss_falls(name):
     torch.set_num_threads(1)
     torch.manual_seed(0)
     ts, cfg = _trainset(), _Cfg()
-    if name == "bcz":
-        model = bcz.build(cfg, ts)
-        curves = bcz.train(model, ts, 32, 120, 3e-3, 0)
-    elif name in ("dt", "mgdt"):
-        model = dt.build(cfg, ts, "language", multigame=name == "mgdt")
-        curves = dt.train(model, ts, "language", 16, 120, 1e-3, 0)
-    else:
-        model = spirl.build(cfg, ts, name.split("_")[1])
-        curves = spirl.train(model, ts, name.split("_")[1], 32, 120, 3e-3, 0)
+    spec = BASELINES[{"dt": "dt_language", "mgdt": "mgdt_language"}.get(name, name)]
+    batch, lr = (16, 1e-3) if spec.family == "dt" else (32, 3e-3)
+    model = spec.module.build(cfg, ts, spec)
+    curves = spec.module.train(model, ts, spec, batch, 120, lr, 0)
     first, last = _first_last(curves)
     assert last < 0.8 * first, (name, first, last)
     if name.startswith("spirl"):   # the reconstruction by the primitive policy
@@ -78,7 +74,7 @@ def test_each_baseline_loss_falls(name):
 def test_dt_causal_mask_keeps_step_t_from_seeing_step_t_plus_1():
     torch.manual_seed(0)
     for multigame in (False, True):
-        m = dt.build(_Cfg(), _trainset(2), "video", multigame=multigame).eval()
+        m = dt.build(_Cfg(), _trainset(2), replace(BASELINES["dt_video"], multigame=multigame)).eval()
         B, L = 2, 6
         s, a = torch.randn(B, L, S_DIM), torch.randn(B, L, 4)
         R, t, ctx = torch.rand(B, L), torch.arange(L)[None].expand(B, -1), torch.randn(B, D_VID)
@@ -119,21 +115,16 @@ def _text_embed(s: str) -> np.ndarray:
     return v / np.linalg.norm(v)
 
 
-@pytest.mark.parametrize("name", sorted(VARIANTS))
+@pytest.mark.parametrize("name", sorted(BASELINES))
 def test_each_baseline_acts_through_the_harness(name):
-    from onis.baselines import variant
+    from onis.baselines import baseline
     from onis.envs import EVAL_TASK_IDS
     from onis.evaluate.harness import BatchPolicy, episode_specs, run_cell
 
     torch.set_num_threads(1)
-    v, ts, cfg = variant(name), _trainset(2), _Cfg()
-    mod = {"bcz": bcz, "dt": dt, "spirl": spirl}[v.family]
-    if v.family == "bcz":
-        model = bcz.build(cfg, ts)
-    elif v.family == "dt":
-        model = dt.build(cfg, ts, v.train_modality, multigame=v.multigame)
-    else:
-        model = spirl.build(cfg, ts, v.train_modality)
+    v, ts, cfg = baseline(name), _trainset(2), _Cfg()
+    mod = v.module
+    model = mod.build(cfg, ts, v)
     model.set_norm(*ts.state_stats())
     specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(2,), levels=("high",), episodes=2)
     for modality in v.modalities:
@@ -150,7 +141,7 @@ def test_spirl_policy_redraws_the_skill_every_h_steps():
     from onis.evaluate.harness import episode_specs, run_cell
 
     ts = _trainset(2)
-    model = spirl.build(_Cfg(), ts, "video")
+    model = spirl.build(_Cfg(), ts, BASELINES["spirl_video"])
     model.set_norm(*ts.state_stats())
     calls = []
     prior = model.skill_prior
@@ -168,7 +159,7 @@ def test_returns_to_go_from_subtask_progress():
 
 def test_checkpoint_roundtrip(tmp_path):
     ts = _trainset(2)
-    model = dt.build(_Cfg(), ts, "language", multigame=True)
+    model = dt.build(_Cfg(), ts, BASELINES["mgdt_language"])
     model.set_norm(*ts.state_stats())
     p = tmp_path / "mgdt_language.pt"
     common.save_checkpoint(str(p), dt.KIND, model, model.arch, variant="mgdt_language")

@@ -52,7 +52,8 @@ def test_language_skills_come_from_the_encoder_not_from_the_names():
 
 def test_agent_language_demo_uses_the_learned_encoder():
     """OnISAgent's language demonstration -> the S-OnIS encoder's clause skills."""
-    from onis.evaluate.agent import DemoContext, OnISAgent, TextEmbedder
+    from onis.clip.text import TextEmbedder
+    from onis.evaluate.agent import DemoContext, OnISAgent
 
     perm = [1, 0, 3, 2]
     enc, _, bb = _s_onis(perm)

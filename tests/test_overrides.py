@@ -1,7 +1,6 @@
-"""`onis ... --set KEY=VALUE` and the training-seed replicates built from the pipeline's jobs."""
+"""`onis ... --set KEY=VALUE` and the seed-spread table (the variants: tests/test_variants.py)."""
 from __future__ import annotations
 
-import shlex
 import subprocess
 import sys
 
@@ -33,28 +32,6 @@ def test_cli_refuses_a_bad_override_without_a_traceback():
     p = subprocess.run([sys.executable, "-m", "onis", "config", "--profile", "tiny", "--set", "skills.sed=1"],
                        capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "unknown key 'sed'" in p.stderr and "Traceback" not in p.stderr
-
-
-def test_seed_replicas_move_every_chain_output_and_keep_the_data():
-    from onis import pipeline as pl
-    from onis import seeds
-
-    pipe = pl.Pipeline.from_params("params.yaml", profile="tiny")
-    jobs = seeds.replica_jobs(pipe, 3)
-    assert {j.stage for j in jobs} == set(seeds.CHAIN)
-    outs = [o for j in jobs for o in j.outs]
-    assert len(outs) == len(set(outs)) and all(o.startswith("results/seeds/seed3/") for o in outs)
-    main_outs = {o for j in pipe.jobs() if j.stage in seeds.CHAIN for o in j.outs}
-    for j in jobs:
-        assert not set(j.inputs) & main_outs, (j.stage, j.inputs)      # never the main run's chain outputs
-        assert all(t not in main_outs for t in j.cmd)
-        sets = [j.cmd[i + 1] for i, t in enumerate(j.cmd) if t == "--set"]
-        assert sets == [f"{k}=3" for k in seeds.SEED_KEYS]
-        assert "results/seeds/seed3/logs/" in shlex.join(j.cmd)
-    emb = next(j for j in jobs if j.stage == "embed_frames")
-    assert "results/data/cfg0.h5" in emb.inputs                        # datasets are shared
-    clip = next(j for j in jobs if j.stage == "train_domain_clip")
-    assert clip.inputs == (pl.DOMAIN_CORPUS_H5,)                       # so is the domain corpus
 
 
 def test_seed_spread_table(tmp_path):

@@ -67,16 +67,21 @@ def test_snakemake_and_dvc_have_the_same_jobs_and_commands(tmp_path, profile):
 def test_list_rules_are_the_stages(tmp_path):
     p = run([tool("snakemake"), "--list-rules"], cwd=ROOT, env=sm_env(tmp_path))
     rules = set(p.stdout.split())
-    assert rules == {s.name for s in STAGES} | {"all"}
-    assert "ablations" in rules
+    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile=RAW["profile"])
+    assert rules == {s.name for s in pipe.stages} | {"all"}
+    assert "ablations" in rules and {s.name for s in STAGES} <= rules
 
 
 def test_every_stage_has_a_cli_subcommand_and_explicit_paths():
     from onis.cli import _load_command_modules
 
     _load_command_modules()  # subcommands of onis.cli_clip, onis.cli_skills, ...
-    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile="tiny", params_arg="params.yaml")
-    for st in STAGES:
+    for profile in ("tiny", "quick"):
+        _explicit_paths(Pipeline.from_params(str(ROOT / "params.yaml"), profile=profile, params_arg="params.yaml"))
+
+
+def _explicit_paths(pipe):
+    for st in pipe.stages:
         if st.is_aggregate:
             continue
         cmd = pipe.command(st, 3)
@@ -86,20 +91,21 @@ def test_every_stage_has_a_cli_subcommand_and_explicit_paths():
             if o.endswith(".png"):
                 o = o.rsplit("/", 1)[0]  # figures: the command names their directory
             assert o in cmd, f"{st.name}: output {o} not explicit in `{cmd}`"
-        for i in pipe.inputs(st, 3):
-            assert i in cmd, f"{st.name}: input {i} not explicit in `{cmd}`"
-        assert "--profile tiny" in cmd and "--params params.yaml" in cmd
+        toks = cmd.split()
+        for name, paths in pipe.named_inputs(st, 3).items():   # named: --<name> PATH...
+            if paths:
+                i = toks.index("--" + name.replace("_", "-"))
+                assert toks[i + 1:i + 1 + len(paths)] == paths, (st.name, name)
+        assert f"--profile {pipe.profile}" in cmd and "--params params.yaml" in cmd and f"--stage {st.name}" in cmd
         assert f"--threads {st.threads}" in cmd and f"--log {st.log.replace('{cfg}', '3')}" in cmd
 
 
-def test_rule_files_include_every_group_with_stages():
+def test_one_rule_file_loops_over_the_stage_list():
     snakefile = (ROOT / "Snakefile").read_text()
-    for g in {s.group for s in STAGES}:
-        assert g in GROUPS
-        smk = ROOT / "workflow" / "rules" / f"{g}.smk"
-        assert smk.exists(), f"missing {smk}"
-        assert f'PIPE.group("{g}")' in smk.read_text()
-        assert f'include: "workflow/rules/{g}.smk"' in snakefile
+    assert {s.group for s in STAGES} <= set(GROUPS)
+    assert [ln for ln in snakefile.splitlines() if ln.startswith("include:")] == ['include: "workflow/rules/stages.smk"']
+    assert "for _st in PIPE.stages:" in (ROOT / "workflow" / "rules" / "stages.smk").read_text()
+    assert sorted(p.name for p in (ROOT / "workflow" / "rules").iterdir()) == ["stages.smk"]
 
 
 def test_dvc_yaml_details():

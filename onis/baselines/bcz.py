@@ -58,7 +58,8 @@ class BCZ(common.StateNorm):
         return {"total": reg + bc, "reg": reg, "bc": bc}
 
 
-def build(cfg, ts: common.TrainSet) -> BCZ:
+def build(cfg, ts: common.TrainSet, spec=None) -> BCZ:
+    """``spec``: the registry entry (BC-Z is trained with both conditionings: unused)."""
     p = cfg.baselines.bcz
     return BCZ(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1], video_dim=ts.video.shape[1],
                text_dim=ts.texts.shape[1], history=int(p.subtraj_len), reg_layers=int(p.n_layers),
@@ -66,7 +67,8 @@ def build(cfg, ts: common.TrainSet) -> BCZ:
                action_history_dropout=float(p.action_history_dropout))
 
 
-def train(model: BCZ, ts: common.TrainSet, batch: int, steps: int, lr: float, seed: int, desc: str = "BC-Z"):
+def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int):
+    desc = spec.name if spec is not None else "BC-Z"
     from onis.skills.train import fit
 
     mean, std = ts.state_stats()

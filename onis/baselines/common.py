@@ -26,11 +26,11 @@ from typing import Callable, Sequence
 import numpy as np
 import torch
 
+from onis.constants import MODALITIES
 from onis.evaluate.harness import BatchPolicy, EpisodeSpec
 
 log = logging.getLogger(__name__)
 
-MODALITIES = ("video", "language")
 
 
 def video_embedding(frame_emb: np.ndarray) -> np.ndarray:

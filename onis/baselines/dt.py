@@ -87,7 +87,9 @@ class DecisionTransformer(common.StateNorm):
         return {"total": bc + ret, "bc": bc, "ret": ret}
 
 
-def build(cfg, ts: common.TrainSet, modality: str, multigame: bool = False) -> DecisionTransformer:
+def build(cfg, ts: common.TrainSet, spec) -> DecisionTransformer:
+    """``spec``: the registry entry (its ``train_modality`` conditions the model; ``multigame``: Multi-DT)."""
+    modality, multigame = spec.train_modality, spec.multigame
     p = cfg.baselines.dt
     ctx = ts.context(modality)
     return DecisionTransformer(state_dim=ts.states[0].shape[1], ctx_dim=ctx.shape[1], action_dim=ts.actions[0].shape[1],
@@ -98,10 +100,10 @@ def build(cfg, ts: common.TrainSet, modality: str, multigame: bool = False) -> D
                                expert_kappa=float(p.expert_kappa))
 
 
-def train(model: DecisionTransformer, ts: common.TrainSet, modality: str, batch: int, steps: int, lr: float,
-          seed: int, desc: str = "DT"):
+def train(model: DecisionTransformer, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int):
     """Windows of ``context_len`` steps starting at a uniformly drawn train step (right-padded
     and masked past the episode end; causal attention keeps the pads out of real steps)."""
+    modality, desc = spec.train_modality, spec.name
     from onis.skills.train import fit
 
     mean, std = ts.state_stats()

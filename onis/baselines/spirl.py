@@ -74,7 +74,9 @@ class SPiRL(common.StateNorm):
         return {"total": rec + self.beta * kl + prior, "rec": rec, "kl": kl, "prior": prior, "prior_kl": prior_kl}
 
 
-def build(cfg, ts: common.TrainSet, modality: str) -> SPiRL:
+def build(cfg, ts: common.TrainSet, spec) -> SPiRL:
+    """``spec``: the registry entry (its ``train_modality`` conditions the skill prior)."""
+    modality = spec.train_modality
     p = cfg.baselines.spirl
     return SPiRL(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1],
                  ctx_dim=ts.context(modality).shape[1], H=int(p.subtraj_len), skill_dim=int(p.skill_dim),
@@ -83,10 +85,10 @@ def build(cfg, ts: common.TrainSet, modality: str) -> SPiRL:
                  beta=float(p.beta), recurrent=str(p.encoder))
 
 
-def train(model: SPiRL, ts: common.TrainSet, modality: str, batch: int, steps: int, lr: float, seed: int,
-          desc: str = "SPiRL"):
+def train(model: SPiRL, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int):
     """Chunks of H steps starting at a uniformly drawn train step (past the episode end: the
     last state, zero actions, i.e. the expert at rest)."""
+    modality, desc = spec.train_modality, spec.name
     from onis.skills.train import fit
 
     mean, std = ts.state_stats()

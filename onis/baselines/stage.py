@@ -9,20 +9,16 @@ single-modality variants, e.g. ``dt_language.json``).
 """
 from __future__ import annotations
 
-import importlib
 import logging
 import time
 
 import numpy as np
 import torch
 
-from . import common, variant
+from . import common
+from .registry import baseline
 
 log = logging.getLogger(__name__)
-
-
-def _module(family: str):
-    return importlib.import_module(f"onis.baselines.{family}")
 
 
 def _steps(cfg, family: str) -> tuple[int, int, float]:
@@ -35,7 +31,7 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     from onis.skills.train import log_curves
     from onis.utils.seeding import derive_seed
 
-    v = variant(name)
+    v = baseline(name)
     t0 = time.time()
     seed = derive_seed(int(cfg.baselines.seed), "train", name)
     sc.setup_torch(threads, seed)
@@ -43,20 +39,12 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
         raise SystemExit(f"train {name}: needs index.json, backbone.json and the emb_cfg<c>.h5 files")
     bb = sc.load_backbone(inputs.backbone)
     ts = common.load_train_set(inputs.index, inputs.emb or {}, bb)
-    mod = _module(v.family)
     family = v.family
     batch, steps, lr = _steps(cfg, family)
     torch.manual_seed(seed)
-    if v.family == "bcz":
-        model = mod.build(cfg, ts)
-        curves = mod.train(model, ts, batch, steps, lr, seed, desc=name)
-    elif v.family == "dt":
-        model = mod.build(cfg, ts, v.train_modality, multigame=v.multigame)
-        curves = mod.train(model, ts, v.train_modality, batch, steps, lr, seed, desc=name)
-    else:
-        model = mod.build(cfg, ts, v.train_modality)
-        curves = mod.train(model, ts, v.train_modality, batch, steps, lr, seed, desc=name)
-    common.save_checkpoint(out, mod.KIND, model, model.arch, variant=name, train_modality=v.train_modality,
+    model = v.module.build(cfg, ts, v)
+    curves = v.module.train(model, ts, v, batch, steps, lr, seed)
+    common.save_checkpoint(out, v.module.KIND, model, model.arch, variant=name, train_modality=v.train_modality,
                            backbone=ts.backbone, seed=seed, params=cfg.get(f"baselines.{family}"),
                            curves=curves, train_instructions=ts.instructions)
     log_curves(rec, name, curves)
@@ -68,9 +56,9 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     return stats
 
 
-def load_variant(name: str, path: str):
-    v = variant(name)
-    model, ck = _module(v.family).load(path)
+def load_baseline(name: str, path: str):
+    v = baseline(name)
+    model, ck = v.module.load(path)
     if ck.get("variant") != name:
         raise ValueError(f"{path}: a checkpoint of {ck.get('variant')!r}, not {name!r}")
     return model, ck
@@ -78,27 +66,29 @@ def load_variant(name: str, path: str):
 
 def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, threads: int, rec) -> dict:
     """``specs``: the episode set (``onis.evaluate.stage.SPEC_SETS``)."""
-    from onis.evaluate.agent import ModelNotTrained, TextEmbedder, eval_demo_source
+    from onis.clip.text import TextEmbedder
+    from onis.evaluate.agent import eval_demo_source
+    from onis.utils.errors import ModelNotTrained
     from onis.evaluate.demos import Demonstrations
     from onis.evaluate.stage import evaluate_policy, log_stats, write_results
     from onis.skills import common as sc
     from onis.utils.seeding import derive_seed
 
-    v = variant(name)
+    v = baseline(name)
     if modality not in v.modalities:
         raise SystemExit(f"evaluate {name}: modality {modality!r} not one of {list(v.modalities)}")
     path = (inputs.baselines or {}).get(name)
     if not path:
         raise ModelNotTrained(f"evaluate {name}: results/baselines/{name}.pt not among the inputs")
     sc.setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", name, modality))
-    model, ck = load_variant(name, path)
+    model, ck = load_baseline(name, path)
     text_embed = None
     if modality == "language":
         if not inputs.backbone:
             raise SystemExit(f"evaluate {name} language: needs backbone.json among the inputs")
         text_embed = TextEmbedder(inputs.backbone)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
-    pol = _module(v.family).policy(model, modality, eval_demo_source(demos, modality), text_embed)
+    pol = v.module.policy(model, modality, eval_demo_source(demos, modality), text_embed)
     results, thr = evaluate_policy(cfg, pol, specs=specs)
     demos.close()
     summary = write_results(out, cfg, v.method(modality), modality, results, thr,

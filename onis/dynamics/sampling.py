@@ -15,7 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
-PAIR_STRATEGIES = ("fixed", "random", "episode")
+from onis.constants import PAIR_STRATEGIES  # noqa: F401  (re-exported)
+
 
 
 def subtrajectories(states: np.ndarray, actions: np.ndarray, t: np.ndarray, h0: int) -> np.ndarray:

@@ -12,13 +12,13 @@ import itertools  # noqa: E402
 
 import gymnasium as gym  # noqa: E402
 
+from onis.constants import DEFAULT_SUBTASKS  # noqa: E402
+
 from .dynamics import (DynamicsParams, EVAL_M_RANGE, LEVEL_B_RANGES, LEVELS, TRAIN_M_VALUES,  # noqa: E402
                        sample_eval_dynamics, training_configs)
 from .experts import Expert  # noqa: E402
 from .multistage import (ACTION_DIM, CAMERAS, DEFAULT_OBJECTS, STATE_DIM, SUBTASKS,  # noqa: E402
                          MultiStageMetaWorld, state_layout)
-
-DEFAULT_SUBTASKS: tuple[str, ...] = ("slide puck", "close drawer", "push button", "open door")
 
 # the 24 tasks: all orders of the 4 default subtasks; task id = index (lexicographic order
 # of permutations of DEFAULT_SUBTASKS)

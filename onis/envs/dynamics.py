@@ -23,11 +23,12 @@ from dataclasses import dataclass, asdict
 
 import numpy as np
 
+from onis.constants import LEVELS
+
 __all__ = ["DynamicsParams", "TRAIN_M_VALUES", "LEVELS", "LEVEL_B_RANGES", "EVAL_M_RANGE",
            "training_configs", "sample_eval_dynamics", "WProcess"]
 
 TRAIN_M_VALUES: tuple[float, ...] = tuple(round(-0.3 + 0.05 * i, 2) for i in range(13))
-LEVELS: tuple[str, ...] = ("stationary", "low", "medium", "high")
 LEVEL_B_RANGES: dict[str, tuple[float, float]] = {
     "stationary": (0.0, 0.0),
     "low": (1.0, 4.0 / 3.0),

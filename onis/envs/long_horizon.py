@@ -31,7 +31,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from .objects import ObjectSpec, _body_quat, _site
+from onis.constants import subtask_of
+
+from .object_spec import ObjectSpec, body_quat, site_pos
 from .scene import BodyPart
 
 __all__ = ["LONG_HORIZON_OBJECTS", "LONG_HORIZON_SCENES"]
@@ -85,7 +87,7 @@ def _fr(v):
 
 def _faucet_pos(env):
     # SawyerFaucetOpenEnvV3._get_pos_objects: site handleStartOpen - 0.01 z
-    return _site(env, "faucet_handleStartOpen") + np.array([0.0, 0.0, -0.01])
+    return site_pos(env, "faucet_handleStartOpen") + np.array([0.0, 0.0, -0.01])
 
 
 def _faucet_goal(env):
@@ -115,7 +117,7 @@ _COFFEE_MAX_DIST = 0.03
 
 
 def _coffee_pos(env):
-    return _site(env, "coffee_buttonStart")
+    return site_pos(env, "coffee_buttonStart")
 
 
 def _coffee_goal(env):
@@ -139,7 +141,7 @@ def _coffee_skill(env, hand):
 # --------------------------------------------------------------------------------------
 # window (Meta-world window-open-v3, sawyer_window_horizontal.xml)
 def _window_pos(env):
-    return _site(env, "handleOpenStart")
+    return site_pos(env, "handleOpenStart")
 
 
 def _window_goal(env):
@@ -168,35 +170,35 @@ def _zero_quat(env):
 
 LONG_HORIZON_OBJECTS: dict[str, ObjectSpec] = {
     "dial": ObjectSpec(
-        name="dial", subtask="turn dial", slot=-1,
+        name="dial", subtask=subtask_of("dial"), slot=-1,
         parts=(BodyPart("dial", "dial.xml", (0.0, 0.47, 0.0)),),
         dependencies=("dial_dependencies.xml",),
         renames={"knob_Joint_1": "dial_joint"},
         joint="dial_joint", gripper=1.0, gain=10.0, approach=(0.05, -0.03, 0.2),
-        pos_fn=_dial_pos, quat_fn=_body_quat("dial"), goal_fn=_dial_goal,
+        pos_fn=_dial_pos, quat_fn=body_quat("dial"), goal_fn=_dial_goal,
         success_fn=_dial_success, skill_fn=_dial_skill,
     ),
     "faucet": ObjectSpec(
-        name="faucet", subtask="open faucet", slot=-1,
+        name="faucet", subtask=subtask_of("faucet"), slot=-1,
         parts=(BodyPart("faucetBase", "faucet.xml", (0.0, 0.57, 0.0), quat=_FAUCET_QUAT),),
         dependencies=("faucet_dependencies.xml",),
         renames={"knob_Joint_1": "faucet_joint", "handleStartOpen": "faucet_handleStartOpen",
                  "handleStartClose": "faucet_handleStartClose"},
         joint="faucet_joint", gripper=1.0, gain=25.0, approach=tuple(_fr([-0.04, -0.175, 0.15])),
-        pos_fn=_faucet_pos, quat_fn=_body_quat("faucet_link2"), goal_fn=_faucet_goal,
+        pos_fn=_faucet_pos, quat_fn=body_quat("faucet_link2"), goal_fn=_faucet_goal,
         success_fn=_faucet_success, skill_fn=_faucet_skill,
     ),
     "coffee": ObjectSpec(
-        name="coffee", subtask="press coffee button", slot=-1,
+        name="coffee", subtask=subtask_of("coffee"), slot=-1,
         parts=(BodyPart("coffee_machine", "coffeemachine.xml", (-0.19, 0.83, 0.30)),),
         dependencies=("coffeemachine_dependencies.xml",),
         renames={"goal_slidey": "coffee_slidey", "buttonStart": "coffee_buttonStart"},
         joint="coffee_slidey", gripper=-1.0, gain=10.0, approach=(0.0, -0.32, 0.23),
-        pos_fn=_coffee_pos, quat_fn=_body_quat("cmbutton"), goal_fn=_coffee_goal,
+        pos_fn=_coffee_pos, quat_fn=body_quat("cmbutton"), goal_fn=_coffee_goal,
         success_fn=_coffee_success, skill_fn=_coffee_skill,
     ),
     "window": ObjectSpec(
-        name="window", subtask="open window", slot=-1,
+        name="window", subtask=subtask_of("window"), slot=-1,
         parts=(BodyPart("window", "window_horiz.xml", (0.03, 1.0, 0.5)),),
         dependencies=("window_dependencies.xml",),
         joint="window_slide", gripper=1.0, gain=25.0, approach=(-0.07, -0.125, -0.08),

@@ -31,6 +31,8 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+from onis.constants import CAMERAS, DEFAULT_OBJECTS, DEFAULT_SUBTASKS, SUBTASK_OBJECTS
+
 from .dynamics import DynamicsParams, WProcess
 from .objects import OBJECTS, SCENES, SLOTS
 from .objects_extra import check_compatible, placement_shifts
@@ -42,9 +44,7 @@ __all__ = ["MultiStageMetaWorld", "SUBTASKS", "DEFAULT_OBJECTS", "STATE_DIM", "A
 STATE_DIM = 140
 ACTION_DIM = 4
 BLOCK_DIM = 17
-CAMERAS = ("scene", "top", "front")
-DEFAULT_OBJECTS = ("puck", "drawer", "button", "door")
-SUBTASKS = {spec.subtask: name for name, spec in OBJECTS.items()}   # subtask -> object
+SUBTASKS = SUBTASK_OBJECTS   # subtask -> object (onis.constants; OBJECTS is checked against it)
 
 HAND_LOW = np.array([-0.525, 0.348, 0.05])
 HAND_HIGH = np.array([0.525, 1.025, 0.7])
@@ -124,7 +124,7 @@ class MultiStageMetaWorld(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
 
-    def __init__(self, subtasks: Sequence[str] = ("slide puck", "close drawer", "push button", "open door"),
+    def __init__(self, subtasks: Sequence[str] = DEFAULT_SUBTASKS,
                  dynamics: DynamicsParams | None = None, objects: Sequence[str] | None = None,
                  scene: str = "standard",
                  render_size: int = 64, camera: str = "scene", max_steps: int | None = None,

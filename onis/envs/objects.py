@@ -14,51 +14,16 @@ button).  With this layout all 24 orders of the four default subtasks are feasib
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Callable
-
 import numpy as np
 
+from onis.constants import DEFAULT_OBJECTS, SUBTASK_OBJECTS, subtask_of
+
+from .long_horizon import LONG_HORIZON_OBJECTS, LONG_HORIZON_SCENES
+from .object_spec import SLOTS, ObjectSpec, body_quat, geom_quat, site_pos  # noqa: F401  (SLOTS re-exported)
+from .objects_extra import EXTRA_OBJECTS, EXTRA_SCENES
 from .scene import BodyPart
 
 __all__ = ["ObjectSpec", "OBJECTS", "SLOTS", "SCENES"]
-
-
-def _site(env, name):
-    return env.data.site(name).xpos.copy()
-
-
-@dataclass(frozen=True)
-class ObjectSpec:
-    """One object of the scene.
-
-    parts: root bodies (positions jitter together as one object).
-    joint: the object's articulated joint (its qpos is part of the state).
-    """
-
-    name: str
-    subtask: str
-    slot: int
-    parts: tuple[BodyPart, ...]
-    dependencies: tuple[str, ...]
-    renames: dict = field(default_factory=dict)
-    joint: str = ""
-    gripper: float = 0.0                 # grab effort of the scripted skill
-    gain: float = 25.0                   # p of the scripted skill's move()
-    approach: tuple[float, float, float] = (0.0, -0.25, 0.1)   # way point, relative to the root
-    # callables filled below
-    init_joint: float = 0.0
-    pos_fn: Callable | None = None       # env -> main object position (as Meta-world's obs)
-    quat_fn: Callable | None = None
-    goal_fn: Callable | None = None      # env -> goal position
-    success_fn: Callable | None = None   # env -> bool
-    skill_fn: Callable | None = None     # (env, hand_pos) -> desired hand position
-    gripper_fn: Callable | None = None   # (env, hand_pos) -> grab effort; None: the constant `gripper`
-    release: bool = False                # the skill carries the object: open the gripper before retreating
-
-    @property
-    def root(self) -> str:
-        return self.parts[0].name
 
 
 # --------------------------------------------------------------------------------------
@@ -121,7 +86,7 @@ def _button_pos(env):
 
 
 def _button_goal(env):
-    return _site(env, "hole")
+    return site_pos(env, "hole")
 
 
 def _button_success(env):
@@ -165,37 +130,22 @@ def _door_skill(env, hand):
     return pos_door
 
 
-def _geom_quat(name):
-    def fn(env):
-        q = np.zeros(4)
-        import mujoco
-
-        mujoco.mju_mat2Quat(q, env.data.geom(name).xmat)
-        return q
-
-    return fn
-
-
-def _body_quat(name):
-    return lambda env: env.data.body(name).xquat.copy()
-
-
 _BUTTON_SITES = ('<site name="buttonStart" pos="0 -0.1935 0" size="0.005" rgba="0 0.8 0 0"/>'
                  '<site name="hole" pos="0 -0.1 0" size="0.005" rgba="0 0.8 0 0"/>')
 
 OBJECTS: dict[str, ObjectSpec] = {
     "puck": ObjectSpec(
-        name="puck", subtask="slide puck", slot=0,
+        name="puck", subtask=subtask_of("puck"), slot=0,
         parts=(BodyPart("puck_channel", "puck.xml", (0.10, 0.60, 0.015)),
                BodyPart("puck_goal", "puck_goal.xml", (0.10, 0.85, 0.0))),
         dependencies=("puck_goal_dependencies.xml",),
         renames={"goal_slidex": "puck_slidex", "goal_slidey": "puck_slidey"},
         joint="puck_slidey", gripper=-1.0, gain=10.0, approach=(0.0, -0.12, 0.12),
-        pos_fn=_puck_pos, quat_fn=_geom_quat("puck"), goal_fn=_puck_goal,
+        pos_fn=_puck_pos, quat_fn=geom_quat("puck"), goal_fn=_puck_goal,
         success_fn=_puck_success, skill_fn=_puck_skill,
     ),
     "drawer": ObjectSpec(
-        name="drawer", subtask="close drawer", slot=1,
+        name="drawer", subtask=subtask_of("drawer"), slot=1,
         parts=(BodyPart("drawer", "drawer.xml", (0.36, 0.85, 0.0)),),
         dependencies=("drawer_dependencies.xml",),
         renames={"goal_slidey": "drawer_slidey", "objGeom": "drawer_handle"},
@@ -204,41 +154,34 @@ OBJECTS: dict[str, ObjectSpec] = {
         success_fn=_drawer_success, skill_fn=_drawer_skill,
     ),
     "button": ObjectSpec(
-        name="button", subtask="push button", slot=2,
+        name="button", subtask=subtask_of("button"), slot=2,
         parts=(BodyPart("buttonbox_root", "buttonbox.xml", (0.36, 0.95, 0.30), extra=_BUTTON_SITES),),
         dependencies=("buttonbox_dependencies.xml",),
         joint="btnbox_joint", gripper=0.0, gain=25.0, approach=(0.0, -0.32, -0.07),
-        pos_fn=_button_pos, quat_fn=_body_quat("button"), goal_fn=_button_goal,
+        pos_fn=_button_pos, quat_fn=body_quat("button"), goal_fn=_button_goal,
         success_fn=_button_success, skill_fn=_button_skill,
     ),
     "door": ObjectSpec(
-        name="door", subtask="open door", slot=3,
+        name="door", subtask=subtask_of("door"), slot=3,
         parts=(BodyPart("door", "doorlockB.xml", (-0.25, 0.90, 0.15)),),
         dependencies=("doorlock_dependencies.xml",),
         joint="doorjoint", gripper=1.0, gain=25.0, approach=(0.2, -0.32, 0.2),
-        pos_fn=_door_pos, quat_fn=_geom_quat("handle"), goal_fn=_door_goal,
+        pos_fn=_door_pos, quat_fn=geom_quat("handle"), goal_fn=_door_goal,
         success_fn=_door_success, skill_fn=_door_skill,
     ),
 }
 
-# the four object slots and the objects each may hold (DESIGN.md section 2)
-SLOTS: tuple[tuple[str, ...], ...] = (("box", "puck"), ("handle", "drawer"), ("button", "lever"),
-                                      ("door", "stick"))
-
 # scenes: which objects stand on the table, and per-object shifts of the standard placement
 SCENES: dict[str, dict] = {
-    "standard": {"objects": ("puck", "drawer", "button", "door"), "shift": {}},
+    "standard": {"objects": DEFAULT_OBJECTS, "shift": {}},
 }
 
-# the alternative slot objects and the long-horizon scene (onis/envs/objects_extra.py)
-from .objects_extra import EXTRA_OBJECTS, EXTRA_SCENES  # noqa: E402
-
+# the registry: the alternative slot objects (objects_extra.py) and the long-horizon scene's
+# objects (long_horizon.py) join the four standard ones, in onis.constants' order
 OBJECTS.update(EXTRA_OBJECTS)
 SCENES.update(EXTRA_SCENES)
-
-# the long-horizon scene and its extra objects (onis/envs/long_horizon.py); registered here,
-# before multistage.py derives SUBTASKS and its extra state blocks from OBJECTS
-from .long_horizon import LONG_HORIZON_OBJECTS, LONG_HORIZON_SCENES  # noqa: E402
-
 OBJECTS.update(LONG_HORIZON_OBJECTS)
 SCENES.update(LONG_HORIZON_SCENES)
+if {spec.subtask: name for name, spec in OBJECTS.items()} != SUBTASK_OBJECTS or \
+        list(OBJECTS) != list(SUBTASK_OBJECTS.values()):  # pragma: no cover - a programming error
+    raise RuntimeError("onis.envs.objects: the object registry does not match onis.constants.SUBTASK_OBJECTS")

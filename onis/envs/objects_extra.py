@@ -31,7 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .objects import ObjectSpec, _body_quat, _geom_quat, _site
+from onis.constants import subtask_of
+
+from .object_spec import SLOTS, ObjectSpec, body_quat, geom_quat, site_pos
 from .scene import BodyPart
 
 __all__ = ["EXTRA_OBJECTS", "EXTRA_SCENES", "INCOMPATIBLE", "STACK_SHIFTS", "check_compatible",
@@ -86,11 +88,11 @@ def _box_grip(env, hand):
 # --------------------------------------------------------------------------------------
 # handle (Meta-world handle-press-v3)
 def _handle_pos(env):
-    return _site(env, "handleStart")
+    return site_pos(env, "handleStart")
 
 
 def _handle_goal(env):
-    return _site(env, "goalPress")
+    return site_pos(env, "goalPress")
 
 
 def _handle_success(env):
@@ -116,7 +118,7 @@ _LEVER_RADIUS = 0.2
 
 
 def _lever_pos(env):
-    return _site(env, "leverStart")
+    return site_pos(env, "leverStart")
 
 
 def _lever_goal(env):
@@ -146,7 +148,7 @@ def _stick_pos(env):
     # peg-insert-side-v3's obs: site pegGrasp, 0.03 behind the peg's centre (away from the
     # head) and 0.01 above it (0.005 below its top); ours: site stick_grasp, 0.03 behind the
     # stick's centre and 0.005 below its top
-    return _site(env, "stick_grasp")
+    return site_pos(env, "stick_grasp")
 
 
 def _stick_goal(env):
@@ -156,7 +158,7 @@ def _stick_goal(env):
 
 def _stick_success(env):
     # SawyerPegInsertionSideEnvV3: ||(peg_head - target) * (1, 2, 2)|| <= 0.07
-    head = _site(env, "stick_end")
+    head = site_pos(env, "stick_end")
     return float(np.linalg.norm((head - _stick_goal(env)) * np.array([1.0, 2.0, 2.0]))) <= 0.07
 
 
@@ -190,17 +192,17 @@ _Q_Z180 = (0.0, 0.0, 0.0, 1.0)
 
 EXTRA_OBJECTS: dict[str, ObjectSpec] = {
     "box": ObjectSpec(
-        name="box", subtask="close box", slot=0,
+        name="box", subtask=subtask_of("box"), slot=0,
         parts=(BodyPart("boxlid", "boxtop.xml", (0.08, 0.57, -0.059), extra=_slides("boxlid"), quat=_Q_Z90),
                BodyPart("boxbin", "box.xml", (0.10, 0.92, 0.0))),
         dependencies=("box_dependencies.xml",),
         renames={"box": "box_bin"},
         joint="boxlid_z", gripper=0.5, release=True, gripper_fn=_box_grip, gain=25.0, approach=(0.0, 0.0, 0.26),
-        pos_fn=_box_pos, quat_fn=_body_quat("top_link"), goal_fn=_box_goal,
+        pos_fn=_box_pos, quat_fn=body_quat("top_link"), goal_fn=_box_goal,
         success_fn=_box_success, skill_fn=_box_skill,
     ),
     "handle": ObjectSpec(
-        name="handle", subtask="press handle", slot=1,
+        name="handle", subtask=subtask_of("handle"), slot=1,
         parts=(BodyPart("hdlprs_root", "handle_press.xml", (0.36, 0.88, 0.0), extra=_HANDLE_SITES,
                         subs=(('<joint type="slide" axis="0 0 1"', '<joint name="handle_slidez" type="slide" '
                                                                    'axis="0 0 1"'),)),),
@@ -210,23 +212,23 @@ EXTRA_OBJECTS: dict[str, ObjectSpec] = {
         success_fn=_handle_success, skill_fn=_handle_skill,
     ),
     "lever": ObjectSpec(
-        name="lever", subtask="pull lever", slot=2,
+        name="lever", subtask=subtask_of("lever"), slot=2,
         parts=(BodyPart("lever", "lever.xml", (0.26, 0.75, 0.168)),),
         dependencies=("lever_dependencies.xml",),
         renames={"objGeom": "lever_handle"},
         joint="LeverAxis", gripper=1.0, gain=25.0, approach=(0.12, -0.255, 0.15),
-        pos_fn=_lever_pos, quat_fn=_geom_quat("lever_handle"), goal_fn=_lever_goal,
+        pos_fn=_lever_pos, quat_fn=geom_quat("lever_handle"), goal_fn=_lever_goal,
         success_fn=_lever_success, skill_fn=_lever_skill,
     ),
     "stick": ObjectSpec(
-        name="stick", subtask="insert stick", slot=3,
+        name="stick", subtask=subtask_of("stick"), slot=3,
         parts=(BodyPart("stick_link", "stick.xml", (-0.14, 0.56, 0.02), extra=_slides("stick") + _STICK_SITES,
                         quat=_Q_Z180),
                BodyPart("pegblock", "peg_block.xml", (-0.38, 0.62, 0.0), quat=_Q_Z90)),
         dependencies=("stick_dependencies.xml", "peg_block_dependencies.xml"),
         renames={"objGeom": "stick_geom", "hole": "pegblock_hole"},
         joint="stick_z", gripper=-1.0, release=True, gripper_fn=_stick_grip, gain=25.0, approach=(0.0, 0.0, 0.3),
-        pos_fn=_stick_pos, quat_fn=_body_quat("stick_link"), goal_fn=_stick_goal,
+        pos_fn=_stick_pos, quat_fn=body_quat("stick_link"), goal_fn=_stick_goal,
         success_fn=_stick_success, skill_fn=_stick_skill,
     ),
 }
@@ -250,7 +252,6 @@ def compatible_choices(objects) -> list[tuple[str, ...]]:
     """All standard-scene object tuples (one per slot) that can stand together."""
     import itertools
 
-    from .objects import SLOTS
 
     return [c for c in itertools.product(*SLOTS)
             if not any(combo <= set(c) for combo in INCOMPATIBLE)]

@@ -8,23 +8,21 @@ text or a video has to be embedded (U-OnIS instructions; ``onis imitate`` videos
 """
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
 import torch
 
+from onis.clip.text import TextEmbedder
+from onis.constants import ENCODERS
 from onis.envs import TASKS
-from onis.skills.labels import ENCODERS
+from onis.utils.errors import ModelNotTrained, need
 
 from .harness import EpisodeSpec
 from .onis_policy import OnISPolicy, UOnISPolicy
 
-
-
-class ModelNotTrained(FileNotFoundError):
-    pass
+__all__ = ["DemoContext", "ModelNotTrained", "OnISAgent", "TextEmbedder", "eval_demo_source"]
 
 
 @dataclass
@@ -39,39 +37,6 @@ class DemoContext:
     key: tuple | None = None   # identifies a recorded demonstration (skill sequences are cached by it)
 
 
-def _need(path: str | None, what: str) -> str:
-    if not path or not os.path.exists(path):
-        raise ModelNotTrained(f"{what} not found ({path!r}): train it first, e.g. `snakemake -j2 all` "
-                              f"(or the stage that writes it, see dvc.yaml)")
-    return path
-
-
-class TextEmbedder:
-    """Phi_L of instructions with the pipeline's CLIP backbone (loaded on first use), cached;
-    ``known`` pre-fills the cache (e.g. the embeddings stored in a checkpoint)."""
-
-    def __init__(self, backbone_spec: str | None, known: dict | None = None):
-        self.spec = backbone_spec
-        self._bb = None
-        self._cache = {k: np.asarray(v, np.float32) for k, v in (known or {}).items()}
-
-    @property
-    def backbone(self):
-        if self._bb is None:
-            from onis.skills.common import load_backbone
-
-            if not self.spec:
-                raise ModelNotTrained("this needs the CLIP backbone (backbone.json): pass it among the inputs")
-            self._bb = load_backbone(_need(self.spec, "CLIP backbone spec"))
-        return self._bb
-
-    def __call__(self, text: str) -> np.ndarray:
-        if text not in self._cache:
-            with torch.no_grad():
-                self._cache[text] = np.asarray(self.backbone.encode_text([text]).float()[0], np.float32)
-        return self._cache[text]
-
-
 class OnISAgent:
     def __init__(self, encoder: str, transfer: str, s_onis: str | None = None, decoder: str | None = None,
                  u_onis: str | None = None, backbone: str | None = None, threshold: float = 0.5,
@@ -81,7 +46,7 @@ class OnISAgent:
         if encoder not in ENCODERS:
             raise ValueError(f"unknown encoder {encoder!r} (allowed: {list(ENCODERS)})")
         self.encoder = encoder
-        self.transfer = load_model(torch.load(_need(transfer, "skill transfer model"), map_location="cpu",
+        self.transfer = load_model(torch.load(need(transfer, "skill transfer model"), map_location="cpu",
                                               weights_only=False))
         self.text_embedding = TextEmbedder(backbone)
         self.threshold, self.min_steps = threshold, min_steps
@@ -90,13 +55,13 @@ class OnISAgent:
             from onis.skills import decoder as decmod
             from onis.skills.s_onis import SOnIS
 
-            self.enc = SOnIS.load(_need(s_onis, "S-OnIS encoder"))
-            self.dec, _ = decmod.load(_need(decoder, "S-OnIS skill decoder"))
+            self.enc = SOnIS.load(need(s_onis, "S-OnIS encoder"))
+            self.dec, _ = decmod.load(need(decoder, "S-OnIS skill decoder"))
             self.H = self.enc.H
         else:
             from onis.skills import u_onis as umod
 
-            self.model, self.ck = umod.load(_need(u_onis, "U-OnIS encoder"))
+            self.model, self.ck = umod.load(need(u_onis, "U-OnIS encoder"))
             self.H = self.model.H
             known = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
             known.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})

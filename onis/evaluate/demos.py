@@ -18,8 +18,6 @@ import numpy as np
 
 from onis.data.instructions import episode_instruction
 
-MODALITIES = ("video", "language")
-
 
 @dataclass
 class VideoDemo:

@@ -19,6 +19,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from tqdm import tqdm
 
+from onis.constants import LEVELS
 from onis.envs import EVAL_TASK_IDS, TASKS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
 __all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
@@ -67,11 +68,11 @@ class BatchPolicy:
 
 
 def _cell_seed(seed: int, task_id: int, K: int, level: str) -> np.random.SeedSequence:
-    return np.random.SeedSequence([seed, task_id, K, ("stationary", "low", "medium", "high").index(level)])
+    return np.random.SeedSequence([seed, task_id, K, LEVELS.index(level)])
 
 
 def episode_specs(task_ids: Sequence[int] = EVAL_TASK_IDS, Ks: Sequence[int] = (1, 2, 4),
-                  levels: Sequence[str] = ("stationary", "low", "medium", "high"), episodes: int = 10,
+                  levels: Sequence[str] = LEVELS, episodes: int = 10,
                   seed: int = 0, m_range=(-0.45, 0.45), level_b: dict | None = None) -> list[EpisodeSpec]:
     """The evaluation episodes, deterministic in their arguments."""
     out = []

@@ -16,9 +16,9 @@ import math
 import os
 from typing import Sequence
 
+from onis.constants import LEVELS, MODALITIES
 from onis.report.paper import PAPER_LANGUAGE_STATIONARY, PAPER_MULTI_DT, PAPER_ONESHOT
 
-LEVELS = ("stationary", "low", "medium", "high")
 TITLES = {"video": ("Table 1 (`main:visual`): one-shot imitation from a video demonstration", "video"),
           "language": ("Table 2 (`main:language`): one-shot imitation from a language instruction", "language")}
 # methods shown in a table of their own, not in Tables 1/2
@@ -115,7 +115,7 @@ def oneshot_figure(results: dict, out_path: str) -> str:
     from onis.report.figures import _plt, _save
 
     plt = _plt()
-    mods = [m for m in ("video", "language") if any(k[0] == m for k in results)] or ["video"]
+    mods = [m for m in MODALITIES if any(k[0] == m for k in results)] or ["video"]
     fig, axes = plt.subplots(1, len(mods), figsize=(5.2 * len(mods), 3.2), squeeze=False)
     for ax, mod in zip(axes[0], mods):
         for (mm, method), r in sorted(results.items()):
@@ -163,7 +163,7 @@ def protocol_notes(Ks: Sequence[int] = (1, 2, 4)) -> str:
 def write_oneshot(paths: Sequence[str], figures_dir: str) -> tuple[str, list[str]]:
     paths = [p for p in paths if os.path.exists(p)]
     res = load_results(paths)
-    text = "\n".join([protocol_notes()] + [oneshot_table(res, m) for m in ("video", "language")] + [multi_dt_table(res)]
+    text = "\n".join([protocol_notes()] + [oneshot_table(res, m) for m in MODALITIES] + [multi_dt_table(res)]
                      + [unseen_stationary_table(load_results(paths, specs="unseen_stationary"))])
     fig = oneshot_figure(res, os.path.join(figures_dir, "oneshot_levels.png"))
     return text, [fig]

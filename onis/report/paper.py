@@ -1,6 +1,8 @@
 """Reference numbers from the OnIS paper (ICML 2023), shown only in columns labelled
 "paper".  Section A.2: 16 train tasks x 15 episodes x 13 dynamics configs = 3,120."""
 
+from onis.constants import LEVELS
+
 PAPER_DATASET = {
     "train_tasks": 16,
     "episodes_per_task": 15,
@@ -13,11 +15,9 @@ PAPER_DATASET = {
 
 # Tables `main:visual` (video demonstration) and `main:language` (language instruction):
 # success rates in %, per (K, level), per method.
-_LEVELS = ("stationary", "low", "medium", "high")
-
 
 def _table(cols: tuple[str, ...], rows: dict[int, list[list[float]]]) -> dict:
-    return {(K, lv): dict(zip(cols, vals)) for K, block in rows.items() for lv, vals in zip(_LEVELS, block)}
+    return {(K, lv): dict(zip(cols, vals)) for K, block in rows.items() for lv, vals in zip(LEVELS, block)}
 
 
 PAPER_VIDEO = _table(("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS"), {
@@ -43,7 +43,7 @@ PAPER_ONESHOT = {"video": PAPER_VIDEO, "language": PAPER_LANGUAGE}
 _MULTI_DT = {1: [100.0, 85.58, 73.07, 66.34], 2: [68.75, 53.84, 52.40, 42.79], 4: [31.25, 20.55, 18.51, 14.90]}
 PAPER_MULTI_DT = {(K, lv): {"Multi-DT": _MULTI_DT[K][i], **{m: PAPER_LANGUAGE[(K, lv)][m]
                                                           for m in ("L-DT", "BC-Z", "U-OnIS", "S-OnIS")}}
-                  for K in _MULTI_DT for i, lv in enumerate(_LEVELS)}
+                  for K in _MULTI_DT for i, lv in enumerate(LEVELS)}
 
 # Table `table:language_stationary` (App. "Additional Experiments for Unseen Environments"):
 # language instructions, unseen stationary dynamics (m from -0.6 to 0, b = 0), per K.

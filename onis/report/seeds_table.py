@@ -1,11 +1,31 @@
 """The "Seed spread" table of ``results/tables.md``: the S-OnIS / U-OnIS cells of Tables 1/2
-for the main run and each training-seed replicate (``onis seeds`` -> ``results/seeds/spread.json``)."""
+for the main run and each training-seed replicate (variants ``seed<N>`` of
+:mod:`onis.variants`; stage ``seed_spread`` -> ``results/seeds/spread.json``)."""
 from __future__ import annotations
 
 import json
 import os
 
-from onis.config import LEVELS
+from onis.constants import LEVELS
+
+
+def spread(runs: dict[str, list[str]], seed_keys=()) -> dict:
+    """Per OnIS method, modality, K and level: the score of every run (``{"main": [paths of its
+    onis_*.json], "seed1": [...], ...}``) and their range."""
+    cells: dict = {}
+    for run, paths in runs.items():
+        for p in paths:
+            with open(p) as f:
+                r = json.load(f)
+            for row in r["summary"]:
+                key = (r["method"], r["modality"], int(row["K"]), row["level"])
+                cells.setdefault(key, {})[run] = row["score"]
+    rows = []
+    for (method, modality, K, level), by_run in sorted(cells.items()):
+        v = list(by_run.values())
+        rows.append({"method": method, "modality": modality, "K": K, "level": level, "runs": by_run,
+                     "min": min(v), "max": max(v), "range": max(v) - min(v)})
+    return {"runs": sorted(runs), "seed_keys": list(seed_keys), "cells": rows}
 
 
 def seed_spread_table(path: str) -> str:
@@ -21,7 +41,8 @@ def seed_spread_table(path: str) -> str:
     out = ["## Seed spread (training seeds)", "",
            f"The headline chain (domain CLIP -> skills -> transfer -> OnIS evaluation) retrained with the training "
            f"seeds ({', '.join(f'`{k}`' for k in res['seed_keys'])}) of each replicate, on the same evaluation "
-           f"episodes (`onis seeds`, `{path}`); the main run is the tables' number. Success rate in %. "
+           f"episodes (variants `seed<N>`, stage `seed_spread`, `{path}`); the main run is the tables' number. "
+           f"Success rate in %. "
            f"Between-seed range over {len(runs)} runs: median {100 * sorted(ranges)[len(ranges) // 2]:.1f}, "
            f"largest {100 * max(ranges):.1f} points." if ranges else "", "",
            "| method | modality | K | level | " + " | ".join(runs) + " | range |",

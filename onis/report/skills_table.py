@@ -6,8 +6,9 @@ import json
 import math
 from typing import Any
 
+from onis.constants import MODALITIES
+
 _ENC = (("s_onis", "S-OnIS"), ("u_onis", "U-OnIS"))
-_MOD = ("video", "language")
 
 
 def _pct(v: Any) -> str:
@@ -49,7 +50,7 @@ def semantic_skills_table(path: str) -> str:
         for e, label in _ENC:
             if e not in block:
                 continue
-            for m in _MOD:
+            for m in MODALITIES:
                 r = block[e].get(m, {})
                 out.append(f"| {split} | {label} | {m} | {_pct(r.get('accuracy'))} | {_pct(r.get('sequence_match'))} | "
                            f"{_pct(r.get('clause_accuracy'))} | {_pct(r.get('boundary_precision'))} | "

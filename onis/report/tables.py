@@ -98,7 +98,7 @@ def dataset_table(stats: dict, index_path: str) -> str:
 
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
-                 semantic_eval_path: str | None = None, oneshot_paths=()) -> dict:
+                 semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None) -> dict:
     """Write tables.md and the figures; returns ``{"tables": path, "figures": [...]}``."""
     from onis.utils.io import atomic_write_text
 
@@ -123,12 +123,12 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         t, f = write_oneshot(oneshot_paths, figures_dir)
         text += "\n" + t
         figs += f
-    from onis.report.seeds_table import seed_spread_table
-    from onis.seeds import SPREAD_JSON
+    if seed_spread_path:
+        from onis.report.seeds_table import seed_spread_table
 
-    spread = seed_spread_table(SPREAD_JSON)   # written by `onis seeds` (not a DAG stage: optional)
-    if spread:
-        text += "\n" + spread
+        spread = seed_spread_table(seed_spread_path)   # stage seed_spread; empty without replicates
+        if spread:
+            text += "\n" + spread
     text += "\n## Figures\n\n" + "\n".join(f"![{os.path.basename(f)}]({os.path.relpath(f, os.path.dirname(out_path) or '.')})" for f in figs) + "\n"
     atomic_write_text(out_path, text)
     log.info("report: wrote %s and %d figures", out_path, len(figs))

@@ -23,8 +23,6 @@ from __future__ import annotations
 
 import json
 import logging
-import os
-import re
 from dataclasses import dataclass
 from typing import Iterable, Sequence
 
@@ -36,63 +34,47 @@ log = logging.getLogger(__name__)
 # --------------------------------------------------------------------------- inputs
 @dataclass
 class Inputs:
-    """The explicit input paths of a skills command, recognised by file name."""
+    """The named inputs of a stage command (``onis.cli.INPUTS``), as one bundle."""
 
     index: str | None = None
     backbone: str | None = None
-    emb: dict | None = None          # key: "cfg<c>" | "annotated" | "eval_demos" -> path
+    emb: dict | None = None          # key: "cfg<c>" | "annotated" | "eval_demos" | "val_demos" -> path
     s_onis: str | None = None
     u_onis: str | None = None
-    labels: dict | None = None       # encoder -> path
-    decoders: dict | None = None     # encoder -> path
-    data: dict | None = None         # eval_demos -> path (direct data files)
-    transfer: dict | None = None     # encoder -> path (results/dynamics/transfer_<enc>.pt)
-    baselines: dict | None = None    # variant -> path (results/baselines/<variant>.pt, onis.baselines)
+    labels: dict | None = None       # encoder -> path (--labels-<enc>)
+    decoders: dict | None = None     # encoder -> path (--decoder-<enc>)
+    transfer: dict | None = None     # encoder -> path (--transfer-<enc>)
+    baselines: dict | None = None    # baseline -> path (--checkpoint of --baseline)
 
 
-_EMB_RE = re.compile(r"^emb_(cfg\d+|annotated|eval_demos|val_demos)\.h5$")
-_LAB_RE = re.compile(r"^labels_(s_onis|u_onis)\.h5$")
-_DEC_RE = re.compile(r"^decoder_(s_onis|u_onis)\.pt$")
-_TR_RE = re.compile(r"^transfer_(s_onis|u_onis)\.pt$")
+def emb_files(paths: Iterable[str]) -> dict:
+    """{emb_key: path} of frame-embedding files, keyed by what each file says it embeds (its
+    ``kind`` and ``config_id`` attributes, written by ``onis embed-frames``)."""
+    import h5py
 
-
-def _baseline_re():
-    from onis.baselines import VARIANTS
-
-    return re.compile(r"^(" + "|".join(map(re.escape, VARIANTS)) + r")\.pt$")
-
-
-_BASE_RE = _baseline_re()
-
-
-def classify_inputs(paths: Iterable[str]) -> Inputs:
-    """Sort a command's positional inputs by their (pipeline-defined) file names:
-    ``index.json``, ``backbone.json``, ``emb_{cfg<c>,annotated,eval_demos}.h5``,
-    ``s_onis.pt``, ``u_onis.pt``, ``labels_<enc>.h5``, ``decoder_<enc>.pt``,
-    ``eval_demos.h5``, the baselines' ``<variant>.pt``.  Anything else is an error."""
-    inp = Inputs(emb={}, labels={}, decoders={}, data={}, transfer={}, baselines={})
+    out: dict = {}
     for p in paths:
-        b = os.path.basename(p)
-        if b == "index.json":
-            inp.index = p
-        elif b == "backbone.json":
-            inp.backbone = p
-        elif b in ("s_onis.pt", "u_onis.pt"):
-            setattr(inp, b[:-3], p)
-        elif _EMB_RE.match(b):
-            inp.emb[_EMB_RE.match(b).group(1)] = p
-        elif _LAB_RE.match(b):
-            inp.labels[_LAB_RE.match(b).group(1)] = p
-        elif _DEC_RE.match(b):
-            inp.decoders[_DEC_RE.match(b).group(1)] = p
-        elif _TR_RE.match(b):
-            inp.transfer[_TR_RE.match(b).group(1)] = p
-        elif _BASE_RE.match(b):
-            inp.baselines[_BASE_RE.match(b).group(1)] = p
-        elif b == "eval_demos.h5":
-            inp.data["eval_demos"] = p
-        else:
-            raise ValueError(f"unrecognised input {p!r} (see onis.skills.common.classify_inputs)")
+        with h5py.File(p, "r") as f:
+            key = emb_key(str(f.attrs["kind"]), int(f.attrs["config_id"]))
+        if key in out:
+            raise ValueError(f"--emb: {p} and {out[key]} both embed {key}")
+        out[key] = p
+    return out
+
+
+def stage_inputs(args) -> Inputs:
+    """The named inputs of a parsed stage command (absent flags: None / empty)."""
+    from onis.constants import ENCODERS
+
+    g = lambda k: getattr(args, k, None)  # noqa: E731
+    inp = Inputs(index=g("index"), backbone=g("backbone"), emb=emb_files(g("emb") or ()), s_onis=g("s_onis"),
+                 u_onis=g("u_onis"), labels={}, decoders={}, transfer={}, baselines={})
+    for e in ENCODERS:
+        for kind, d in (("labels", inp.labels), ("decoder", inp.decoders), ("transfer", inp.transfer)):
+            if g(f"{kind}_{e}"):
+                d[e] = g(f"{kind}_{e}")
+    if g("checkpoint"):
+        inp.baselines[args.baseline] = args.checkpoint
     return inp
 
 

@@ -49,12 +49,12 @@ import time
 import numpy as np
 import torch
 
+from onis.constants import MODALITIES
 from onis.skills import common
 from onis.skills.sequence import decode
 
 log = logging.getLogger(__name__)
 
-MODALITIES = ("video", "language")
 
 
 class _Acc:

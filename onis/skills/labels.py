@@ -31,8 +31,6 @@ from onis.skills import common
 
 log = logging.getLogger(__name__)
 
-ENCODERS = ("s_onis", "u_onis")
-
 
 class _Labeller:
     def __init__(self, encoder: str, path: str, sequence: str = "argmax", penalty: float = 0.0):

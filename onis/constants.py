@@ -1,0 +1,71 @@
+"""The project's vocabulary, written once: every other module (and params.yaml's schema)
+takes these names from here.  Pure data: importing it imports nothing else of ``onis``
+(nor numpy, torch or MuJoCo), so the Snakefile, the config and the CLI may use it freely.
+
+Layering (checked by ``tests/test_layers.py``; a module may import only from its own layer
+or a lower one, and no import cycle is allowed)::
+
+    0 constants, utils, tracking       vocabulary, I/O helpers, seeding, MLflow
+    1 config                           params.yaml schema and loading
+    2 nn                               shared torch blocks (MLP, VQ, contrastive loss)
+    3 envs                             multi-stage Meta-world with hidden dynamics
+    4 data                             datasets (HDF5), instructions, index
+    5 clip                             CLIP backbones, prompts, text embedding, frame embedding
+    6 skills                           S-OnIS, U-OnIS, skill labels, skill decoder
+    7 dynamics                         dynamics encoder + skill transfer (Algorithm 1)
+    8 evaluate                         harness, agents, one-shot evaluation (Algorithm 2)
+    9 baselines                        BC-Z, DT, Multi-DT, SPiRL (evaluated by layer 8's harness)
+   10 report                           tables.md and figures
+   11 pipeline, variants, seeds        the stage graph, its variants, replicate driver
+   12 cli, cli_*, __main__             the ``onis`` command line
+"""
+from __future__ import annotations
+
+# non-stationarity levels of the evaluation (paper Table 1/2 columns), in this order
+LEVELS: tuple[str, ...] = ("stationary", "low", "medium", "high")
+
+# skill sequence encoders (paper Sec. 3.1): semi-supervised / unsupervised
+ENCODERS: tuple[str, ...] = ("s_onis", "u_onis")
+
+# demonstration modalities
+MODALITIES: tuple[str, ...] = ("video", "language")
+
+# rendering cameras of the environment
+CAMERAS: tuple[str, ...] = ("scene", "top", "front")
+
+# subtask -> the object it acts on, for every object the environment can build (the four
+# standard objects first, then the alternative slot objects, then the long-horizon ones);
+# onis.envs.objects checks that its object registry matches this table
+SUBTASK_OBJECTS: dict[str, str] = {
+    "slide puck": "puck",
+    "close drawer": "drawer",
+    "push button": "button",
+    "open door": "door",
+    "close box": "box",
+    "press handle": "handle",
+    "pull lever": "lever",
+    "insert stick": "stick",
+    "turn dial": "dial",
+    "open faucet": "faucet",
+    "press coffee button": "coffee",
+    "open window": "window",
+}
+SUBTASKS: tuple[str, ...] = tuple(SUBTASK_OBJECTS)
+
+# the four subtasks of the standard scene; the 24 tasks are their orders
+DEFAULT_SUBTASKS: tuple[str, ...] = SUBTASKS[:4]
+DEFAULT_OBJECTS: tuple[str, ...] = tuple(SUBTASK_OBJECTS[s] for s in DEFAULT_SUBTASKS)
+
+# positive-pair sampling of the dynamics contrast (paper table:temporal_contrastive)
+PAIR_STRATEGIES: tuple[str, ...] = ("fixed", "random", "episode")
+
+# evaluation episode sets: the Tables 1/2 episodes, and table:language_stationary's
+SPEC_SETS: tuple[str, ...] = ("oneshot", "unseen_stationary")
+
+
+def subtask_of(obj: str) -> str:
+    """The subtask name of object ``obj`` (inverse of :data:`SUBTASK_OBJECTS`)."""
+    for s, o in SUBTASK_OBJECTS.items():
+        if o == obj:
+            return s
+    raise KeyError(f"no subtask acts on object {obj!r} (objects: {list(SUBTASK_OBJECTS.values())})")
