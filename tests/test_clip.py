@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -292,3 +293,16 @@ def test_corpus_check_bites_on_an_eval_prefix():
     allowed = _train_prefixes()
     assert all(tuple(TASKS[i]) not in allowed for i in EVAL_TASK_IDS)
     assert all(tuple(TASKS[i][:3]) not in allowed for i in EVAL_TASK_IDS)
+
+
+def test_registered_model_configs_leave_no_folder_behind(tmp_path):
+    """register_model_config writes open_clip configs into a temporary folder: gone at exit."""
+    import subprocess
+    import sys
+
+    code = ("from onis.clip import backbone as b; b.register_model_config('onis-test-cfg', {'embed_dim': 8}); "
+            "print(b._CONFIG_DIR)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    d = Path(out.stdout.strip().splitlines()[-1])
+    assert d.name.startswith("onis-open-clip-configs-") and not d.exists()

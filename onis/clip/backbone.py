@@ -110,7 +110,12 @@ def register_model_config(name: str, cfg: Mapping[str, Any]) -> str:
     import open_clip
 
     if _CONFIG_DIR is None:
+        import atexit
+        import shutil
+
         _CONFIG_DIR = Path(tempfile.mkdtemp(prefix="onis-open-clip-configs-"))
+        # open_clip reads the configs into memory when they are added: the folder may go at exit
+        atexit.register(shutil.rmtree, _CONFIG_DIR, True)
         open_clip.add_model_config(_CONFIG_DIR)
     (_CONFIG_DIR / f"{name}.json").write_text(json.dumps(cfg, sort_keys=True))
     open_clip.add_model_config(_CONFIG_DIR)  # rescans the registry
