@@ -414,7 +414,7 @@ def expand_variants(stages: tuple[Stage, ...], variants, profile: str | None = N
         if g not in by_name or not by_name[g].is_aggregate:
             raise ValueError(f"variant group {g!r} is no aggregate stage (aggregates: "
                              f"{[s.name for s in stages if s.is_aggregate]})")
-    # a variant's copies go right after the last stage they need, so the list stays topological
+    # the copies (and the inputs the aggregates gained) need a topological order again
     return _topological(tuple(out) + tuple(extra))
 
 
