@@ -1196,6 +1196,305 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/eval/onis_u_onis_language.json
+  train_domain_clip__seed2:
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed2.log --stage train_domain_clip__seed2 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed2/clip/domain.pt --metrics results/seeds/seed2/clip/domain_metrics.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/clip/domain_corpus.h5
+    params:
+    - profile
+    - clip.domain
+    - skills.s_onis.clip_frames
+    - profiles.quick.clip.domain
+    outs:
+    - results/seeds/seed2/clip/domain.pt
+    - results/seeds/seed2/clip/domain_metrics.json
+  resolve_backbone__seed2:
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed2.log --stage resolve_backbone__seed2 --domain results/seeds/seed2/clip/domain.pt --out results/seeds/seed2/clip/backbone.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/domain.pt
+    params:
+    - profile
+    - clip
+    - profiles.quick.clip
+    outs:
+    - results/seeds/seed2/clip/backbone.json
+  embed_eval_demos__seed2:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+  embed_annotated__seed2:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed2.log --stage embed_annotated__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed2/clip/emb_annotated.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/backbone.json
+    - results/data/annotated.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed2/clip/emb_annotated.h5
+  train_s_onis__seed2:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed2.log --stage train_s_onis__seed2 --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_annotated.h5 --out results/seeds/seed2/skills/s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/seeds/seed2/skills/s_onis.pt
+  embed_frames__seed2:
+    foreach:
+    - 0
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
+    - 9
+    - 10
+    - 11
+    - 12
+    do:
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed2/cfg${item}.log --stage embed_frames__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed2/clip/emb_cfg${item}.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+      deps:
+      - onis/clip
+      - results/seeds/seed2/clip/backbone.json
+      - results/data/cfg${item}.h5
+      params:
+      - profile
+      - clip.precision
+      - clip.embed_batch
+      outs:
+      - results/seeds/seed2/clip/emb_cfg${item}.h5
+  label_skills_s_onis__seed2:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed2.log --stage label_skills_s_onis__seed2 --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed2/skills/s_onis.pt --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/labels_s_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/seeds/seed2/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__seed2:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed2.log --stage train_skill_decoder_s_onis__seed2 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/skills/decoder_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+  train_transfer_s_onis__seed2:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed2.log --stage train_transfer_s_onis__seed2 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/dynamics/transfer_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed2.log --stage evaluate_s_onis_video__seed2 --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+  evaluate_s_onis_language__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed2.log --stage evaluate_s_onis_language__seed2 --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+  train_u_onis__seed2:
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed2.log --stage train_u_onis__seed2 --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.u_onis
+    - profiles.quick.skills.u_onis
+    outs:
+    - results/seeds/seed2/skills/u_onis.pt
+  label_skills_u_onis__seed2:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed2.log --stage label_skills_u_onis__seed2 --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed2/skills/u_onis.pt --out results/seeds/seed2/skills/labels_u_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/u_onis.pt
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/seeds/seed2/skills/labels_u_onis.h5
+  train_transfer_u_onis__seed2:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_u_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+  evaluate_u_onis_video__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+  evaluate_u_onis_language__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/seeds/seed2/eval/onis_u_onis_language.json
   seeds:
     cmd: onis aggregate seeds --params params.yaml --profile quick
     deps:
@@ -1204,8 +1503,12 @@ stages:
     - results/seeds/seed1/eval/onis_s_onis_language.json
     - results/seeds/seed1/eval/onis_u_onis_video.json
     - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+    - results/seeds/seed2/eval/onis_u_onis_language.json
   seed_spread:
-    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json --out results/seeds/spread.json
+    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json --out results/seeds/spread.json
     deps:
     - onis/report
     - results/eval/onis_s_onis_video.json
@@ -1216,6 +1519,10 @@ stages:
     - results/seeds/seed1/eval/onis_s_onis_language.json
     - results/seeds/seed1/eval/onis_u_onis_video.json
     - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+    - results/seeds/seed2/eval/onis_u_onis_language.json
     outs:
     - results/seeds/spread.json
   report:

@@ -76,7 +76,8 @@ def seed_variant(seed: int) -> Variant:
 
 # --------------------------------------------------------------------------- the table
 VARIANTS: tuple[Variant, ...] = (
-    # training-seed replicates of Tables 1/2 (the main run is seed 0): seed 1 measured on quick
-    # (2026-12-16, ~40 min on 2 cores); seed 2 is the next entry, seed_variant(2)
+    # training-seed replicates of Tables 1/2 (the main run is seed 0); each ~48 min on quick
+    # with 2 cores (measured 2026-12-16)
     seed_variant(1),
+    seed_variant(2),
 )
