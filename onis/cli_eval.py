@@ -83,10 +83,9 @@ def cmd_imitate(args, cfg):
              "decoder": under(pl.SKILL_DECODER_PT.format(enc="s_onis")), "u_onis": under(pl.U_ONIS_PT),
              "backbone": under(pl.BACKBONE_JSON)}
     try:
-        agent = OnISAgent(args.encoder, paths["transfer"], s_onis=paths["s_onis"], decoder=paths["decoder"],
-                          u_onis=paths["u_onis"], backbone=paths["backbone"],
-                          threshold=float(cfg.evaluation.decoder_threshold), min_steps=int(cfg.evaluation.min_skill_steps),
-                          sequence=str(cfg.skills.s_onis.sequence), switch_penalty=float(cfg.skills.s_onis.switch_penalty))
+        agent = OnISAgent(args.encoder, paths["transfer"], evaluation=cfg.evaluation, skills=cfg.skills,
+                          s_onis=paths["s_onis"], decoder=paths["decoder"], u_onis=paths["u_onis"],
+                          backbone=paths["backbone"])
         res = imitate(cfg, agent, instruction=args.instruction, video=args.video, task=args.task, level=args.level,
                       m=args.m, seed=args.seed, out=args.out, trace_path=args.trace, video_stride=args.video_stride,
                       render_size=args.size)

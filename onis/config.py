@@ -12,10 +12,11 @@ dotted key, e.g.::
 The profile is, in order of precedence, the ``profile`` argument (CLI ``--profile``),
 the environment variable ``ONIS_PROFILE`` and the file's top-level ``profile`` key.
 
-The schema is hand-written below (``SCHEMA``); later pipeline stages add their
-sections there (and their values to params.yaml).  Values are plain Python types; the
-resolved config is exposed as a :class:`Config` (attribute and item access, dotted
-``get``) with a stable ``hash`` (sha256 of the canonical JSON of the resolved values).
+The schema is :mod:`onis.params`: one typed section dataclass per params.yaml section,
+fields named as the keys (a new key is one field there and one line in params.yaml).
+The resolved config is a :class:`Config`: ``cfg.<section>`` is the typed section, the
+dotted ``get`` and ``flat`` read the plain values, and ``hash`` is the sha256 of their
+canonical JSON.
 """
 
 from __future__ import annotations
@@ -23,454 +24,48 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
-import math
 import os
-from dataclasses import dataclass
-from typing import Any, Callable, Mapping
+from typing import Any, Mapping
 
 import yaml
 
-from onis.constants import CAMERAS, LEVELS, PAIR_STRATEGIES, SUBTASKS
+from onis.constants import LEVELS
+from onis.params import RENDER_SIZES, SCHEMA, OnisParams
+from onis.spec import ConfigError, Section, _fail, _join
 
 PROFILE_ENV = "ONIS_PROFILE"
 REQUIRED_PROFILES = ("tiny", "quick", "paper")
-RENDER_SIZES = (64, 96, 112, 128, 224)
-ACTIVATIONS = ("leaky_relu", "relu", "gelu", "tanh")
-SUBTASK_NAMES = tuple(sorted(SUBTASKS))
-
-
-class ConfigError(ValueError):
-    """Invalid parameters; the message names the dotted key."""
-
-
-# --------------------------------------------------------------------------- schema
-class Spec:
-    """A node of the schema: ``check(value, key) -> value`` raises ConfigError."""
-
-    def check(self, value: Any, key: str) -> Any:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-    def describe(self) -> str:  # pragma: no cover - abstract
-        raise NotImplementedError
-
-
-def _fail(key: str, value: Any, why: str) -> None:
-    raise ConfigError(f"{key} = {value!r}: {why}")
-
-
-@dataclass
-class Int(Spec):
-    min: int | None = None
-    max: int | None = None
-    choices: tuple[int, ...] | None = None
-
-    def check(self, value, key):
-        if isinstance(value, bool) or not isinstance(value, int):
-            _fail(key, value, f"must be an integer ({self.describe()})")
-        if self.choices is not None and value not in self.choices:
-            _fail(key, value, f"must be one of {list(self.choices)}")
-        _check_range(key, value, self.min, self.max)
-        return value
-
-    def describe(self):
-        if self.choices is not None:
-            return f"one of {list(self.choices)}"
-        return "int" + _range_text(self.min, self.max)
-
-
-@dataclass
-class Float(Spec):
-    min: float | None = None
-    max: float | None = None
-    min_exclusive: bool = False
-
-    def check(self, value, key):
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            _fail(key, value, f"must be a number ({self.describe()})")
-        value = float(value)
-        if not math.isfinite(value):
-            _fail(key, value, "must be finite")
-        if self.min_exclusive and self.min is not None and value <= self.min:
-            _fail(key, value, f"must be in ({self.min}, {self.max if self.max is not None else 'inf'}]")
-        _check_range(key, value, self.min, self.max)
-        return value
-
-    def describe(self):
-        return "number" + _range_text(self.min, self.max)
-
-
-@dataclass
-class Str(Spec):
-    choices: tuple[str, ...] | None = None
-
-    def check(self, value, key):
-        if not isinstance(value, str):
-            _fail(key, value, f"must be a string ({self.describe()})")
-        if self.choices is not None and value not in self.choices:
-            _fail(key, value, f"must be one of {list(self.choices)}")
-        if not value:
-            _fail(key, value, "must not be empty")
-        return value
-
-    def describe(self):
-        return f"one of {list(self.choices)}" if self.choices else "string"
-
-
-@dataclass
-class Bool(Spec):
-    def check(self, value, key):
-        if not isinstance(value, bool):
-            _fail(key, value, "must be true or false")
-        return value
-
-    def describe(self):
-        return "true | false"
-
-
-@dataclass
-class List(Spec):
-    item: Spec
-    min_len: int = 0
-    max_len: int | None = None
-    length: int | None = None
-    unique: bool = False
-
-    def check(self, value, key):
-        if not isinstance(value, list):
-            _fail(key, value, f"must be a list of {self.item.describe()}")
-        if self.length is not None and len(value) != self.length:
-            _fail(key, value, f"must have exactly {self.length} items")
-        if len(value) < self.min_len:
-            _fail(key, value, f"must have at least {self.min_len} items")
-        if self.max_len is not None and len(value) > self.max_len:
-            _fail(key, value, f"must have at most {self.max_len} items")
-        out = [self.item.check(v, f"{key}[{i}]") for i, v in enumerate(value)]
-        if self.unique and len(set(map(json.dumps, out))) != len(out):
-            _fail(key, value, "items must be unique")
-        return out
-
-    def describe(self):
-        return f"list of {self.item.describe()}"
-
-
-@dataclass
-class Opt(Spec):
-    """An optional key of a Section: may be absent (then it is absent in the config)."""
-
-    spec: Spec
-
-    def check(self, value, key):
-        return self.spec.check(value, key)
-
-    def describe(self):
-        return f"optional {self.spec.describe()}"
-
-
-@dataclass
-class Section(Spec):
-    fields: dict[str, Spec]
-    validator: Callable[[dict, str], None] | None = None
-
-    def check(self, value, key):
-        if not isinstance(value, Mapping):
-            _fail(key, value, f"must be a mapping with keys {sorted(self.fields)}")
-        _unknown_keys(value, self.fields, key)
-        required = [k for k, s in self.fields.items() if not isinstance(s, Opt)]
-        missing = [k for k in required if k not in value]
-        if missing:
-            raise ConfigError(f"missing key '{_join(key, missing[0])}' (required: {', '.join(sorted(required))})")
-        out = {k: self.fields[k].check(value[k], _join(key, k)) for k in self.fields if k in value}
-        if self.validator is not None:
-            self.validator(out, key)
-        return out
-
-    def check_partial(self, value, key):
-        """Check an override: only known keys, each of the right type."""
-        if not isinstance(value, Mapping):
-            _fail(key, value, f"must be a mapping with keys {sorted(self.fields)}")
-        _unknown_keys(value, self.fields, key)
-        for k, v in value.items():
-            spec = self.fields[k]
-            spec = spec.spec if isinstance(spec, Opt) else spec
-            if isinstance(spec, Section):
-                spec.check_partial(v, _join(key, k))
-            else:
-                spec.check(v, _join(key, k))
-
-    def describe(self):
-        return "mapping"
-
-
-def _join(key: str, sub: str) -> str:
-    return f"{key}.{sub}" if key else sub
-
-
-def _unknown_keys(value: Mapping, fields: Mapping, key: str) -> None:
-    for k in value:
-        if k not in fields:
-            raise ConfigError(f"unknown key '{_join(key, str(k))}' (allowed: {', '.join(sorted(fields))})")
-
-
-def _check_range(key, value, lo, hi):
-    if (lo is not None and value < lo) or (hi is not None and value > hi):
-        _fail(key, value, f"must be in [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]")
-
-
-def _range_text(lo, hi):
-    if lo is None and hi is None:
-        return ""
-    return f" in [{lo if lo is not None else '-inf'}, {hi if hi is not None else 'inf'}]"
-
-
-def _interval(lo: float, hi: float) -> List:
-    return List(Float(lo, hi), length=2)
-
-
-def _ordered_interval(value: list, key: str) -> None:
-    if value[0] > value[1]:
-        _fail(key, value, "must be [low, high] with low <= high")
-
-
-# --- cross-field validators
-def _check_dynamics(sec: dict, key: str) -> None:
-    for name, iv in sec["levels"].items():
-        _ordered_interval(iv, _join(key, f"levels.{name}"))
-    _ordered_interval(sec["eval_m"], _join(key, "eval_m"))
-
-
-def _check_u_onis(sec: dict, key: str) -> None:
-    if sec["d_model"] % sec["n_heads"]:
-        _fail(_join(key, "d_model"), sec["d_model"], f"must be a multiple of n_heads = {sec['n_heads']}")
-
-
-def _check_dt(sec: dict, key: str) -> None:
-    if sec["embed_dim"] % sec["n_heads"]:
-        _fail(_join(key, "embed_dim"), sec["embed_dim"], f"must be a multiple of n_heads = {sec['n_heads']}")
-
-
-def _check_domain_clip(sec: dict, key: str) -> None:
-    resnet = sec["vision_arch"] == "resnet"
-    for w in ("text_width",) + (() if resnet else ("vision_width",)):
-        if sec[w] % 64:
-            _fail(_join(key, w), sec[w], "must be a multiple of 64 (64-dim attention heads)")
-    if resnet and (sec["vision_width"] % 2 or sec["image_size"] % 32):
-        _fail(_join(key, "image_size"), sec["image_size"], "resnet: must be a multiple of 32 (and vision_width even)")
-    if not resnet and sec["image_size"] % sec["patch_size"]:
-        _fail(_join(key, "patch_size"), sec["patch_size"], f"must divide image_size = {sec['image_size']}")
-
-
-_lr = Float(0.0, 1.0, min_exclusive=True)
-_batch = Int(1, 1 << 16)
-_layers = Int(1, 64)
-_hidden = Int(1, 1 << 14)
-_act = Str(ACTIVATIONS)
-_mlp = lambda **extra: Section({"n_layers": _layers, "hidden": _hidden, "activation": _act, "lr": _lr, **extra})  # noqa: E731
-
-SCHEMA = Section({
-    "profile": Str(),
-    "env": Section({
-        "subtasks": List(Str(SUBTASK_NAMES), min_len=1, max_len=10, unique=True),
-        "max_steps_per_subtask": Int(10, 10_000),
-        "w_scale": Float(0.0, 1.0),
-        "jitter": Float(0.0, 0.2),
-        "camera": Str(CAMERAS),
-    }),
-    "dynamics": Section({
-        "train_m": List(Float(-1.0, 1.0), min_len=1, max_len=64, unique=True),
-        "levels": Section({lv: _interval(0.0, 10.0) for lv in LEVELS}),
-        "eval_m": _interval(-1.0, 1.0),
-    }, validator=_check_dynamics),
-    "data": Section({
-        "episodes_per_task": Int(1, 1000),
-        "annotated_episodes": Int(1, 10_000),
-        "eval_demos_per_task": Int(1, 1000),
-        "val_demos_per_task": Int(1, 1000),
-        "render_size": Int(choices=RENDER_SIZES),
-        "frame_stride": Int(1, 100),
-        "seed": Int(0, 2**31 - 1),
-        "config_ids": List(Int(0, 63), min_len=1, unique=True),
-        # optional: restrict the train tasks (ids into onis.envs.TASKS, subset of TRAIN_TASK_IDS)
-        "task_ids": Opt(List(Int(0, 23), min_len=1, unique=True)),
-    }),
-    "clip": Section({  # onis/clip: backbones, embeddings, the domain backbone's pretraining
-        "backbone": Str(("auto", "openai", "domain", "random")),
-        "openai_model": Str(),                 # open_clip config of the openai backbone
-        "openai_hf_hub": Str(),                # Hugging Face repo of its weights
-        "openai_path": Opt(Str()),             # local checkpoint file or folder (optional)
-        "precision": Str(("auto", "fp32", "bf16")),
-        "embed_batch": _batch,
-        "domain": Section({
-            "clips_per_subtask": Int(1, 100_000),
-            "heldout_fraction": Float(0.0, 0.9),
-            "max_prefix": Int(0, 9),
-            "frame_stride": Int(1, 100),
-            "seed": Int(0, 2**31 - 1),
-            "vision_arch": Str(("vit", "resnet")),
-            "image_size": Int(choices=(32, 48, 64, 96, 112, 128, 160, 224)),
-            "patch_size": Int(2, 64),
-            "vision_width": Int(8, 2048),
-            "vision_layers": _layers,
-            "text_width": Int(64, 2048),
-            "text_layers": _layers,
-            "embed_dim": Int(16, 2048),
-            "epochs": Int(1, 10_000),
-            "batch_size": _batch,
-            "lr": _lr,
-            "weight_decay": Float(0.0, 1.0),
-            "warmup_steps": Int(0, 1_000_000),
-        }, validator=_check_domain_clip),
-    }),
-    "skills": Section({
-        "seed": Int(0, 2**31 - 1),
-        "s_onis": Section({
-            "batch_size": _batch,
-            "prompt_tokens": Int(1, 77),
-            "prompt_dim": Int(1, 4096),
-            "clip_frames": Int(1, 1000),
-            "contrastive_alpha": Float(0.0, 100.0, min_exclusive=True),
-            "lr": _lr,
-            "steps": Int(1, 10_000_000),
-            "label_at": Str(("start", "middle")),
-            "sequence": Str(("segment", "sticky", "argmax")),
-            "switch_penalty": Float(0.0, 1000.0),
-        }),
-        "u_onis": Section({
-            "batch_size": _batch,
-            "encoder": Str(("causal_transformer",)),
-            "n_layers": _layers,
-            "n_heads": Int(1, 64),
-            "codebook_size": Int(1, 4096),
-            "codebook_dim": Int(1, 4096),
-            "lr": _lr,
-            "subtraj_len": Int(1, 1000),
-            "contrastive_alpha": Float(0.0, 100.0, min_exclusive=True),
-            "d_model": Int(4, 4096),
-            "video_tokens": Int(1, 256),
-            "bc_layers": _layers,
-            "bc_hidden": _hidden,
-            "vq_beta": Float(0.0, 10.0),
-            "negatives": Int(0, 100_000),
-            "steps": Int(1, 10_000_000),
-        }, validator=_check_u_onis),
-        "decoder": _mlp(done_window=Int(0, 100), batch_size=_batch, steps=Int(1, 10_000_000)),
-        # ours: the S-OnIS video decoding candidates scored on the VALIDATION demos (eval_skills)
-        "selection": Section({
-            "sequence": List(Str(("segment", "sticky", "argmax")), min_len=1, unique=True),
-            "switch_penalty": List(Float(0.0, 1000.0), min_len=1, unique=True),
-        }),
-    }),
-    "dynamics_encoder": Section({
-        "batch_size": _batch,
-        "n_fc_layers": _layers,
-        "recurrent": Str(("lstm", "gru")),
-        "activation": _act,
-        "codebook_size": Int(1, 4096),
-        "codebook_dim": Int(1, 4096),
-        "lr": _lr,
-        "subtraj_len": Int(1, 1000),
-        "hidden": _hidden,
-        "input_dims": Int(1, 1000),
-        "contrastive": Bool(),
-        "vq": Bool(),
-        "recon": Bool(),
-        "pair_strategy": Str(PAIR_STRATEGIES),
-        "pair_n": Int(1, 100_000),
-        "contrastive_alpha": Float(0.0, 100.0, min_exclusive=True),
-        "decoder": _mlp(),
-    }),
-    "skill_transfer": Section({"batch_size": _batch, "n_layers": _layers, "hidden": _hidden,
-                               "activation": _act, "lr": _lr, "steps": Int(1, 10_000_000),
-                               "seed": Int(0, 2**31 - 1)}),
-    "baselines": Section({
-        "seed": Int(0, 2**31 - 1),
-        "bcz": Section({"batch_size": _batch, "n_layers": _layers, "hidden": _hidden,
-                        "subtraj_len": Int(1, 1000), "lr": _lr, "policy_layers": _layers,
-                        "policy_hidden": _hidden, "action_history_dropout": Float(0.0, 1.0),
-                        "steps": Int(1, 10_000_000)}),
-        "dt": Section({"batch_size": _batch, "n_layers": _layers, "embed_dim": Int(1, 4096),
-                       "n_heads": Int(1, 64), "dropout": Float(0.0, 0.99), "lr": _lr,
-                       "context_len": Int(1, 1000), "return_bins": Int(2, 1000),
-                       "expert_kappa": Float(0.0, 1000.0), "steps": Int(1, 10_000_000)},
-                      validator=_check_dt),
-        "spirl": Section({"batch_size": _batch, "encoder_fc_layers": _layers, "encoder": Str(("lstm", "gru")),
-                          "n_layers": _layers, "hidden": _hidden, "subtraj_len": Int(1, 1000),
-                          "skill_dim": Int(1, 4096), "lr": _lr, "prior_layers": _layers,
-                          "prior_hidden": _hidden, "beta": Float(0.0, 100.0), "steps": Int(1, 10_000_000)}),
-    }),
-    "evaluation": Section({
-        "episodes_per_cell": Int(1, 100_000),
-        "K": List(Int(1, 10), min_len=1, unique=True),
-        "levels": List(Str(LEVELS), min_len=1, unique=True),
-        "seed": Int(0, 2**31 - 1),
-        "tasks": Int(1, 8),
-        "batch": Int(1, 4096),
-        "decoder_threshold": Float(0.0, 1.0, min_exclusive=True),
-        "min_skill_steps": Int(0, 10_000),
-        "unseen_m": _interval(-5.0, 5.0),
-    }),
-})
-# `profiles` is handled separately (a mapping name -> partial override of SCHEMA).
+# `profiles` is handled here (a mapping name -> partial override of SCHEMA)
 TOP_LEVEL_KEYS = tuple(SCHEMA.fields) + ("profiles",)
 
 
-def _cross_checks(d: dict) -> None:
-    n = len(d["dynamics"]["train_m"])
-    for i, c in enumerate(d["data"]["config_ids"]):
-        if c >= n:
-            _fail(f"data.config_ids[{i}]", c, f"must be in [0, {n - 1}] (index into dynamics.train_m)")
-
-
 # --------------------------------------------------------------------------- Config
-class Node(Mapping):
-    """Read-only view of a nested dict with attribute access."""
+class Config:
+    """The resolved configuration of one profile: ``cfg.<section>`` is the typed section
+    (:mod:`onis.params`, fields named as the keys); ``get``/``flat``/``hash`` read the plain values."""
 
-    __slots__ = ("_d", "_key")
+    __slots__ = ("_d", "_params", "profile", "path", "hash")
 
-    def __init__(self, d: Mapping, key: str = ""):
-        object.__setattr__(self, "_d", d)
-        object.__setattr__(self, "_key", key)
-
-    def __getitem__(self, k):
-        v = self._d[k]
-        return Node(v, _join(self._key, k)) if isinstance(v, Mapping) else v
+    def __init__(self, values: dict, profile: str, path: str):
+        object.__setattr__(self, "_d", values)
+        object.__setattr__(self, "_params", OnisParams.build(values))
+        object.__setattr__(self, "profile", profile)
+        object.__setattr__(self, "path", path)
+        object.__setattr__(self, "hash", config_hash(values))
 
     def __getattr__(self, k):
         if k.startswith("_"):
             raise AttributeError(k)
         try:
-            return self[k]
-        except KeyError:
-            raise AttributeError(f"no config key '{_join(self._key, k)}'") from None
+            return getattr(self._params, k)
+        except AttributeError:
+            raise AttributeError(f"no config section '{k}'") from None
 
     def __setattr__(self, k, v):
         raise AttributeError("config is read-only")
 
-    def __iter__(self):
-        return iter(self._d)
-
-    def __len__(self):
-        return len(self._d)
-
-    def __repr__(self):
-        return f"Node({self._key or '<root>'}: {self._d!r})"
-
-    def to_dict(self) -> dict:
-        return copy.deepcopy(dict(self._d))
-
-
-class Config(Node):
-    """The resolved configuration of one profile."""
-
-    __slots__ = ("profile", "path", "hash")
-
-    def __init__(self, values: dict, profile: str, path: str):
-        super().__init__(values)
-        object.__setattr__(self, "profile", profile)
-        object.__setattr__(self, "path", path)
-        object.__setattr__(self, "hash", config_hash(values))
-
-    def get(self, dotted: str, default: Any = KeyError):  # type: ignore[override]
-        """``cfg.get("data.render_size")``."""
+    def get(self, dotted: str, default: Any = KeyError):
+        """``cfg.get("data.render_size")``: the plain value (a dict for a section), a copy."""
         cur: Any = self._d
         for part in dotted.split("."):
             if not isinstance(cur, Mapping) or part not in cur:
@@ -479,6 +74,9 @@ class Config(Node):
                 return default
             cur = cur[part]
         return copy.deepcopy(cur)
+
+    def to_dict(self) -> dict:
+        return copy.deepcopy(self._d)
 
     def section_hash(self, keys) -> str:
         """Hash of the given dotted keys' values (what a stage reads)."""
@@ -552,20 +150,23 @@ def parse_overrides(items) -> dict:
 
 
 def apply_overrides(values: dict, overrides: Mapping) -> dict:
-    """Set dotted keys (``--set``) on a merged params dict; the key must exist."""
+    """Set dotted keys (``--set``) on a merged params dict; the key must exist in the schema
+    (an optional key may be set where the file leaves it out)."""
     out = copy.deepcopy(values)
     for dotted, v in overrides.items():
-        d = out
+        d, spec = out, SCHEMA
         parts = dotted.split(".")
         for i, part in enumerate(parts):
-            if not isinstance(d, dict) or part not in d:
+            fields = spec.fields if isinstance(spec, Section) else {}
+            if not isinstance(d, dict) or part not in fields:
                 where = ".".join(parts[:i]) or "the top level"
-                allowed = sorted(d) if isinstance(d, dict) else []
-                raise ConfigError(f"--set {dotted}: unknown key '{part}' under {where} (allowed: {', '.join(allowed)})")
+                raise ConfigError(f"--set {dotted}: unknown key '{part}' under {where} "
+                                  f"(allowed: {', '.join(sorted(fields))})")
+            spec = fields[part]
             if i == len(parts) - 1:
                 d[part] = v
             else:
-                d = d[part]
+                d = d.setdefault(part, {})
     return out
 
 
@@ -604,7 +205,6 @@ def resolve(raw: Mapping, profile: str | None = None, path: str = "params.yaml",
                 merged = apply_overrides(merged, overrides)
             try:
                 checked = SCHEMA.check(merged, "")
-                _cross_checks(checked)
             except ConfigError as e:
                 raise ConfigError(f"{path} (profile {name}): {e}") from None
             if name == chosen:

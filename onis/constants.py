@@ -6,7 +6,7 @@ Layering (checked by ``tests/test_layers.py``; a module may import only from its
 or a lower one, and no import cycle is allowed)::
 
     0 constants, utils, tracking       vocabulary, I/O helpers, seeding, MLflow
-    1 config                           params.yaml schema and loading
+    1 spec, params, config             params.yaml: value specs, typed sections (the schema), loading
     2 nn                               shared torch blocks (MLP, VQ, contrastive loss)
     3 envs                             multi-stage Meta-world with hidden dynamics
     4 data                             datasets (HDF5), instructions, index

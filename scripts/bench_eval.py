@@ -68,10 +68,9 @@ def main() -> int:
         res = evaluate(policy, specs, kw, batch=batch, progress=False)
         return sum(x.steps for x in res) / (time.perf_counter() - t0), float(np.mean([x.score for x in res]))
 
-    agent = OnISAgent(a.encoder, f"{r}/dynamics/transfer_{a.encoder}.pt", s_onis=f"{r}/skills/s_onis.pt",
-                      decoder=f"{r}/skills/decoder_s_onis.pt", u_onis=f"{r}/skills/u_onis.pt",
-                      backbone=f"{r}/clip/backbone.json", sequence=str(cfg.skills.s_onis.sequence),
-                      switch_penalty=float(cfg.skills.s_onis.switch_penalty))
+    agent = OnISAgent(a.encoder, f"{r}/dynamics/transfer_{a.encoder}.pt", evaluation=cfg.evaluation,
+                      skills=cfg.skills, s_onis=f"{r}/skills/s_onis.pt", decoder=f"{r}/skills/decoder_s_onis.pt",
+                      u_onis=f"{r}/skills/u_onis.pt", backbone=f"{r}/clip/backbone.json")
     demos = Demonstrations(f"{r}/data/index.json", f"{r}/clip/emb_eval_demos.h5")
     out = {"profile": a.profile, "episodes": len(specs), "batch": batch, "encoder": a.encoder}
     out["bare_env_steps_per_s"] = bare()

@@ -120,3 +120,15 @@ def tiny_run(tmp_path_factory):
         return repo, env, None
     p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=2700)
     return repo, env, p
+
+
+def transfer_config(seed: int = 0, log_every: int = 50, **overrides):
+    """Algorithm 1's config from params.yaml's base (paper) values with dotted overrides,
+    e.g. ``transfer_config(**{"skill_transfer.steps": 3})`` or the short form
+    ``transfer_config(steps=3, batch_size=16)`` for ``skill_transfer.*`` keys."""
+    from onis.config import load_config
+    from onis.dynamics.train import TransferConfig
+
+    over = {k if "." in k else f"skill_transfer.{k}": v for k, v in overrides.items()}
+    return TransferConfig.from_config(load_config(ROOT / "params.yaml", "paper", overrides=over), seed=seed,
+                                      log_every=log_every)

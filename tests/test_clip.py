@@ -13,6 +13,7 @@ import pytest
 torch = pytest.importorskip("torch")
 pytest.importorskip("open_clip")
 
+from conftest import ROOT  # noqa: E402
 from onis.clip import backbone as B  # noqa: E402
 from onis.clip import domain as D  # noqa: E402
 from onis.clip.embed import (clip_embedding, clip_embeddings_all, embed_dataset,  # noqa: E402
@@ -30,21 +31,6 @@ def _offline(monkeypatch):
 @pytest.fixture(scope="module")
 def rnd():
     return B.load_backbone("random")
-
-
-class _Cfg:
-    """Minimal config with dotted ``get`` (what the domain functions read)."""
-
-    def __init__(self, d):
-        self.d = d
-
-    def get(self, dotted, default=None):
-        cur = self.d
-        for k in dotted.split("."):
-            if not isinstance(cur, dict) or k not in cur:
-                return default
-            cur = cur[k]
-        return cur
 
 
 # --------------------------------------------------------------------------- prompt learner
@@ -124,8 +110,14 @@ def test_openai_offline_without_weights_fails_at_once(tmp_path, monkeypatch):
         B.load_backbone({"name": "openai", "path": str(tmp_path / "missing.pt")})
     # auto falls back to the domain backbone, and says why
     dom = tmp_path / "domain.pt"
-    cfg = D.domain_model_config({"embed_dim": 32, "image_size": 32, "vision_layers": 1, "vision_width": 64,
-                                 "patch_size": 8, "text_width": 64, "text_layers": 1})
+    import dataclasses
+
+    from onis.config import load_config
+
+    small = dataclasses.replace(load_config(ROOT / "params.yaml", "tiny").clip.domain, vision_arch="vit",
+                                embed_dim=32, image_size=32, vision_layers=1, vision_width=64, patch_size=8,
+                                text_width=64, text_layers=1)
+    cfg = D.domain_model_config(small)
     model, _, name = B.build_model(cfg, "onis-domain", seed=0)
     D.save_domain_checkpoint(str(dom), model, cfg, name)
     rec = B.resolve_backbone("auto", domain_path=str(dom))
@@ -247,10 +239,13 @@ def _fake_corpus(path, n_clips=6, F=6, S=32):
 def test_tiny_domain_training_loss_falls(tmp_path):
     corpus = tmp_path / "corpus.h5"
     _fake_corpus(corpus)
-    cfg = _Cfg({"clip": {"domain": {
-        "seed": 0, "image_size": 32, "patch_size": 8, "vision_width": 64, "vision_layers": 1, "text_width": 64,
-        "text_layers": 1, "embed_dim": 32, "epochs": 15, "batch_size": 40, "lr": 2e-3, "weight_decay": 0.0,
-        "warmup_steps": 2}}, "skills": {"s_onis": {"clip_frames": 30}}})
+    from onis.config import load_config
+
+    small = {"seed": 0, "vision_arch": "vit", "image_size": 32, "patch_size": 8, "vision_width": 64,
+             "vision_layers": 1, "text_width": 64, "text_layers": 1, "embed_dim": 32, "epochs": 15, "batch_size": 40,
+             "lr": 2e-3, "weight_decay": 0.0, "warmup_steps": 2}
+    cfg = load_config(ROOT / "params.yaml", "tiny", overrides={**{f"clip.domain.{k}": v for k, v in small.items()},
+                                                               "skills.s_onis.clip_frames": 30})
     out, met = tmp_path / "domain.pt", tmp_path / "m.json"
     m = D.train_domain_clip(cfg, str(corpus), str(out), str(met), progress=False)
     assert m["training"]["loss_last"] < m["training"]["loss_first"] - 0.1

@@ -8,6 +8,7 @@ import pytest
 import yaml
 
 from conftest import ROOT
+from onis import params
 from onis.config import ConfigError, config_hash, load_config, read_params, resolve
 
 RAW = read_params(ROOT / "params.yaml")
@@ -61,12 +62,16 @@ def test_profile_overrides_merge():
 
 def test_access_styles_and_hash():
     cfg = resolve(RAW, profile="tiny")
-    assert cfg["data"]["render_size"] == cfg.data.render_size == cfg.get("data.render_size") == 64
+    assert cfg.data.render_size == cfg.get("data.render_size") == 64
+    assert isinstance(cfg.data, params.Data) and isinstance(cfg.dynamics_encoder.decoder, params.MLP)
+    assert cfg.get("dynamics_encoder.decoder") == cfg.dynamics_encoder.decoder.to_dict()
     assert cfg.get("data.nope", None) is None
-    with pytest.raises(AttributeError, match="data.nope"):
+    with pytest.raises(AttributeError, match="nope"):
         cfg.data.nope
     with pytest.raises(AttributeError):
         cfg.data = 1
+    with pytest.raises(AttributeError):   # the sections are frozen
+        cfg.data.seed = 1
     assert cfg.hash == resolve(copy.deepcopy(RAW), profile="tiny").hash  # stable
     assert cfg.hash != resolve(RAW, profile="quick").hash
     assert cfg.hash == config_hash(cfg.to_dict())
@@ -139,7 +144,7 @@ def test_profile_error_mentions_profile():
 
 
 def test_optional_key_task_ids():
-    assert "task_ids" not in resolve(RAW).data
+    assert resolve(RAW).data.task_ids is None
     cfg = resolve(raw(profiles__tiny__data__task_ids=[0, 1]), profile="tiny")
     assert cfg.data.task_ids == [0, 1]
     with pytest.raises(ConfigError, match=r"data\.task_ids\[0\] = 30: must be in \[0, 23\]"):
@@ -167,3 +172,44 @@ def test_cli_rejects_bad_params(tmp_path, capsys):
     assert rc == 2
     assert "data.render_size = 50: must be one of [64, 96, 112, 128, 224]" in capsys.readouterr().err
     assert not (tmp_path / "x.h5").exists()
+
+
+def _keys(d, prefix=""):
+    return {k2 for k, v in d.items() for k2 in (_keys(v, f"{prefix}{k}.") if isinstance(v, dict) else [f"{prefix}{k}"])}
+
+
+def _fields(obj, prefix=""):
+    import dataclasses
+
+    out = set()
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        out |= _fields(v, f"{prefix}{f.name}.") if dataclasses.is_dataclass(v) else {f"{prefix}{f.name}"}
+    return out
+
+
+def test_typed_sections_are_named_as_the_params_keys():
+    """Every key of params.yaml is a field of its typed section under the same name, and
+    nothing else is (no renaming on the way from the file to the code)."""
+    cfg = resolve(RAW, profile="quick")
+    file_keys = _keys({k: v for k, v in RAW.items() if k != "profiles"})
+    optional = {"data.task_ids", "clip.openai_path"}   # optional keys params.yaml leaves out
+    assert _fields(cfg._params) - optional == file_keys
+    assert set(params.SCHEMA.fields) == {f.name for f in __import__("dataclasses").fields(params.OnisParams)}
+
+
+@pytest.mark.parametrize("edits, pattern", [
+    ({"skills__u_onis__d_model": 66}, r"skills\.u_onis\.d_model = 66: must be a multiple of n_heads = 4"),
+    ({"baselines__dt__embed_dim": 130}, r"baselines\.dt\.embed_dim = 130: must be a multiple of n_heads = 4"),
+    ({"profiles__quick__clip__domain__text_width": 100},
+     r"clip\.domain\.text_width = 100: must be a multiple of 64"),
+])
+def test_cross_field_checks_live_in_the_sections(edits, pattern):
+    with pytest.raises(ConfigError, match=pattern):
+        resolve(raw(**edits), profile="quick")
+    # the same check runs when a section is built directly
+    import dataclasses
+
+    sec = resolve(RAW, profile="quick").skills.u_onis
+    with pytest.raises(ConfigError, match="d_model"):
+        dataclasses.replace(sec, d_model=66)

@@ -15,6 +15,8 @@ import h5py
 import numpy as np
 import pytest
 
+from conftest import ROOT
+from onis import params
 from onis.data import generate, schema
 from onis.data.index import DatasetIndex, build_index
 from onis.data.instructions import parse_instruction
@@ -127,13 +129,14 @@ def _api(expert=FakeExpert):
 
 
 def _cfg(**data):
-    d = {"episodes_per_task": 1, "annotated_episodes": 3, "eval_demos_per_task": 1,
-         "render_size": 16, "frame_stride": 3, "seed": 0, "task_ids": [0, 5]}
+    """The sections the generators read, typed as onis.config.Config gives them (built
+    directly: 16-px frames keep these tests fast, below params.yaml's smallest render size)."""
+    d = {"episodes_per_task": 1, "annotated_episodes": 3, "eval_demos_per_task": 1, "val_demos_per_task": 1,
+         "render_size": 16, "frame_stride": 3, "seed": 0, "task_ids": [0, 5], "config_ids": [0, 1, 2]}
     d.update(data)
-    return {"env": {"subtasks": list(_DEFAULT), "max_steps_per_subtask": 40, "w_scale": 0.5,
-                    "jitter": 0.02, "camera": "scene"},
-            "dynamics": {"train_m": [-0.3, 0.0, 0.3]},
-            "data": d}
+    return types.SimpleNamespace(
+        env=params.Env(subtasks=list(_DEFAULT), max_steps_per_subtask=40, w_scale=0.5, jitter=0.02, camera="scene"),
+        dynamics=types.SimpleNamespace(train_m=[-0.3, 0.0, 0.3]), data=params.Data(**d))
 
 
 def _sha(p):
@@ -397,28 +400,19 @@ def test_index_and_stats(tmp_path):
         build_index([paths[1], paths[1]], str(tmp_path / "index4.json"))
 
 
-def test_config_access_accepts_object():
-    class Cfg:  # dict-like access, like onis.config.Config
-        def __init__(self, d):
-            self._d = d
+def test_params_hash_reads_the_typed_sections_like_the_file():
+    from onis.config import load_config
 
-        def __getitem__(self, k):
-            v = self._d[k]
-            return Cfg(v) if isinstance(v, dict) else v
-
-        def keys(self):
-            return self._d.keys()
-
-    c = Cfg(_cfg())
-    assert generate._get(c, "data", "episodes_per_task") == 1
-    assert generate._get(c, "data", "missing", default=7) == 7
-    assert generate.params_hash(c, "train") == generate.params_hash(_cfg(), "train")
+    real = load_config(ROOT / "params.yaml", "tiny")
+    # the hash is of the plain values (an absent optional key stays absent): the committed
+    # datasets' params_hash attributes do not move with the typed config
+    assert real.data.task_ids is None and "task_ids" not in generate._plain(real.data)
+    assert generate._plain(real.data) == real.get("data") and generate._plain(real.env) == real.get("env")
     # config_ids do not change a train file's hash; they do change the annotated one
     assert generate.params_hash(_cfg(config_ids=[0]), "train") == \
         generate.params_hash(_cfg(), "train")
     assert generate.params_hash(_cfg(config_ids=[0]), "annotated") != \
         generate.params_hash(_cfg(), "annotated")
-
 
 def test_make_env_passes_accepted_keys():
     env = generate.make_env(_api(), _cfg(), _DEFAULT, FakeDynamics(0.0), 0)
@@ -438,12 +432,13 @@ def _real_envs():
 @pytest.mark.skipif(_real_envs() is None, reason="onis.envs not available yet")
 def test_real_env_tiny(tmp_path):
     envs = _real_envs()
-    cfg = {"env": {"subtasks": list(envs.DEFAULT_SUBTASKS), "max_steps_per_subtask": 150,
-                   "camera": "scene"},
-           "dynamics": {"train_m": [float(m) for m in envs.TRAIN_M_VALUES]},
-           "data": {"episodes_per_task": 1, "annotated_episodes": 1, "eval_demos_per_task": 1,
-                    "render_size": 32, "frame_stride": 10, "seed": 0,
-                    "task_ids": [int(envs.TRAIN_TASK_IDS[0])]}}
+    from onis.config import load_config
+
+    cfg = load_config(ROOT / "params.yaml", "tiny", overrides={
+        "env.subtasks": list(envs.DEFAULT_SUBTASKS), "env.max_steps_per_subtask": 150, "env.camera": "scene",
+        "dynamics.train_m": [float(m) for m in envs.TRAIN_M_VALUES], "data.episodes_per_task": 1,
+        "data.annotated_episodes": 1, "data.render_size": 64, "data.frame_stride": 10, "data.seed": 0,
+        "data.config_ids": [0], "data.task_ids": [int(envs.TRAIN_TASK_IDS[0])]})
     a, b = str(tmp_path / "a.h5"), str(tmp_path / "b.h5")
     info = generate.generate_config_dataset(cfg, 0, a)
     generate.generate_config_dataset(cfg, 0, b)

@@ -7,7 +7,8 @@ import torch
 
 from onis.dynamics.dynamics_encoder import DynamicsEncoder
 from onis.dynamics.sampling import PairSampler, subtrajectories
-from onis.dynamics.train import Episode, TransferConfig, load_model, train_transfer
+from conftest import transfer_config
+from onis.dynamics.train import Episode, load_model, train_transfer
 
 
 @pytest.mark.parametrize("strategy,n", [("fixed", 1), ("fixed", 10), ("random", 10), ("episode", 10)])
@@ -68,17 +69,55 @@ def _episodes(n=6, T=60, seed=0):
 
 def test_algorithm1_losses_fall_and_model_reloads():
     torch.set_num_threads(1)
-    cfg = TransferConfig(steps=120, batch_size=64, log_every=20, lr_dec=1e-3, lr_tr=1e-3)
+    cfg = transfer_config(steps=120, batch_size=64, log_every=20, lr=1e-3,
+                          **{"dynamics_encoder.decoder.lr": 1e-3})
     model = train_transfer(_episodes(), cfg, progress=False)
     h = model.history
     assert h["bc"][-1] < h["bc"][0] and h["rec"][-1] < h["rec"][0]
     again = load_model(model.state_dict())
-    tau = torch.randn(5, 3, cfg.encoder_dims + 4)
+    tau = torch.randn(5, 3, cfg.dynamics_encoder.input_dims + 4)
     torch.testing.assert_close(again.encoder(tau).z_q, model.encoder(tau).z_q)
+
+
+def test_legacy_checkpoints_load_with_their_hard_coded_architecture():
+    """A checkpoint from before the params names (flat renamed config, ``lstm.*`` keys)
+    loads into the same modules and gives the same codes and actions."""
+    torch.set_num_threads(1)
+    cfg = transfer_config(steps=2, batch_size=16)
+    model = train_transfer(_episodes(), cfg, progress=False)
+    blob = model.state_dict()
+    de, st = cfg.dynamics_encoder, cfg.skill_transfer
+    blob["config"] = {"subtraj_len": de.subtraj_len, "batch_size": st.batch_size, "steps": st.steps,
+                      "hidden": de.hidden, "code_dim": de.codebook_dim, "n_codes": de.codebook_size,
+                      "dec_layers": de.decoder.n_layers, "dec_hidden": de.decoder.hidden, "tr_layers": st.n_layers,
+                      "tr_hidden": st.hidden, "lr_enc": de.lr, "lr_dec": de.decoder.lr, "lr_tr": st.lr,
+                      "contrastive": True, "vq": True, "recon": True, "pair_strategy": de.pair_strategy,
+                      "pair_n": de.pair_n, "encoder_dims": de.input_dims, "alpha": de.contrastive_alpha, "seed": 0,
+                      "log_every": 50}
+    blob["encoder"] = {k.replace("rnn.", "lstm.", 1): v for k, v in blob["encoder"].items()}
+    again = load_model(blob)
+    import dataclasses
+
+    # the old flat config had one batch size (pi_tr's)
+    assert again.config.dynamics_encoder == dataclasses.replace(de, batch_size=st.batch_size)
+    assert again.config.skill_transfer.n_layers == st.n_layers
+    tau = torch.randn(5, 3, de.input_dims + 4)
+    torch.testing.assert_close(again.encoder(tau).z_q, model.encoder(tau).z_q)
+
+
+def test_recurrent_and_fc_layers_follow_the_params():
+    cfg = transfer_config(**{"dynamics_encoder.recurrent": "gru", "dynamics_encoder.n_fc_layers": 4})
+    from onis.dynamics.train import build_modules
+
+    enc, _, _ = build_modules(cfg, 10, 4, 2)
+    assert isinstance(enc.rnn, torch.nn.GRU)
+    assert sum(isinstance(m, torch.nn.Linear) for m in enc.modules()) == 4
+    assert enc(torch.randn(3, 3, cfg.dynamics_encoder.input_dims + 4)).z_q.shape == (3, 10)
 
 
 def test_ablation_switches_drop_their_losses():
     torch.set_num_threads(1)
-    cfg = TransferConfig(steps=5, batch_size=32, log_every=1, contrastive=False, recon=False, vq=False)
+    cfg = transfer_config(steps=5, batch_size=32, log_every=1,
+                          **{f"dynamics_encoder.{k}": False for k in ("contrastive", "recon", "vq")})
     h = train_transfer(_episodes(), cfg, progress=False).history
     assert set(h["con"]) == {0.0} and set(h["rec"]) == {0.0} and set(h["vq"]) == {0.0}

@@ -115,14 +115,15 @@ class _StepDecoder(torch.nn.Module):
 
 def tiny_transfer():
     """A skill-transfer model (skill dim 2) trained for 3 steps on the toy episodes, 140-d states."""
-    from onis.dynamics.train import TransferConfig, train_transfer
+    from conftest import transfer_config
+    from onis.dynamics.train import train_transfer
     from tests.test_dynamics import _episodes
 
     torch.set_num_threads(1)
     torch.manual_seed(0)
     eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions, e.skills)
            for e in _episodes()]
-    return train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)
+    return train_transfer(eps, transfer_config(steps=3, batch_size=16), progress=False)
 
 
 def test_onis_policy_follows_algorithm2_switching_and_acts():

@@ -11,7 +11,8 @@ from conftest import ROOT
 
 PKG = ROOT / "onis"
 # lower number = lower layer; a module may import its own layer or a lower one (onis/constants.py)
-LAYERS = {"constants": 0, "utils": 0, "tracking": 0, "config": 1, "nn": 2, "envs": 3, "data": 4, "clip": 5,
+LAYERS = {"constants": 0, "utils": 0, "tracking": 0, "spec": 1, "params": 1, "config": 1, "nn": 2, "envs": 3,
+          "data": 4, "clip": 5,
           "skills": 6, "dynamics": 7, "evaluate": 8, "baselines": 9, "report": 10, "pipeline": 11,
           "variants": 11, "cli": 12, "cli_clip": 12, "cli_skills": 12, "cli_eval": 12, "cli_baselines": 12,
           "__main__": 12}

@@ -115,7 +115,8 @@ class _FakeUOnIS(torch.nn.Module):
 
 
 def test_u_onis_policy_infers_the_skill_online_from_recent_states():
-    from onis.dynamics.train import TransferConfig, train_transfer
+    from conftest import transfer_config
+    from onis.dynamics.train import train_transfer
     from onis.envs import EVAL_TASK_IDS
     from onis.evaluate.harness import episode_specs, run_cell
     from onis.evaluate.onis_policy import UOnISPolicy
@@ -124,7 +125,7 @@ def test_u_onis_policy_infers_the_skill_online_from_recent_states():
     torch.set_num_threads(1)
     eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions,
                    np.zeros((len(e.states), 2), np.float32)) for e in _episodes()]
-    model = train_transfer(eps, TransferConfig(steps=3, batch_size=16), progress=False)
+    model = train_transfer(eps, transfer_config(steps=3, batch_size=16), progress=False)
     fake = _FakeUOnIS()
     pol = UOnISPolicy(model, fake, lambda sp: ("language", np.zeros(3, np.float32)))
     specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(1,), levels=("stationary",), episodes=2)
@@ -158,8 +159,9 @@ def test_imitate_refuses_bad_inputs(tmp_path):
     from onis.evaluate.agent import ModelNotTrained, OnISAgent
     from onis.evaluate.imitate import BadInput, imitate, read_video
 
+    cfg = load_config("params.yaml", profile="tiny")
     with pytest.raises(ModelNotTrained, match="train it first"):
-        OnISAgent("s_onis", str(tmp_path / "missing.pt"))
+        OnISAgent("s_onis", str(tmp_path / "missing.pt"), evaluation=cfg.evaluation, skills=cfg.skills)
     bad = tmp_path / "demo.mp4"
     bad.write_bytes(b"not a video")
     with pytest.raises(BadInput, match="could not be read"):
@@ -169,7 +171,6 @@ def test_imitate_refuses_bad_inputs(tmp_path):
         read_video(str(tmp_path / "x.txt"))
     with pytest.raises(BadInput, match="does not exist"):
         read_video(str(tmp_path / "none.mp4"))
-    cfg = load_config("params.yaml", profile="tiny")
     with pytest.raises(UnknownInstructionError):
         imitate(cfg, object(), instruction="juggle the teapot", out=str(tmp_path / "o.mp4"))
 
@@ -177,14 +178,15 @@ def test_imitate_refuses_bad_inputs(tmp_path):
 def test_deployed_subtrajectory_matches_training():
     """The actor's tau_t from its running history == subtrajectories() of training."""
     from onis.dynamics.sampling import subtrajectories
-    from onis.dynamics.train import TransferConfig, train_transfer
+    from conftest import transfer_config
+    from onis.dynamics.train import train_transfer
     from onis.evaluate.onis_policy import TransferActor
     from tests.test_dynamics import _episodes
 
     torch.set_num_threads(1)
     eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions, e.skills)
            for e in _episodes()]
-    model = train_transfer(eps, TransferConfig(steps=2, batch_size=8), progress=False)
+    model = train_transfer(eps, transfer_config(steps=2, batch_size=8), progress=False)
     act = TransferActor(model)
     act._reset_history(1)
     S = eps[0].states[:6].astype(np.float32)

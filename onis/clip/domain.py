@@ -45,9 +45,12 @@ import math
 import os
 import re
 import time
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
+
+if TYPE_CHECKING:  # pragma: no cover
+    from onis import params
 
 log = logging.getLogger(__name__)
 
@@ -193,10 +196,6 @@ def _make_captions(subtask: str) -> list[str]:
 
 
 # --------------------------------------------------------------------------- corpus
-def _get(cfg, dotted, default=None):
-    return cfg.get(dotted, default) if hasattr(cfg, "get") else default
-
-
 def train_prefixes(cfg, max_prefix: int) -> dict[str, list[tuple[tuple[str, ...], int]]]:
     """Per subtask, the (prefix, train task id) pairs a corpus clip may follow: the prefix is
     the part of a TRAIN task (``onis.envs.TRAIN_TASK_IDS``) before that subtask, at most
@@ -221,13 +220,13 @@ def corpus_specs(cfg) -> list[dict]:
     that train tasks offer for the subtask, then the prefix uniformly among those of that length."""
     from onis.data.generate import derive_seed
 
-    subtasks = list(cfg.get("env.subtasks"))
-    d = cfg.get("clip.domain")
-    base = int(cfg.get("data.seed"))
-    train_m = list(cfg.get("dynamics.train_m"))
-    n = int(d["clips_per_subtask"])
-    n_held = max(1, int(math.ceil(float(d["heldout_fraction"]) * n))) if n > 1 else 0
-    allowed = train_prefixes(cfg, int(d["max_prefix"]))
+    subtasks = list(cfg.env.subtasks)
+    d = cfg.clip.domain
+    base = cfg.data.seed
+    train_m = list(cfg.dynamics.train_m)
+    n = d.clips_per_subtask
+    n_held = max(1, int(math.ceil(d.heldout_fraction * n))) if n > 1 else 0
+    allowed = train_prefixes(cfg, d.max_prefix)
     specs = []
     for si, s in enumerate(subtasks):
         held = set(np.random.default_rng(derive_seed(base, "domain_corpus", 0, si, -1))
@@ -237,7 +236,7 @@ def corpus_specs(cfg) -> list[dict]:
             by_len.setdefault(len(prefix), []).append((prefix, tid))
         if not by_len:
             raise ValueError(f"clip.domain: no train task reaches subtask {s!r} within max_prefix "
-                             f"= {d['max_prefix']} other subtasks")
+                             f"= {d.max_prefix} other subtasks")
         lengths = sorted(by_len)
         for i in range(n):
             seed = derive_seed(base, "domain_corpus", -1, si, i)
@@ -285,8 +284,8 @@ def generate_corpus(cfg, out_path: str, progress: bool = True) -> dict:
     from onis.utils.io import atomic_path
 
     specs = corpus_specs(cfg)
-    stride = int(cfg.get("clip.domain.frame_stride"))
-    size = int(cfg.get("data.render_size"))
+    stride = cfg.clip.domain.frame_stride
+    size = cfg.data.render_size
     t0 = time.time()
     tasks = task_list(cfg, api)
     seq = lambda sp: tuple(tasks[sp["task_id"]])  # noqa: E731  (the train task the clip's prefix belongs to)
@@ -319,7 +318,7 @@ def generate_corpus(cfg, out_path: str, progress: bool = True) -> dict:
     n_frames = n_ok = 0
     with atomic_path(out_path) as tmp, h5py.File(tmp, "w", track_order=True) as f:
         f.attrs["kind"] = "domain_corpus"
-        f.attrs["subtasks"] = json.dumps(list(cfg.get("env.subtasks")))
+        f.attrs["subtasks"] = json.dumps(list(cfg.env.subtasks))
         f.attrs["render_size"] = size
         f.attrs["frame_stride"] = stride
         f.attrs["n_clips"] = len(specs)
@@ -373,24 +372,24 @@ def load_corpus(path: str) -> dict:
 
 
 # --------------------------------------------------------------------------- model
-def domain_model_config(d: dict) -> dict:
+def domain_model_config(d: "params.DomainClip") -> dict:
     """open_clip model config of the domain backbone from ``clip.domain``.
 
     ``vision_arch: vit`` (default): ViT with ``vision_layers`` blocks of ``vision_width``,
     patches of ``patch_size``; ``resnet``: open_clip's ModifiedResNet (CLIP's RN50 design,
     attention pooling) with ``vision_layers`` bottlenecks per stage and stem width
     ``vision_width``."""
-    if d.get("vision_arch", "vit") == "resnet":
-        vision = {"image_size": int(d["image_size"]), "layers": [int(d["vision_layers"])] * 4,
-                  "width": int(d["vision_width"]), "head_width": 64}
+    if d.vision_arch == "resnet":
+        vision = {"image_size": d.image_size, "layers": [d.vision_layers] * 4, "width": d.vision_width,
+                  "head_width": 64}
     else:
-        vision = {"image_size": int(d["image_size"]), "layers": int(d["vision_layers"]),
-                  "width": int(d["vision_width"]), "patch_size": int(d["patch_size"]), "head_width": 64}
+        vision = {"image_size": d.image_size, "layers": d.vision_layers, "width": d.vision_width,
+                  "patch_size": d.patch_size, "head_width": 64}
     return {
-        "embed_dim": int(d["embed_dim"]),
+        "embed_dim": d.embed_dim,
         "vision_cfg": vision,
-        "text_cfg": {"context_length": 77, "vocab_size": 49408, "width": int(d["text_width"]),
-                     "heads": max(1, int(d["text_width"]) // 64), "layers": int(d["text_layers"])},
+        "text_cfg": {"context_length": 77, "vocab_size": 49408, "width": d.text_width,
+                     "heads": max(1, d.text_width // 64), "layers": d.text_layers},
     }
 
 
@@ -536,9 +535,9 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     from onis.utils.io import atomic_path, atomic_write_json
     from open_clip.constants import OPENAI_DATASET_MEAN, OPENAI_DATASET_STD
 
-    d = dict(cfg.get("clip.domain"))
-    H = int(cfg.get("skills.s_onis.clip_frames"))
-    seed = int(d["seed"])
+    d = cfg.clip.domain
+    H = cfg.skills.s_onis.clip_frames
+    seed = d.seed
     t0 = time.time()
     corpus = load_corpus(corpus_path)
     subtasks = corpus["subtasks"]
@@ -553,10 +552,10 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     mean = torch.tensor(OPENAI_DATASET_MEAN).view(1, 3, 1, 1)
     std = torch.tensor(OPENAI_DATASET_STD).view(1, 3, 1, 1)
     gen = torch.Generator().manual_seed(seed)
-    bs = min(int(d["batch_size"]), len(train_idx))
+    bs = min(d.batch_size, len(train_idx))
     steps_per_epoch = max(1, len(train_idx) // bs)
-    total = steps_per_epoch * int(d["epochs"])
-    warm = min(int(d["warmup_steps"]), max(1, total // 5))
+    total = steps_per_epoch * d.epochs
+    warm = min(d.warmup_steps, max(1, total // 5))
     # The token embedding has 49408 rows, of which the captions use ~100: train only those
     # rows (a delta table merged into the embedding at the end) -- the dense update of the
     # whole table would dominate a CPU step.
@@ -570,13 +569,13 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
         if not p.requires_grad:
             continue
         (no_decay if p.ndim < 2 or "logit_scale" in n_ or "embedding" in n_ else decay).append(p)
-    groups = [{"params": decay, "weight_decay": float(d["weight_decay"])},
+    groups = [{"params": decay, "weight_decay": d.weight_decay},
               {"params": no_decay, "weight_decay": 0.0}]
     try:  # fused: the 49408-row token embedding makes the per-tensor update the bottleneck on CPU
-        opt = torch.optim.AdamW(groups, lr=float(d["lr"]), betas=(0.9, 0.98), eps=1e-6, fused=True)
+        opt = torch.optim.AdamW(groups, lr=d.lr, betas=(0.9, 0.98), eps=1e-6, fused=True)
     except (RuntimeError, TypeError):  # pragma: no cover
-        opt = torch.optim.AdamW(groups, lr=float(d["lr"]), betas=(0.9, 0.98), eps=1e-6, foreach=True)
-    lr_at = lambda s: float(d["lr"]) * (min(1.0, (s + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(1.0, s / total))))  # noqa: E731
+        opt = torch.optim.AdamW(groups, lr=d.lr, betas=(0.9, 0.98), eps=1e-6, foreach=True)
+    lr_at = lambda s: d.lr * (min(1.0, (s + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(1.0, s / total))))  # noqa: E731
     shift = max(0, size // 16)
     losses, epoch_losses = [], []
     bar = None
@@ -585,7 +584,7 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
 
         bar = tqdm(total=total, desc="train domain CLIP", unit="step", mininterval=2.0, dynamic_ncols=True)
     step = 0
-    for ep in range(int(d["epochs"])):
+    for ep in range(d.epochs):
         model.train()
         perm = train_idx[torch.randperm(len(train_idx), generator=gen).numpy()]
         el = []
@@ -618,7 +617,7 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
                 bar.update(1)
                 bar.set_postfix(loss=f"{np.mean(el):.3f}", refresh=False)
         epoch_losses.append(float(np.mean(el)))
-        log.info("domain CLIP epoch %d/%d: loss %.4f (%.0fs)", ep + 1, int(d["epochs"]), epoch_losses[-1],
+        log.info("domain CLIP epoch %d/%d: loss %.4f (%.0fs)", ep + 1, d.epochs, epoch_losses[-1],
                  time.time() - t0)
     if bar is not None:
         bar.close()
@@ -639,7 +638,7 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
                    "train_frames": int(len(train_idx)), "heldout_frames": int(corpus["heldout"].sum()),
                    "heldout_clips": sum(c["split"] == "heldout" for c in corpus["clips"]),
                    "captions_per_subtask": {s: len(c) for s, c in zip(subtasks, caps)}},
-        "training": {"epochs": int(d["epochs"]), "steps": step, "batch_size": bs,
+        "training": {"epochs": d.epochs, "steps": step, "batch_size": bs,
                      "loss_first": float(np.mean(losses[:k])), "loss_last": float(np.mean(losses[-k:])),
                      "epoch_losses": epoch_losses, "logit_scale": model.logit_scale.exp().item()},
         "heldout": held, "train_subset": train_eval,

@@ -57,28 +57,9 @@ __all__ = [
 
 # 3: the domain CLIP corpus (onis.clip.domain): its own episodes, never an OnIS dataset's
 KIND_CODES = {"train": 0, "annotated": 1, "eval_demos": 2, "domain_corpus": 3, "val_demos": 4}
-_MISSING = object()
 
 
 # ----------------------------------------------------------------------------- config access
-def _get(cfg: Any, *keys: str, default: Any = _MISSING) -> Any:
-    """Nested access that works for plain dicts, dict-like Config objects and attributes."""
-    cur = cfg
-    for k in keys:
-        nxt = _MISSING
-        if cur is not None:
-            try:
-                nxt = cur[k]
-            except (KeyError, TypeError, IndexError, AttributeError):
-                nxt = getattr(cur, k, _MISSING)
-        if nxt is _MISSING:
-            if default is _MISSING:
-                raise KeyError(f"config key {'.'.join(keys)!r} is missing")
-            return default
-        cur = nxt
-    return cur
-
-
 def _plain(x: Any) -> Any:
     """Convert a Config / mapping / sequence into plain JSON-able python objects."""
     for attr in ("to_dict", "as_dict", "dict"):
@@ -103,7 +84,7 @@ def _plain(x: Any) -> Any:
 
 def params_hash(cfg: Any, kind: str, extra: Optional[Dict[str, Any]] = None) -> str:
     """sha256 of the params that determine a file's content (env, data, dynamics.train_m)."""
-    data = dict(_plain(_get(cfg, "data", default={})) or {})
+    data = dict(_plain(cfg.data))
     if kind == "train":
         data.pop("config_ids", None)  # one config's file does not depend on the others
     if kind == "eval_demos":
@@ -111,10 +92,9 @@ def params_hash(cfg: Any, kind: str, extra: Optional[Dict[str, Any]] = None) -> 
     blob = {
         "schema_version": schema.SCHEMA_VERSION,
         "kind": kind,
-        "env": _plain(_get(cfg, "env", default={})),
+        "env": _plain(cfg.env),
         "data": data,
-        "train_m": None if kind == "eval_demos" else _plain(
-            _get(cfg, "dynamics", "train_m", default=None)),
+        "train_m": None if kind == "eval_demos" else _plain(cfg.dynamics.train_m),
         "extra": _plain(extra or {}),
     }
     return hashlib.sha256(json.dumps(blob, sort_keys=True, separators=(",", ":"))
@@ -155,22 +135,15 @@ def derive_seed(base_seed: int, kind: str, config_id: int, task_id: int, episode
 
 
 def train_dynamics(cfg: Any, api: Any = None) -> List[Any]:
-    """The training dynamics configs: ``DynamicsParams(m, b=0, l=m)`` per
-    ``dynamics.train_m`` value, else ``onis.envs.training_configs()``."""
+    """The training dynamics configs: ``DynamicsParams(m, b=0, l=m)`` per ``dynamics.train_m`` value."""
     api = _env_api(api)
-    ms = _get(cfg, "dynamics", "train_m", default=None)
-    if ms is None:
-        return list(api.training_configs())
-    return [api.DynamicsParams(m=float(m), b=0.0, l=float(m)) for m in ms]
+    return [api.DynamicsParams(m=float(m), b=0.0, l=float(m)) for m in cfg.dynamics.train_m]
 
 
 def config_ids(cfg: Any, api: Any = None) -> List[int]:
-    """``data.config_ids`` if given, else all training configs."""
-    ids = _get(cfg, "data", "config_ids", default=None)
+    """``data.config_ids`` (indices into ``dynamics.train_m``)."""
     n = len(train_dynamics(cfg, api))
-    if ids is None:
-        return list(range(n))
-    ids = [int(i) for i in ids]
+    ids = [int(i) for i in cfg.data.config_ids]
     bad = [i for i in ids if not 0 <= i < n]
     if bad:
         raise ValueError(f"data.config_ids {bad} out of range [0, {n})")
@@ -182,9 +155,9 @@ def task_list(cfg: Any, api: Any = None) -> List[Tuple[str, ...]]:
     ``DEFAULT_SUBTASKS`` position-wise (task ids stay the same orders)."""
     api = _env_api(api)
     tasks = [tuple(t) for t in api.TASKS]
-    names = _get(cfg, "env", "subtasks", default=None)
+    names = cfg.env.subtasks
     default = tuple(getattr(api, "DEFAULT_SUBTASKS", ()))
-    if names is None or tuple(names) == default or not default:
+    if tuple(names) == default or not default:
         return tasks
     names = tuple(str(n) for n in names)
     if len(names) != len(default):
@@ -196,7 +169,7 @@ def task_list(cfg: Any, api: Any = None) -> List[Tuple[str, ...]]:
 def train_task_ids(cfg: Any, api: Any = None) -> List[int]:
     api = _env_api(api)
     allowed = [int(i) for i in api.TRAIN_TASK_IDS]
-    sel = _get(cfg, "data", "task_ids", default=None)
+    sel = cfg.data.task_ids
     if sel is None:
         return allowed
     sel = [int(i) for i in sel]
@@ -218,8 +191,8 @@ def make_env(api: Any, cfg: Any, subtasks: Sequence[str], dynamics: Any, seed: i
     var_kw = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     accepts = (lambda k: True) if var_kw else (lambda k: k in params)
     kw: Dict[str, Any] = dict(subtasks=tuple(subtasks), dynamics=dynamics,
-                              render_size=int(_get(cfg, "data", "render_size", default=224)))
-    env_cfg = _plain(_get(cfg, "env", default={})) or {}
+                              render_size=cfg.data.render_size)
+    env_cfg = _plain(cfg.env)
     for k, v in env_cfg.items():
         if k in ("subtasks", "dynamics", "render_size", "seed") or not accepts(k):
             continue
@@ -355,10 +328,7 @@ def _progress(total: int, desc: str):
 def _write(cfg: Any, api: Any, out_path: str, kind: str, specs: Sequence[_Spec],
            config_id: int, dynamics: Optional[Dict[str, float]], annotate: bool,
            hash_extra: Optional[Dict[str, Any]] = None, desc: str = "") -> Dict[str, Any]:
-    stride = int(_get(cfg, "data", "frame_stride", default=1))
-    if stride < 1:
-        raise ValueError(f"data.frame_stride must be >= 1, got {stride}")
-    render_size = int(_get(cfg, "data", "render_size", default=224))
+    stride, render_size = cfg.data.frame_stride, cfg.data.render_size
     t0 = time.perf_counter()
     total_steps = total_frames = 0
     frac, full = [], []
@@ -437,8 +407,8 @@ def generate_config_dataset(cfg: Any, config_id: int, out_path: str, *,
         raise ValueError(f"config_id {config_id} out of range [0, {len(dyns)})")
     dyn = dyns[config_id]
     tasks = task_list(cfg, api)
-    base = int(_get(cfg, "data", "seed", default=0))
-    n_ep = int(_get(cfg, "data", "episodes_per_task"))
+    base = cfg.data.seed
+    n_ep = cfg.data.episodes_per_task
     specs = [
         _Spec(task_id=tid, subtasks=tasks[tid], dynamics=dyn,
               seed=derive_seed(base, "train", config_id, tid, e),
@@ -457,8 +427,8 @@ def generate_annotated(cfg: Any, out_path: str, *, _env_api_override: Any = None
     cids = config_ids(cfg, api)
     tids = train_task_ids(cfg, api)
     tasks = task_list(cfg, api)
-    base = int(_get(cfg, "data", "seed", default=0))
-    n = int(_get(cfg, "data", "annotated_episodes"))
+    base = cfg.data.seed
+    n = cfg.data.annotated_episodes
     specs = []
     for i in range(n):
         tid, cid = tids[i % len(tids)], cids[i % len(cids)]
@@ -475,8 +445,8 @@ def generate_eval_demos(cfg: Any, out_path: str, *, _env_api_override: Any = Non
     """Demonstrations of the eval tasks in stationary dynamics (m = b = l = 0)."""
     api = _env_api(_env_api_override)
     tasks = task_list(cfg, api)
-    base = int(_get(cfg, "data", "seed", default=0))
-    n = int(_get(cfg, "data", "eval_demos_per_task"))
+    base = cfg.data.seed
+    n = cfg.data.eval_demos_per_task
     dyn = api.DynamicsParams(m=0.0, b=0.0, l=0.0)
     specs = [
         _Spec(task_id=int(tid), subtasks=tasks[int(tid)], dynamics=dyn,
@@ -499,8 +469,8 @@ def generate_val_demos(cfg: Any, out_path: str, *, _env_api_override: Any = None
     dyns = train_dynamics(cfg, api)
     cids = config_ids(cfg, api)
     tasks = task_list(cfg, api)
-    base = int(_get(cfg, "data", "seed", default=0))
-    n = int(_get(cfg, "data", "val_demos_per_task"))
+    base = cfg.data.seed
+    n = cfg.data.val_demos_per_task
     specs = []
     for tid in train_task_ids(cfg, api):
         for e in range(n):

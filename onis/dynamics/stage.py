@@ -16,36 +16,22 @@ import torch
 log = logging.getLogger(__name__)
 
 
-def transfer_config(cfg, seed: int):
-    from .train import TransferConfig
-
-    de, st = cfg.dynamics_encoder, cfg.skill_transfer
-    if int(de.batch_size) != int(st.batch_size):
-        log.info("train_transfer: batch size %d (skill_transfer.batch_size; dynamics_encoder.batch_size %d)",
-                 int(st.batch_size), int(de.batch_size))
-    return TransferConfig(
-        subtraj_len=int(de.subtraj_len), batch_size=int(st.batch_size), steps=int(st.steps),
-        hidden=int(de.hidden), code_dim=int(de.codebook_dim), n_codes=int(de.codebook_size),
-        dec_layers=int(de.decoder.n_layers), dec_hidden=int(de.decoder.hidden),
-        tr_layers=int(st.n_layers), tr_hidden=int(st.hidden),
-        lr_enc=float(de.lr), lr_dec=float(de.decoder.lr), lr_tr=float(st.lr),
-        contrastive=bool(de.contrastive), vq=bool(de.vq), recon=bool(de.recon),
-        pair_strategy=str(de.pair_strategy), pair_n=int(de.pair_n), encoder_dims=int(de.input_dims),
-        alpha=float(de.contrastive_alpha), seed=seed)
-
-
 def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int, rec) -> dict:
     from onis.skills.common import setup_torch
     from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
 
     from .data import code_purity, load_episodes
-    from .train import dynamics_codes, train_transfer
+    from .train import TransferConfig, dynamics_codes, train_transfer
 
     t0 = time.time()
-    seed = derive_seed(int(cfg.skill_transfer.seed), "train_transfer", encoder)
+    seed = derive_seed(cfg.skill_transfer.seed, "train_transfer", encoder)
     setup_torch(threads, seed)
-    tcfg = transfer_config(cfg, seed)
+    tcfg = TransferConfig.from_config(cfg, seed)
+    de, st = cfg.dynamics_encoder, cfg.skill_transfer
+    if de.batch_size != st.batch_size:
+        log.info("train_transfer: batch size %d (skill_transfer.batch_size; dynamics_encoder.batch_size %d)",
+                 st.batch_size, de.batch_size)
     episodes, meta = load_episodes(index, labels)
     log.info("train_transfer %s: %d episodes, %d steps, skill dim %d, %s", encoder, len(episodes),
              sum(len(e.states) for e in episodes), episodes[0].skills.shape[1], tcfg)
@@ -61,7 +47,7 @@ def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int
     with atomic_path(out) as tmp:
         torch.save(blob, tmp)
     h = model.history
-    stats = {"episodes": len(episodes), "steps": tcfg.steps, "seed": seed,
+    stats = {"episodes": len(episodes), "steps": st.steps, "seed": seed,
              "bc_first": h["bc"][0], "bc_last": h["bc"][-1], "con_first": h["con"][0], "con_last": h["con"][-1],
              "rec_first": h["rec"][0], "rec_last": h["rec"][-1], "codes_used": h["codes_used"][-1],
              **{f"purity_{k}": v for k, v in purity.items()}, "seconds": time.time() - t0}

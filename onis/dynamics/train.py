@@ -15,7 +15,7 @@ losses Algorithm 1 updates it with.  Each module has its own Adam optimizer and 
 rate (Appendix B: psi_enc 5.55e-4, psi_dec 1e-4, pi_tr 1e-4).  The ablation switches
 ``contrastive``, ``vq`` and ``recon`` drop the respective term (Table `tbl: ablation_contrastive`).
 
-Input of psi_enc (our decision, ``encoder_dims``): the proprioceptive part of the state
+Input of psi_enc (our decision, ``dynamics_encoder.input_dims``): the proprioceptive part of the state
 (hand xyz and gripper, the first 4 dims) with the actions.  The object dims hold each
 episode's layout (initial positions, goals), constant within an episode: with them the
 contrastive loss, whose positives are two windows of one trajectory, is solved by
@@ -35,6 +35,8 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from onis.nn import paired_info_nce
+from onis.params import DynamicsEncoder as DynamicsEncoderParams
+from onis.params import SkillTransfer as SkillTransferParams
 
 from .dynamics_encoder import DynamicsEncoder, InverseDynamicsDecoder
 from .sampling import PairSampler, subtrajectories
@@ -48,30 +50,53 @@ class Episode:
     skills: np.ndarray     # (T, Dz) float32: the semantic skill z_t of every step
 
 
-@dataclass
+@dataclass(frozen=True)
 class TransferConfig:
-    subtraj_len: int = 3               # H0
-    batch_size: int = 1024
-    steps: int = 2000
-    hidden: int = 128
-    code_dim: int = 10
-    n_codes: int = 20
-    dec_layers: int = 5
-    dec_hidden: int = 128
-    tr_layers: int = 5
-    tr_hidden: int = 128
-    lr_enc: float = 5.55e-4
-    lr_dec: float = 1e-4
-    lr_tr: float = 1e-4
-    contrastive: bool = True
-    vq: bool = True
-    recon: bool = True
-    pair_strategy: str = "episode"     # Random+-T
-    pair_n: int = 10
-    encoder_dims: int = 4              # psi_enc reads the first 4 state dims (hand xyz, gripper)
-    alpha: float = 1.0
-    seed: int = 0
+    """Algorithm 1's hyperparameters: the two params sections it reads, under their own
+    names (``dynamics_encoder``: psi_enc, q, psi_dec, the contrast and the ablation
+    switches; ``skill_transfer``: pi_tr, batch size and steps), plus the stage's seed."""
+
+    dynamics_encoder: DynamicsEncoderParams
+    skill_transfer: SkillTransferParams
+    seed: int = 0            # the stage's derived seed (onis.utils.seeding.derive_seed)
     log_every: int = 50
+
+    @classmethod
+    def from_config(cls, cfg, seed: int = 0, **kw) -> "TransferConfig":
+        return cls(cfg.dynamics_encoder, cfg.skill_transfer, seed=seed, **kw)
+
+    def to_dict(self) -> dict:
+        return {"dynamics_encoder": self.dynamics_encoder.to_dict(), "skill_transfer": self.skill_transfer.to_dict(),
+                "seed": self.seed, "log_every": self.log_every}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TransferConfig":
+        if "dynamics_encoder" not in d:
+            d = _legacy_config(d)
+        return cls(DynamicsEncoderParams.build(d["dynamics_encoder"]), SkillTransferParams.build(d["skill_transfer"]),
+                   seed=int(d["seed"]), log_every=int(d["log_every"]))
+
+
+# checkpoints written before the config used the params names (2026-12-16) stored a flat
+# dict of renamed keys: old name -> (section, key); the keys the old code did not read
+# (it hard-coded 3 FC, an LSTM and leaky ReLU) are filled with what it hard-coded
+_LEGACY_KEYS = {"subtraj_len": ("de", "subtraj_len"), "batch_size": ("st", "batch_size"), "steps": ("st", "steps"),
+                "hidden": ("de", "hidden"), "code_dim": ("de", "codebook_dim"), "n_codes": ("de", "codebook_size"),
+                "dec_layers": ("dec", "n_layers"), "dec_hidden": ("dec", "hidden"), "tr_layers": ("st", "n_layers"),
+                "tr_hidden": ("st", "hidden"), "lr_enc": ("de", "lr"), "lr_dec": ("dec", "lr"), "lr_tr": ("st", "lr"),
+                "contrastive": ("de", "contrastive"), "vq": ("de", "vq"), "recon": ("de", "recon"),
+                "pair_strategy": ("de", "pair_strategy"), "pair_n": ("de", "pair_n"),
+                "encoder_dims": ("de", "input_dims"), "alpha": ("de", "contrastive_alpha")}
+
+
+def _legacy_config(flat: dict) -> dict:
+    out = {"de": {"n_fc_layers": 3, "recurrent": "lstm", "activation": "leaky_relu"},
+           "dec": {"activation": "leaky_relu"}, "st": {"activation": "leaky_relu", "seed": 0}}
+    for k, (sec, key) in _LEGACY_KEYS.items():
+        out[sec][key] = flat[k]
+    out["de"]["batch_size"] = flat["batch_size"]
+    return {"dynamics_encoder": {**out["de"], "decoder": out["dec"]}, "skill_transfer": out["st"],
+            "seed": flat["seed"], "log_every": flat["log_every"]}
 
 
 @dataclass
@@ -92,24 +117,30 @@ class TransferModel:
     def state_dict(self) -> dict:
         first = self.policy.net.net[0]
         dims = {"state": int(self.state_mean.shape[-1]), "action": int(self.policy.net.net[-1].out_features)}
-        dims["skill"] = int(first.in_features) - dims["state"] - self.config.code_dim
+        dims["skill"] = int(first.in_features) - dims["state"] - self.config.dynamics_encoder.codebook_dim
         return {"encoder": self.encoder.state_dict(), "decoder": self.decoder.state_dict(),
                 "policy": self.policy.state_dict(), "state_mean": self.state_mean, "dims": dims,
-                "state_std": self.state_std, "config": dict(self.config.__dict__), "history": self.history}
+                "state_std": self.state_std, "config": self.config.to_dict(), "history": self.history}
 
 
 def build_modules(cfg: TransferConfig, state_dim: int, action_dim: int, skill_dim: int):
-    enc = DynamicsEncoder(cfg.encoder_dims, action_dim, cfg.hidden, cfg.code_dim, cfg.n_codes, vq=cfg.vq)
-    dec = InverseDynamicsDecoder(state_dim, action_dim, cfg.code_dim, cfg.dec_hidden, cfg.dec_layers)
-    pol = SkillTransfer(state_dim, skill_dim, cfg.code_dim, action_dim, cfg.tr_hidden, cfg.tr_layers)
+    de, st = cfg.dynamics_encoder, cfg.skill_transfer
+    enc = DynamicsEncoder(de.input_dims, action_dim, de.hidden, de.codebook_dim, de.codebook_size, vq=de.vq,
+                          n_fc_layers=de.n_fc_layers, recurrent=de.recurrent, activation=de.activation)
+    dec = InverseDynamicsDecoder(state_dim, action_dim, de.codebook_dim, de.decoder.hidden, de.decoder.n_layers,
+                                 activation=de.decoder.activation)
+    pol = SkillTransfer(state_dim, skill_dim, de.codebook_dim, action_dim, st.hidden, st.n_layers,
+                        activation=st.activation)
     return enc, dec, pol
 
 
 def load_model(blob: dict) -> TransferModel:
-    cfg = TransferConfig(**blob["config"])
+    cfg = TransferConfig.from_dict(blob["config"])
     d = blob["dims"]
     enc, dec, pol = build_modules(cfg, d["state"], d["action"], d["skill"])
-    enc.load_state_dict(blob["encoder"]); dec.load_state_dict(blob["decoder"]); pol.load_state_dict(blob["policy"])
+    # the recurrent layer of checkpoints written before `dynamics_encoder.recurrent` was read
+    encoder = {k.replace("lstm.", "rnn.", 1) if k.startswith("lstm.") else k: v for k, v in blob["encoder"].items()}
+    enc.load_state_dict(encoder); dec.load_state_dict(blob["decoder"]); pol.load_state_dict(blob["policy"])
     return TransferModel(enc, dec, pol, blob["state_mean"], blob["state_std"], cfg, blob.get("history", {}))
 
 
@@ -119,11 +150,12 @@ class _Batcher:
         self.lengths = np.array([len(e.states) for e in episodes])
         self.p = self.lengths / self.lengths.sum()
         self.norm_states = [((e.states - mean) / std).astype(np.float32) for e in episodes]
-        self.sampler = PairSampler(cfg.pair_strategy, cfg.pair_n)
+        self.sampler = PairSampler(cfg.dynamics_encoder.pair_strategy, cfg.dynamics_encoder.pair_n)
 
     def sample(self, rng: np.random.Generator):
-        cfg, h0 = self.cfg, self.cfg.subtraj_len
-        ep = rng.choice(len(self.eps), size=cfg.batch_size, p=self.p)
+        de = self.cfg.dynamics_encoder
+        h0, dims = de.subtraj_len, de.input_dims
+        ep = rng.choice(len(self.eps), size=self.cfg.skill_transfer.batch_size, p=self.p)
         out = {k: [] for k in ("tau", "tau_pos", "s", "z", "a", "rec_s", "rec_s1", "rec_a", "rec_mask")}
         for e in np.unique(ep):
             rows = np.flatnonzero(ep == e)
@@ -131,7 +163,7 @@ class _Batcher:
             t = rng.integers(0, T, size=len(rows))
             tp = self.sampler.partner(t, T, rng)
             S, A, Z = self.norm_states[e], self.eps[e].actions.astype(np.float32), self.eps[e].skills
-            P = S[:, :cfg.encoder_dims]
+            P = S[:, :dims]
             out["tau"].append(subtrajectories(P, A, t, h0))
             out["tau_pos"].append(subtrajectories(P, A, tp, h0))
             out["s"].append(S[t]); out["z"].append(Z[t]); out["a"].append(A[t])
@@ -156,24 +188,25 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     std[std < 1e-3] = 1.0                                  # constant dims (absent objects)
     s_dim, a_dim, z_dim = all_s.shape[1], episodes[0].actions.shape[1], episodes[0].skills.shape[1]
     enc, dec, pol = build_modules(cfg, s_dim, a_dim, z_dim)
-    opts = [torch.optim.Adam(enc.parameters(), lr=cfg.lr_enc),
-            torch.optim.Adam(dec.parameters(), lr=cfg.lr_dec),
-            torch.optim.Adam(pol.parameters(), lr=cfg.lr_tr)]
+    de, st = cfg.dynamics_encoder, cfg.skill_transfer
+    opts = [torch.optim.Adam(enc.parameters(), lr=de.lr),
+            torch.optim.Adam(dec.parameters(), lr=de.decoder.lr),
+            torch.optim.Adam(pol.parameters(), lr=st.lr)]
     batcher = _Batcher(episodes, cfg, mean, std)
     hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
-    bar = tqdm(range(cfg.steps), desc="skill transfer (Alg. 1)", disable=not progress)
+    bar = tqdm(range(st.steps), desc="skill transfer (Alg. 1)", disable=not progress)
     for step in bar:
         b = batcher.sample(rng)
         out = enc(b["tau"])
         loss_bc = F.mse_loss(pol(b["s"], b["z"], out.z_q), b["a"])
         loss = loss_bc + out.loss
         loss_con = loss_rec = torch.zeros(())
-        if cfg.contrastive:
+        if de.contrastive:
             pos = enc(b["tau_pos"])
-            loss_con = paired_info_nce(out.z_q, pos.z_q, alpha=cfg.alpha)
+            loss_con = paired_info_nce(out.z_q, pos.z_q, alpha=de.contrastive_alpha)
             loss = loss + loss_con + pos.loss
-        if cfg.recon:
-            h = out.z_q[:, None].expand(-1, cfg.subtraj_len, -1)
+        if de.recon:
+            h = out.z_q[:, None].expand(-1, de.subtraj_len, -1)
             err = (dec(b["rec_s"], b["rec_s1"], h) - b["rec_a"]).pow(2).mean(-1)
             m = b["rec_mask"].float()
             loss_rec = (err * m).sum() / m.sum().clamp(min=1.0)
@@ -183,8 +216,8 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
         loss.backward()
         for o in opts:
             o.step()
-        if step % cfg.log_every == 0 or step == cfg.steps - 1:
-            used = int((enc.vq.usage(out.indices) > 0).sum()) if cfg.vq else 0
+        if step % cfg.log_every == 0 or step == st.steps - 1:
+            used = int((enc.vq.usage(out.indices) > 0).sum()) if de.vq else 0
             rec = {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
                    "vq": out.loss.item(), "codes_used": used}
             for k, v in rec.items():
@@ -204,8 +237,9 @@ def dynamics_codes(model: TransferModel, episodes: list[Episode], max_per_episod
     for e in episodes:
         S = model.norm(e.states).astype(np.float32)
         t = np.sort(rng.choice(len(S), size=min(max_per_episode, len(S)), replace=False))
-        P = S[:, :model.config.encoder_dims]
-        tau = torch.as_tensor(subtrajectories(P, e.actions.astype(np.float32), t, model.config.subtraj_len))
+        de = model.config.dynamics_encoder
+        P = S[:, :de.input_dims]
+        tau = torch.as_tensor(subtrajectories(P, e.actions.astype(np.float32), t, de.subtraj_len))
         o = model.encoder(tau)
-        out.append(o.indices.numpy() if model.config.vq else o.z_q.numpy())
+        out.append(o.indices.numpy() if de.vq else o.z_q.numpy())
     return out

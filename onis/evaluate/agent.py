@@ -9,7 +9,7 @@ text or a video has to be embedded (U-OnIS instructions; ``onis imitate`` videos
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 import torch
@@ -18,6 +18,9 @@ from onis.clip.text import TextEmbedder
 from onis.constants import ENCODERS
 from onis.envs import TASKS
 from onis.utils.errors import ModelNotTrained, need
+
+if TYPE_CHECKING:  # pragma: no cover
+    from onis import params
 
 from .harness import EpisodeSpec
 from .onis_policy import OnISPolicy, UOnISPolicy
@@ -38,9 +41,13 @@ class DemoContext:
 
 
 class OnISAgent:
-    def __init__(self, encoder: str, transfer: str, s_onis: str | None = None, decoder: str | None = None,
-                 u_onis: str | None = None, backbone: str | None = None, threshold: float = 0.5,
-                 min_steps: int = 10, sequence: str = "segment", switch_penalty: float = 0.05):
+    """An OnIS agent from its trained files; ``evaluation`` and ``skills`` are the typed params
+    sections it reads (``evaluation.decoder_threshold``, ``.min_skill_steps``;
+    ``skills.s_onis.sequence``, ``.switch_penalty``)."""
+
+    def __init__(self, encoder: str, transfer: str, *, evaluation: "params.Evaluation", skills: "params.Skills",
+                 s_onis: str | None = None, decoder: str | None = None, u_onis: str | None = None,
+                 backbone: str | None = None):
         from onis.dynamics.train import load_model
 
         if encoder not in ENCODERS:
@@ -49,8 +56,8 @@ class OnISAgent:
         self.transfer = load_model(torch.load(need(transfer, "skill transfer model"), map_location="cpu",
                                               weights_only=False))
         self.text_embedding = TextEmbedder(backbone)
-        self.threshold, self.min_steps = threshold, min_steps
-        self.sequence, self.switch_penalty = sequence, switch_penalty
+        self.threshold, self.min_steps = evaluation.decoder_threshold, evaluation.min_skill_steps
+        self.sequence, self.switch_penalty = skills.s_onis.sequence, skills.s_onis.switch_penalty
         if encoder == "s_onis":
             from onis.skills import decoder as decmod
             from onis.skills.s_onis import SOnIS
@@ -70,11 +77,9 @@ class OnISAgent:
 
     @classmethod
     def from_inputs(cls, cfg, encoder: str, inputs) -> "OnISAgent":
-        ev = cfg.evaluation
-        return cls(encoder, transfer=(inputs.transfer or {}).get(encoder), s_onis=inputs.s_onis,
-                   decoder=(inputs.decoders or {}).get(encoder), u_onis=inputs.u_onis, backbone=inputs.backbone,
-                   threshold=float(ev.decoder_threshold), min_steps=int(ev.min_skill_steps),
-                   sequence=str(cfg.skills.s_onis.sequence), switch_penalty=float(cfg.skills.s_onis.switch_penalty))
+        return cls(encoder, transfer=(inputs.transfer or {}).get(encoder), evaluation=cfg.evaluation, skills=cfg.skills,
+                   s_onis=inputs.s_onis, decoder=(inputs.decoders or {}).get(encoder), u_onis=inputs.u_onis,
+                   backbone=inputs.backbone)
 
     @property
     def backbone(self):

@@ -67,8 +67,8 @@ class TransferActor(BatchPolicy):
     def _taus(self, rows: np.ndarray, s: np.ndarray) -> np.ndarray:
         """tau_t of each row, normalised as in training (onis.dynamics.sampling.subtrajectories
         on the episode so far): steps t-H0 .. t-1, padded with the first state and zero actions."""
-        cfg = self.tr.config
-        h0, d = cfg.subtraj_len, cfg.encoder_dims
+        de = self.tr.config.dynamics_encoder
+        h0, d = de.subtraj_len, de.input_dims
         taus = np.zeros((len(rows), h0, d + 4), np.float32)
         for j, r in enumerate(rows):
             hs, ha = self.hist_s[r], self.hist_a[r]
@@ -85,12 +85,11 @@ class TransferActor(BatchPolicy):
     @torch.no_grad()
     def _actions(self, rows: np.ndarray, s: np.ndarray, z: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
         """a_t for the given rows; returns (actions, dynamics code or -1 without VQ)."""
-        cfg = self.tr.config
         taus = self._taus(rows, s)
         out = self.tr.encoder(torch.as_tensor(taus))
         a = self.tr.policy(torch.as_tensor(self.tr.norm(s[rows]).astype(np.float32)), z, out.z_q)
         a = a.clamp(-1, 1).numpy()
-        codes = out.indices.numpy() if cfg.vq else np.full(len(rows), -1)
+        codes = out.indices.numpy() if self.tr.config.dynamics_encoder.vq else np.full(len(rows), -1)
         for j, r in enumerate(rows):
             self.hist_s[r].append(s[r])
             self.hist_a[r].append(a[j])

@@ -1,0 +1,332 @@
+"""The params schema as typed sections: one frozen dataclass per ``params.yaml`` section,
+its fields named exactly as the section's keys, each with its spec (type, range, choices);
+a section's cross-field checks are its ``validate()``.  :data:`SCHEMA` (the validator
+:mod:`onis.config` runs on the merged profile) is derived from these classes, and
+``cfg.<section>`` of a loaded :class:`onis.config.Config` is an instance of them, so code
+reads ``cfg.dynamics_encoder.codebook_dim`` -- the key's own name, typed -- and nothing
+renames a key on the way (``tests/test_config.py`` checks the names against params.yaml).
+
+The values are the paper's (Appendix A/B) in params.yaml; its comments say which are ours.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+from onis.constants import CAMERAS, LEVELS, PAIR_STRATEGIES, SUBTASKS
+from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
+
+RENDER_SIZES = (64, 96, 112, 128, 224)
+ACTIVATIONS = ("leaky_relu", "relu", "gelu", "tanh")
+SUBTASK_NAMES = tuple(sorted(SUBTASKS))
+SEQUENCES = ("segment", "sticky", "argmax")
+BACKBONES = ("auto", "openai", "domain", "random")
+RECURRENT = ("lstm", "gru")
+
+_lr = Float(0.0, 1.0, min_exclusive=True)
+_batch = Int(1, 1 << 16)
+_layers = Int(1, 64)
+_hidden = Int(1, 1 << 14)
+_act = Str(ACTIVATIONS)
+_seed = Int(0, 2**31 - 1)
+_steps = Int(1, 10_000_000)
+_alpha = Float(0.0, 100.0, min_exclusive=True)
+
+
+def _multiple_of_heads(sec, width: str) -> None:
+    w, h = getattr(sec, width), sec.n_heads
+    if w % h:
+        fail(width, w, f"must be a multiple of n_heads = {h}")
+
+
+# --------------------------------------------------------------------------- env / dynamics / data
+@section
+class Env(Params):
+    subtasks: list = param(List(Str(SUBTASK_NAMES), min_len=1, max_len=10, unique=True))
+    max_steps_per_subtask: int = param(Int(10, 10_000))
+    w_scale: float = param(Float(0.0, 1.0))
+    jitter: float = param(Float(0.0, 0.2))
+    camera: str = param(Str(CAMERAS))
+
+
+class _Levels(Params):
+    def validate(self):
+        for lv, iv in self.items():
+            ordered_interval(iv, lv)
+
+
+# b ~ U[lo, hi] per non-stationarity level: one field per name of onis.constants.LEVELS
+Levels = dataclasses.make_dataclass("Levels", [(lv, list, param(interval(0.0, 10.0))) for lv in LEVELS],
+                                    bases=(_Levels,), frozen=True, kw_only=True,
+                                    namespace={"__module__": __name__})
+
+
+@section
+class Dynamics(Params):
+    train_m: list = param(List(Float(-1.0, 1.0), min_len=1, max_len=64, unique=True))
+    levels: Levels
+    eval_m: list = param(interval(-1.0, 1.0))
+
+    def validate(self):
+        ordered_interval(self.eval_m, "eval_m")
+
+
+@section
+class Data(Params):
+    episodes_per_task: int = param(Int(1, 1000))
+    annotated_episodes: int = param(Int(1, 10_000))
+    eval_demos_per_task: int = param(Int(1, 1000))
+    val_demos_per_task: int = param(Int(1, 1000))
+    render_size: int = param(Int(choices=RENDER_SIZES))
+    frame_stride: int = param(Int(1, 100))
+    seed: int = param(_seed)
+    config_ids: list = param(List(Int(0, 63), min_len=1, unique=True))
+    # optional: restrict the train tasks (ids into onis.envs.TASKS, subset of TRAIN_TASK_IDS)
+    task_ids: list | None = param(Opt(List(Int(0, 23), min_len=1, unique=True)))
+
+
+# --------------------------------------------------------------------------- clip
+@section
+class DomainClip(Params):
+    clips_per_subtask: int = param(Int(1, 100_000))
+    heldout_fraction: float = param(Float(0.0, 0.9))
+    max_prefix: int = param(Int(0, 9))
+    frame_stride: int = param(Int(1, 100))
+    seed: int = param(_seed)
+    vision_arch: str = param(Str(("vit", "resnet")))
+    image_size: int = param(Int(choices=(32, 48, 64, 96, 112, 128, 160, 224)))
+    patch_size: int = param(Int(2, 64))
+    vision_width: int = param(Int(8, 2048))
+    vision_layers: int = param(_layers)
+    text_width: int = param(Int(64, 2048))
+    text_layers: int = param(_layers)
+    embed_dim: int = param(Int(16, 2048))
+    epochs: int = param(Int(1, 10_000))
+    batch_size: int = param(_batch)
+    lr: float = param(_lr)
+    weight_decay: float = param(Float(0.0, 1.0))
+    warmup_steps: int = param(Int(0, 1_000_000))
+
+    def validate(self):
+        resnet = self.vision_arch == "resnet"
+        for w in ("text_width",) + (() if resnet else ("vision_width",)):
+            if getattr(self, w) % 64:
+                fail(w, getattr(self, w), "must be a multiple of 64 (64-dim attention heads)")
+        if resnet and (self.vision_width % 2 or self.image_size % 32):
+            fail("image_size", self.image_size, "resnet: must be a multiple of 32 (and vision_width even)")
+        if not resnet and self.image_size % self.patch_size:
+            fail("patch_size", self.patch_size, f"must divide image_size = {self.image_size}")
+
+
+@section
+class Clip(Params):
+    backbone: str = param(Str(BACKBONES))
+    openai_model: str = param(Str())            # open_clip config of the openai backbone
+    openai_hf_hub: str = param(Str())           # Hugging Face repo of its weights
+    openai_path: str | None = param(Opt(Str()))  # local checkpoint file or folder (optional)
+    precision: str = param(Str(("auto", "fp32", "bf16")))
+    embed_batch: int = param(_batch)
+    domain: DomainClip
+
+
+# --------------------------------------------------------------------------- skills
+@section
+class SOnIS(Params):
+    batch_size: int = param(_batch)
+    prompt_tokens: int = param(Int(1, 77))
+    prompt_dim: int = param(Int(1, 4096))
+    clip_frames: int = param(Int(1, 1000))
+    contrastive_alpha: float = param(_alpha)
+    lr: float = param(_lr)
+    steps: int = param(_steps)
+    label_at: str = param(Str(("start", "middle")))
+    sequence: str = param(Str(SEQUENCES))
+    switch_penalty: float = param(Float(0.0, 1000.0))
+
+
+@section
+class UOnIS(Params):
+    batch_size: int = param(_batch)
+    encoder: str = param(Str(("causal_transformer",)))
+    n_layers: int = param(_layers)
+    n_heads: int = param(Int(1, 64))
+    codebook_size: int = param(Int(1, 4096))
+    codebook_dim: int = param(Int(1, 4096))
+    lr: float = param(_lr)
+    subtraj_len: int = param(Int(1, 1000))
+    contrastive_alpha: float = param(_alpha)
+    d_model: int = param(Int(4, 4096))
+    video_tokens: int = param(Int(1, 256))
+    bc_layers: int = param(_layers)
+    bc_hidden: int = param(_hidden)
+    vq_beta: float = param(Float(0.0, 10.0))
+    negatives: int = param(Int(0, 100_000))
+    steps: int = param(_steps)
+
+    def validate(self):
+        _multiple_of_heads(self, "d_model")
+
+
+@section
+class MLP(Params):
+    """An MLP module's section (the skill decoder, psi_dec)."""
+
+    n_layers: int = param(_layers)
+    hidden: int = param(_hidden)
+    activation: str = param(_act)
+    lr: float = param(_lr)
+
+
+@section
+class SkillDecoder(MLP):
+    done_window: int = param(Int(0, 100))
+    batch_size: int = param(_batch)
+    steps: int = param(_steps)
+
+
+@section
+class Selection(Params):
+    """The S-OnIS video decoding candidates scored on the VALIDATION demos (eval_skills)."""
+
+    sequence: list = param(List(Str(SEQUENCES), min_len=1, unique=True))
+    switch_penalty: list = param(List(Float(0.0, 1000.0), min_len=1, unique=True))
+
+
+@section
+class Skills(Params):
+    seed: int = param(_seed)
+    s_onis: SOnIS
+    u_onis: UOnIS
+    decoder: SkillDecoder
+    selection: Selection
+
+
+# --------------------------------------------------------------------------- dynamics encoder / transfer
+@section
+class DynamicsEncoder(Params):
+    batch_size: int = param(_batch)
+    n_fc_layers: int = param(Int(2, 64))      # n - 1 per step before the recurrent layer, 1 after it
+    recurrent: str = param(Str(RECURRENT))
+    activation: str = param(_act)
+    codebook_size: int = param(Int(1, 4096))
+    codebook_dim: int = param(Int(1, 4096))
+    lr: float = param(_lr)
+    subtraj_len: int = param(Int(1, 1000))
+    hidden: int = param(_hidden)
+    input_dims: int = param(Int(1, 1000))
+    contrastive: bool = param(Bool())
+    vq: bool = param(Bool())
+    recon: bool = param(Bool())
+    pair_strategy: str = param(Str(PAIR_STRATEGIES))
+    pair_n: int = param(Int(1, 100_000))
+    contrastive_alpha: float = param(_alpha)
+    decoder: MLP
+
+
+@section
+class SkillTransfer(Params):
+    batch_size: int = param(_batch)
+    n_layers: int = param(_layers)
+    hidden: int = param(_hidden)
+    activation: str = param(_act)
+    lr: float = param(_lr)
+    steps: int = param(_steps)
+    seed: int = param(_seed)
+
+
+# --------------------------------------------------------------------------- baselines
+@section
+class BCZ(Params):
+    batch_size: int = param(_batch)
+    n_layers: int = param(_layers)
+    hidden: int = param(_hidden)
+    subtraj_len: int = param(Int(1, 1000))
+    lr: float = param(_lr)
+    policy_layers: int = param(_layers)
+    policy_hidden: int = param(_hidden)
+    action_history_dropout: float = param(Float(0.0, 1.0))
+    steps: int = param(_steps)
+
+
+@section
+class DT(Params):
+    batch_size: int = param(_batch)
+    n_layers: int = param(_layers)
+    embed_dim: int = param(Int(1, 4096))
+    n_heads: int = param(Int(1, 64))
+    dropout: float = param(Float(0.0, 0.99))
+    lr: float = param(_lr)
+    context_len: int = param(Int(1, 1000))
+    return_bins: int = param(Int(2, 1000))
+    expert_kappa: float = param(Float(0.0, 1000.0))
+    steps: int = param(_steps)
+
+    def validate(self):
+        _multiple_of_heads(self, "embed_dim")
+
+
+@section
+class SPiRL(Params):
+    batch_size: int = param(_batch)
+    encoder_fc_layers: int = param(_layers)
+    encoder: str = param(Str(RECURRENT))
+    n_layers: int = param(_layers)
+    hidden: int = param(_hidden)
+    subtraj_len: int = param(Int(1, 1000))
+    skill_dim: int = param(Int(1, 4096))
+    lr: float = param(_lr)
+    prior_layers: int = param(_layers)
+    prior_hidden: int = param(_hidden)
+    beta: float = param(Float(0.0, 100.0))
+    steps: int = param(_steps)
+
+
+@section
+class Baselines(Params):
+    seed: int = param(_seed)
+    bcz: BCZ
+    dt: DT
+    spirl: SPiRL
+
+
+# --------------------------------------------------------------------------- evaluation
+@section
+class Evaluation(Params):
+    episodes_per_cell: int = param(Int(1, 100_000))
+    K: list = param(List(Int(1, 10), min_len=1, unique=True))
+    levels: list = param(List(Str(LEVELS), min_len=1, unique=True))
+    seed: int = param(_seed)
+    tasks: int = param(Int(1, 8))
+    batch: int = param(Int(1, 4096))
+    decoder_threshold: float = param(Float(0.0, 1.0, min_exclusive=True))
+    min_skill_steps: int = param(Int(0, 10_000))
+    unseen_m: list = param(interval(-5.0, 5.0))
+
+
+# --------------------------------------------------------------------------- the whole file
+@section
+class OnisParams(Params):
+    """params.yaml after the profile merge (``profiles`` is handled by onis.config)."""
+
+    profile: str = param(Str())
+    env: Env
+    dynamics: Dynamics
+    data: Data
+    clip: Clip
+    skills: Skills
+    dynamics_encoder: DynamicsEncoder
+    skill_transfer: SkillTransfer
+    baselines: Baselines
+    evaluation: Evaluation
+
+    def validate(self):
+        n = len(self.dynamics.train_m)
+        for i, c in enumerate(self.data.config_ids):
+            if c >= n:
+                fail(f"data.config_ids[{i}]", c, f"must be in [0, {n - 1}] (index into dynamics.train_m)")
+
+
+SCHEMA = OnisParams.schema()
+
+__all__ = ["SCHEMA", "OnisParams", "Env", "Dynamics", "Levels", "Data", "Clip", "DomainClip", "Skills", "SOnIS",
+           "UOnIS", "MLP", "SkillDecoder", "Selection", "DynamicsEncoder", "SkillTransfer", "Baselines", "BCZ", "DT",
+           "SPiRL", "Evaluation", "RENDER_SIZES", "ACTIVATIONS"]
