@@ -8,6 +8,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+
+from conftest import ROOT
 import torch
 
 from onis.baselines import BASELINES, bcz, common, dt, spirl  # noqa: F401
@@ -32,21 +34,21 @@ def _trainset(n_eps: int = 6, T: int = 40, seed: int = 0) -> common.TrainSet:
     return common.TrainSet(S, A, R, np.array(instr), np.stack(V), ["a", "b"], texts, "test")
 
 
-class _Cfg:
-    """The few params the builders read (a stand-in for onis.config.Config)."""
+def _Cfg():
+    """The real params (tiny) with small networks for these unit tests."""
+    from onis.config import load_config
 
-    class _N(dict):
-        __getattr__ = dict.__getitem__
-
-    def __init__(self):
-        N = self._N
-        self.baselines = N(bcz=N(subtraj_len=4, n_layers=2, hidden=32, policy_layers=2, policy_hidden=32,
-                                 action_history_dropout=0.5),
-                           dt=N(embed_dim=32, n_layers=2, n_heads=4, dropout=0.1, context_len=6, return_bins=13,
-                                expert_kappa=10.0),
-                           spirl=N(subtraj_len=5, skill_dim=4, encoder_fc_layers=1, hidden=32, n_layers=3,
-                                   prior_layers=2, prior_hidden=32, beta=5e-4, encoder="lstm"))
-        self.env = N(max_steps_per_subtask=20)
+    small = {"baselines.bcz.subtraj_len": 4, "baselines.bcz.n_layers": 2, "baselines.bcz.hidden": 32,
+             "baselines.bcz.policy_layers": 2, "baselines.bcz.policy_hidden": 32,
+             "baselines.bcz.action_history_dropout": 0.5,
+             "baselines.dt.embed_dim": 32, "baselines.dt.n_layers": 2, "baselines.dt.n_heads": 4,
+             "baselines.dt.dropout": 0.1, "baselines.dt.context_len": 6, "baselines.dt.return_bins": 13,
+             "baselines.dt.expert_kappa": 10.0,
+             "baselines.spirl.subtraj_len": 5, "baselines.spirl.skill_dim": 4, "baselines.spirl.encoder_fc_layers": 1,
+             "baselines.spirl.hidden": 32, "baselines.spirl.n_layers": 3, "baselines.spirl.prior_layers": 2,
+             "baselines.spirl.prior_hidden": 32, "baselines.spirl.beta": 5e-4, "baselines.spirl.encoder": "lstm",
+             "env.max_steps_per_subtask": 20}
+    return load_config(ROOT / "params.yaml", "tiny", overrides=small)
 
 
 def _first_last(curves, k=10):
@@ -198,3 +200,13 @@ def test_unseen_stationary_specs_and_extra_tables(tmp_path):
     assert "– (94.8)" in u
     # an unseen-dynamics result never enters Tables 1/2
     assert ("language", "L-DT") not in load_results(paths)
+
+
+def test_each_family_reads_its_own_section_of_the_real_params():
+    from onis.baselines.registry import BASELINES
+    from onis.baselines.stage import _steps
+
+    cfg = _Cfg()
+    for spec in BASELINES.values():
+        sec = getattr(cfg.baselines, spec.family)
+        assert _steps(cfg, spec.family) == (sec.batch_size, sec.steps, sec.lr)

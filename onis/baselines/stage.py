@@ -22,7 +22,7 @@ log = logging.getLogger(__name__)
 
 
 def _steps(cfg, family: str) -> tuple[int, int, float]:
-    p = cfg.baselines[family]
+    p = getattr(cfg.baselines, family)
     return int(p.batch_size), int(p.steps), float(p.lr)
 
 
