@@ -33,18 +33,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from onis.data import generate  # noqa: E402
 
 
-def _load_cfg(profile: str, params: str) -> dict:
-    try:
-        from onis.config import load_config
+def _load_cfg(profile: str, params: str, overrides: dict):
+    from onis.config import load_config
 
-        return load_config(params, profile=profile).to_dict()
-    except Exception as e:  # pragma: no cover - config module absent
-        print(f"[bench] could not load {params} profile {profile} ({e}); using defaults",
-              file=sys.stderr)
-        return {"env": {"max_steps_per_subtask": 150, "w_scale": 0.5, "jitter": 0.02,
-                        "camera": "scene"},
-                "dynamics": {}, "data": {"render_size": 112, "frame_stride": 5, "seed": 0,
-                                         "episodes_per_task": 1}}
+    return load_config(params, profile=profile, overrides=overrides)
 
 
 def _raw_loop(api, cfg, specs, stride, actions=None):
@@ -92,22 +84,18 @@ def main(argv=None) -> int:
 
     import onis.envs as api
 
-    cfg = _load_cfg(args.profile, args.params)
-    d = cfg.setdefault("data", {})
+    over = {"data.episodes_per_task": args.episodes}
     if args.render_size:
-        d["render_size"] = args.render_size
+        over["data.render_size"] = args.render_size
     if args.frame_stride:
-        d["frame_stride"] = args.frame_stride
-    d["episodes_per_task"] = args.episodes
-    tids = generate.train_task_ids(cfg, api)[: args.tasks]
-    d["task_ids"] = tids
-    stride = int(d.get("frame_stride", 1))
+        over["data.frame_stride"] = args.frame_stride
+    tids = generate.train_task_ids(_load_cfg(args.profile, args.params, over), api)[: args.tasks]
+    cfg = _load_cfg(args.profile, args.params, {**over, "data.task_ids": tids})
+    stride = cfg.data.frame_stride
     os.environ.setdefault("ONIS_NO_PROGRESS", "1")
 
     # warm up (GL context, MuJoCo model compile, imports)
-    wcfg = json.loads(json.dumps(cfg))
-    wcfg["data"]["task_ids"] = tids[:1]
-    wcfg["data"]["episodes_per_task"] = 1
+    wcfg = _load_cfg(args.profile, args.params, {**over, "data.task_ids": tids[:1], "data.episodes_per_task": 1})
     with tempfile.TemporaryDirectory() as tmp:
         generate.generate_config_dataset(wcfg, args.config_id, os.path.join(tmp, "w.h5"))
 
@@ -121,7 +109,7 @@ def main(argv=None) -> int:
         actions, specs = [], []
         dyn = generate.train_dynamics(cfg, api)[args.config_id]
         tasks = generate.task_list(cfg, api)
-        base = int(d.get("seed", 0))
+        base = cfg.data.seed
         with h5py.File(out, "r") as f:
             n = int(f["data"].attrs["n_episodes"])
             for i in range(n):
@@ -137,7 +125,7 @@ def main(argv=None) -> int:
     steps_raw, t_raw = min(runs_raw, key=lambda r: r[1])
     steps_exp, t_exp = min(runs_exp, key=lambda r: r[1])
     res = {
-        "profile": args.profile, "render_size": d.get("render_size"), "frame_stride": stride,
+        "profile": args.profile, "render_size": cfg.data.render_size, "frame_stride": stride,
         "episodes": info["episodes"], "repeat": args.repeat, "steps": steps_gen, "file_bytes": size,
         "generate_steps_per_s": steps_gen / t_gen,
         "raw_env_steps_per_s": steps_raw / t_raw,
