@@ -33,7 +33,7 @@ def semantic_skills_table(path: str) -> str:
         "the subtask in progress at step t. S-OnIS language: the skill sequence Phi_enc(l) assigned to steps online",
         "by the decoder (Alg. 2); U-OnIS codes are mapped to subtasks by majority vote on the TRAIN data only.",
         "*Sequence match*: demonstrations whose inferred skill sequence (repeats collapsed) equals the true",
-        f"subtask sequence. *Boundary P / R*: decoder Phi_dec, one predicted boundary per run of outputs > 0.5",
+        "subtask sequence. *Boundary P / R*: decoder Phi_dec, one predicted boundary per run of outputs > 0.5",
         f"(its middle step), a hit within +-{w} steps of a change of the ground truth above.",
         "",
         "S-OnIS language goes through the learned encoder: the instruction is split into clauses by separators",
