@@ -513,6 +513,46 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_u_onis_language.json
+  evaluate_ceiling_s_onis:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis.log --stage evaluate_ceiling_s_onis --encoder s_onis --index results/data/index.json --transfer-s-onis results/dynamics/transfer_s_onis.pt --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --out results/eval/ceiling_s_onis.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/dynamics/transfer_s_onis.pt
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/ceiling_s_onis.json
+  evaluate_ceiling_u_onis:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_u_onis.log --stage evaluate_ceiling_u_onis --encoder u_onis --index results/data/index.json --transfer-u-onis results/dynamics/transfer_u_onis.pt --u-onis results/skills/u_onis.pt --labels-u-onis results/skills/labels_u_onis.h5 --out results/eval/ceiling_u_onis.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/dynamics/transfer_u_onis.pt
+    - results/skills/u_onis.pt
+    - results/skills/labels_u_onis.h5
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/ceiling_u_onis.json
   train_bcz:
     cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/bcz.pt
     deps:
@@ -1526,7 +1566,8 @@ stages:
     outs:
     - results/seeds/spread.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json --seed-spread results/seeds/spread.json --out results/tables.md
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --out results/tables.md --metrics
+      results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -1549,6 +1590,8 @@ stages:
     - results/eval/unseen_bcz_language.json
     - results/eval/unseen_dt_language.json
     - results/eval/unseen_spirl_language.json
+    - results/eval/ceiling_s_onis.json
+    - results/eval/ceiling_u_onis.json
     - results/seeds/spread.json
     params:
     - profile
@@ -1565,4 +1608,7 @@ stages:
     - paper_figures/expert_success.png:
         cache: false
     - paper_figures/oneshot_levels.png:
+        cache: false
+    metrics:
+    - results/metrics.json:
         cache: false

@@ -255,6 +255,7 @@ def cmd_validate_data(args, cfg):
          arg("--oneshot", nargs="*", default=(), help="one-shot evaluation results, e.g. results/eval/onis_s_onis_video.json"),
          arg("--seed-spread", default=None, help="between-seed spread, e.g. results/seeds/spread.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
+         arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
 def cmd_report(args, cfg):
     from onis.report import write_report
@@ -270,10 +271,14 @@ def cmd_report(args, cfg):
         kw["oneshot_paths"] = list(args.oneshot)
     if getattr(args, "seed_spread", None):
         kw["seed_spread_path"] = args.seed_spread
+    if getattr(args, "metrics", None):
+        kw["metrics_path"] = args.metrics
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)
         rec.log_artifact(args.out)
+        if info.get("metrics"):
+            rec.log_artifact(info["metrics"])
         for f in info.get("figures", []):
             rec.log_artifact(f, "figures")
         _finish(rec, None, args)

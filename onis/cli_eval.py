@@ -53,6 +53,23 @@ def cmd_evaluate(args, cfg):
     return 0
 
 
+@command("evaluate-ceiling", "the ceiling: the encoder's pi_tr given the TRUE skill at every step, on the Tables 1/2 episodes",
+         _ENC, *inputs("index", "s_onis", "decoder_s_onis", "u_onis", "labels_u_onis", "transfer_s_onis",
+                       "transfer_u_onis"),
+         arg("--out", required=True, help="results JSON, e.g. results/eval/ceiling_s_onis.json"))
+def cmd_evaluate_ceiling(args, cfg):
+    from onis.evaluate import stage
+    from onis.skills.common import stage_inputs
+
+    inp = stage_inputs(args)
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
+        stats = stage.run_ceiling(cfg, args.encoder, inp, args.out, args.threads, rec)
+        log.info("%s: wrote %s: %s", args.stage, args.out, _short(stats))
+        rec.log_artifact(args.out)
+        _finish(rec, stats, args)
+    return 0
+
+
 @command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",
          arg("--instruction", default=None, help='e.g. "slide the puck, then open the door"'),
          arg("--video", default=None, help="demonstration video (.mp4, .gif, or .npy/.npz frames (N,H,W,3))"),

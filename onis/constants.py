@@ -21,14 +21,19 @@ or a lower one, and no import cycle is allowed)::
 """
 from __future__ import annotations
 
+import itertools
+
 # non-stationarity levels of the evaluation (paper Table 1/2 columns), in this order
 LEVELS: tuple[str, ...] = ("stationary", "low", "medium", "high")
 
-# skill sequence encoders (paper Sec. 3.1): semi-supervised / unsupervised
+# skill sequence encoders (paper Sec. 3.1): semi-supervised / unsupervised, and their names in the tables
 ENCODERS: tuple[str, ...] = ("s_onis", "u_onis")
+METHOD_NAMES: dict[str, str] = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
 
 # demonstration modalities
 MODALITIES: tuple[str, ...] = ("video", "language")
+# the "modality" of the ceiling runs (evaluate_ceiling_<enc>): no demonstration, the true skill at every step
+CEILING_MODALITY = "true_skills"
 
 # rendering cameras of the environment
 CAMERAS: tuple[str, ...] = ("scene", "top", "front")
@@ -55,6 +60,15 @@ SUBTASKS: tuple[str, ...] = tuple(SUBTASK_OBJECTS)
 # the four subtasks of the standard scene; the 24 tasks are their orders
 DEFAULT_SUBTASKS: tuple[str, ...] = SUBTASKS[:4]
 DEFAULT_OBJECTS: tuple[str, ...] = tuple(SUBTASK_OBJECTS[s] for s in DEFAULT_SUBTASKS)
+
+# the 24 tasks: all orders of the 4 default subtasks; task id = index (lexicographic order
+# of permutations of DEFAULT_SUBTASKS)
+TASKS: list[tuple[str, ...]] = list(itertools.permutations(DEFAULT_SUBTASKS))
+
+# fixed, recorded 16/8 split: drawn once with numpy.random.default_rng(2023).permutation(24)
+# and written down here, so that it never changes with numpy versions
+EVAL_TASK_IDS: tuple[int, ...] = (1, 6, 8, 13, 14, 17, 20, 22)
+TRAIN_TASK_IDS: tuple[int, ...] = tuple(i for i in range(24) if i not in EVAL_TASK_IDS)
 
 # positive-pair sampling of the dynamics contrast (paper table:temporal_contrastive)
 PAIR_STRATEGIES: tuple[str, ...] = ("fixed", "random", "episode")

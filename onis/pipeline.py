@@ -56,6 +56,7 @@ class Out:
     path: str
     flag: str | None = "out"   # the command's flag for it; None: written inside another output's place (figures)
     cache: bool = True         # False: small, git-tracked (tables.md, figures)
+    metric: bool = False       # a DVC metrics file (`metrics:` in dvc.yaml; `dvc metrics show` lists it)
 
 
 Inputs = Mapping[str, "str | tuple[str, ...]"]
@@ -119,6 +120,7 @@ ANNOTATED_H5 = "results/data/annotated.h5"
 EVAL_DEMOS_H5 = "results/data/eval_demos.h5"
 VAL_DEMOS_H5 = "results/data/val_demos.h5"
 INDEX_JSON = "results/data/index.json"
+METRICS_JSON = "results/metrics.json"
 TABLES_MD = "results/tables.md"
 FIGURES_DIR = "paper_figures"
 DOMAIN_CORPUS_H5 = "results/clip/domain_corpus.h5"
@@ -138,6 +140,7 @@ SEMANTIC_EVAL_JSON = "results/skills/semantic_eval.json"
 _SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
 TRANSFER_PT = "results/dynamics/transfer_{enc}.pt"
 ONESHOT_JSON = "results/eval/onis_{enc}_{mod}.json"
+CEILING_JSON = "results/eval/ceiling_{enc}.json"
 SEED_SPREAD_JSON = "results/seeds/spread.json"
 _EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn")
 _EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
@@ -158,6 +161,14 @@ def _eval_inputs(enc: str, mod: str) -> dict:
     return inp
 
 
+def _ceiling_inputs(enc: str) -> dict:
+    """pi_tr of ``enc`` and its skill set (U-OnIS: its train labels give each subtask's code)."""
+    inp: dict = {"index": INDEX_JSON, f"transfer_{enc}": TRANSFER_PT.format(enc=enc)}
+    inp.update({"s_onis": S_ONIS_PT, "decoder_s_onis": SKILL_DECODER_PT.format(enc=enc)} if enc == "s_onis"
+               else {"u_onis": U_ONIS_PT, "labels_u_onis": SKILL_LABELS_H5.format(enc=enc)})
+    return inp
+
+
 BASELINE_PT = "results/baselines/{name}.pt"
 BASELINE_EVAL_JSON = "results/eval/{name}_{mod}.json"
 UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stationary
@@ -174,7 +185,8 @@ _BASELINE_EVALS = tuple(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=m) for v
                         for m in v.modalities)
 _UNSEEN = tuple(UNSEEN_JSON.format(name=n) for n in (*ENCODERS, *(BASELINES[b].eval_name for b in UNSEEN_BASELINES)))
 _ONIS_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES)
-_ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN
+_CEILING = tuple(CEILING_JSON.format(enc=e) for e in ENCODERS)
+_ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN + _CEILING
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
@@ -297,6 +309,12 @@ STAGES: tuple[Stage, ...] = (
         params=_EVAL_PARAMS, code=_EVAL_CODE,
         doc=f"{enc}, language: the eval tasks in unseen stationary dynamics (table:language_stationary)",
     ) for enc in ENCODERS),
+    *(Stage(
+        name=f"evaluate_ceiling_{enc}", group="evaluate", command="evaluate-ceiling", args=f"--encoder {enc}",
+        inputs=_ceiling_inputs(enc), outs=(Out(CEILING_JSON.format(enc=enc)),),
+        params=_EVAL_PARAMS[:3], code=_EVAL_CODE,
+        doc=f"{enc}: the ceiling, pi_tr with the true skill at every step, on the Tables 1/2 episodes",
+    ) for enc in ENCODERS),
     # ---------------------------------------------------------------- baselines (Sec. 4.2, App. B.2)
     *(Stage(
         name=f"train_{name}", group="baselines", command="train-baseline", args=f"--baseline {name}",
@@ -340,9 +358,11 @@ STAGES: tuple[Stage, ...] = (
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
-              Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False)),
+              Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
+              Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs
         params=("data", "dynamics", "evaluation"), code=("onis/report",),
-        doc="results/tables.md and paper_figures/*.png, from artifacts only",
+        doc="results/tables.md, results/metrics.json (every number of the tables) and paper_figures/*.png, "
+            "from artifacts only",
     ),
 )
 
@@ -632,9 +652,12 @@ def dvc_stages(pipe: Pipeline, raw_params: dict | None = None) -> dict:
         if st.params:
             body["params"] = ["profile", *st.params,
                               *[f"profiles.{pipe.profile}.{k}" for k in st.params if _has_key(override, k)]]
-        if st.outs:
+        outs = [o for o in st.outs if not o.metric]
+        if outs:
             body["outs"] = [o.path.replace("{cfg}", tok or "") if o.cache else {o.path: {"cache": False}}
-                            for o in st.outs]
+                            for o in outs]
+        if len(outs) < len(st.outs):
+            body["metrics"] = [{o.path: {"cache": o.cache}} for o in st.outs if o.metric]
         stages[st.name] = {"foreach": list(pipe.config_ids), "do": body} if st.wildcard else body
     return stages
 
@@ -655,7 +678,8 @@ def dvc_jobs(dvc_yaml: dict) -> list[Job]:
         do = body["do"] if "foreach" in body else body
         for it in items:
             sub = (lambda s: s.replace("${item}", str(it))) if it is not None else (lambda s: s)
-            outs = tuple(sub(o if isinstance(o, str) else next(iter(o))) for o in do.get("outs", []))
+            outs = tuple(sub(o if isinstance(o, str) else next(iter(o)))
+                         for o in (*do.get("outs", []), *do.get("metrics", [])))
             code = set()
             for d in do.get("deps", []):
                 if not d.startswith("results/"):

@@ -23,7 +23,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from onis import params
 
 from .harness import EpisodeSpec
-from .onis_policy import OnISPolicy, UOnISPolicy
+from .onis_policy import OnISPolicy, TrueSkillPolicy, UOnISPolicy
 
 __all__ = ["DemoContext", "ModelNotTrained", "OnISAgent", "TextEmbedder", "eval_demo_source"]
 
@@ -134,6 +134,16 @@ class OnISAgent:
 
             return OnISPolicy(self.transfer, self.dec, self.enc.z_L, demo_skills, self.threshold, self.min_steps)
         return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)))
+
+    def ceiling_policy(self, subtask_codes: dict[str, int] | None = None) -> TrueSkillPolicy:
+        """pi_tr with the true current subtask's skill at every step (the ceiling).  S-OnIS:
+        the subtask's semantic skill z_L; U-OnIS: its code in ``subtask_codes`` (the majority
+        code of the subtask's steps in the train labels, :func:`onis.skills.evaluate.subtask_codes`)."""
+        if self.encoder == "s_onis":
+            return TrueSkillPolicy(self.transfer, self.enc.z_L, {n: i for i, n in enumerate(self.enc.skill_names)})
+        if not subtask_codes:
+            raise ValueError("U-OnIS's ceiling needs the subtask -> code map of its train labels")
+        return TrueSkillPolicy(self.transfer, self.model.vq.codebook.weight.detach().numpy(), subtask_codes)
 
     def describe_skill(self, idx: int) -> str:
         if self.encoder == "s_onis":

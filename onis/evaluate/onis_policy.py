@@ -22,7 +22,7 @@ every step from the agent's own last H states; its code vector conditions pi_tr.
 """
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -94,6 +94,30 @@ class TransferActor(BatchPolicy):
             self.hist_s[r].append(s[r])
             self.hist_a[r].append(a[j])
         return a, codes
+
+
+class TrueSkillPolicy(TransferActor):
+    """The ceiling of Tables 1/2: pi_tr given the TRUE current subtask's skill at every step,
+    switched the moment the environment reports the subtask done (its ``stage``): no
+    demonstration, no skill encoder, no skill decoder -- what the controller does with
+    perfect skills.  ``skill_of`` maps a subtask name to its row of ``skill_set``."""
+
+    def __init__(self, transfer: TransferModel, skill_set: np.ndarray, skill_of: Mapping[str, int]):
+        super().__init__(transfer)
+        self.skill_set = torch.as_tensor(np.asarray(skill_set, np.float32))
+        self.skill_of = dict(skill_of)
+
+    def reset(self, envs, specs):
+        self.subtasks = [tuple(env.subtasks) for env in envs]
+        missing = sorted({s for t in self.subtasks for s in t} - set(self.skill_of))
+        if missing:
+            raise ValueError(f"no true skill for the subtasks {missing}")
+        self._reset_history(len(envs))
+
+    def _skills(self, rows, s, infos):
+        idx = np.array([self.skill_of[t[min(int(infos[r]["stage"]), len(t) - 1)]]
+                        for r in rows for t in (self.subtasks[r],)], np.int64)
+        return self.skill_set[torch.as_tensor(idx)], idx, [{} for _ in rows]
 
 
 class OnISPolicy(TransferActor):

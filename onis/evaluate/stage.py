@@ -18,9 +18,9 @@ import logging
 import math
 import time
 
-log = logging.getLogger(__name__)
+from onis.constants import CEILING_MODALITY, METHOD_NAMES
 
-METHOD_NAMES = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
+log = logging.getLogger(__name__)
 
 
 def _tasks(cfg, seen: bool = False) -> tuple[list, int]:
@@ -107,6 +107,29 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
     demos.close()
     summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder}, specs)
     return log_stats(f"evaluate {encoder} {modality} ({specs})", results, summary, thr)
+
+
+def run_ceiling(cfg, encoder: str, inputs, out: str, threads: int, rec) -> dict:
+    """Stage ``evaluate_ceiling_<enc>``: the encoder's pi_tr with the true skills
+    (:class:`onis.evaluate.onis_policy.TrueSkillPolicy`) on the Tables 1/2 episodes."""
+    from onis.skills.common import setup_torch
+    from onis.utils.seeding import derive_seed
+
+    from .agent import OnISAgent
+
+    setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate_ceiling", encoder))
+    agent = OnISAgent.from_inputs(cfg, encoder, inputs)
+    codes = None
+    if encoder == "u_onis":
+        from onis.data.index import DatasetIndex
+        from onis.skills.evaluate import subtask_codes
+
+        codes = subtask_codes(cfg, inputs.labels["u_onis"], DatasetIndex(inputs.index), agent.H)
+        log.info("evaluate_ceiling u_onis: true code per subtask %s", codes)
+    results, thr = evaluate_policy(cfg, agent.ceiling_policy(codes))
+    extra = {"encoder": encoder, "subtask_codes": codes} if codes else {"encoder": encoder}
+    summary = write_results(out, cfg, METHOD_NAMES[encoder], CEILING_MODALITY, results, thr, extra)
+    return log_stats(f"evaluate ceiling {encoder}", results, summary, thr)
 
 
 def log_stats(what: str, results, summary, thr) -> dict:

@@ -98,8 +98,10 @@ def dataset_table(stats: dict, index_path: str) -> str:
 
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
-                 semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None) -> dict:
-    """Write tables.md and the figures; returns ``{"tables": path, "figures": [...]}``."""
+                 semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
+                 metrics_path: str | None = None) -> dict:
+    """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
+    ``{"tables": path, "figures": [...], "metrics": path | None}``."""
     from onis.utils.io import atomic_write_text
 
     if stats is None:
@@ -120,9 +122,14 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if oneshot_paths:
         from onis.report.oneshot import write_oneshot
 
+        from onis.report.ceiling import write_ceiling
+
         t, f = write_oneshot(oneshot_paths, figures_dir)
         text += "\n" + t
         figs += f
+        ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)])
+        if ceiling:
+            text += "\n" + ceiling
     if seed_spread_path:
         from onis.report.seeds_table import seed_spread_table
 
@@ -131,5 +138,9 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
             text += "\n" + spread
     text += "\n## Figures\n\n" + "\n".join(f"![{os.path.basename(f)}]({os.path.relpath(f, os.path.dirname(out_path) or '.')})" for f in figs) + "\n"
     atomic_write_text(out_path, text)
-    log.info("report: wrote %s and %d figures", out_path, len(figs))
-    return {"tables": out_path, "figures": figs}
+    if metrics_path:
+        from onis.report.metrics import write_metrics
+
+        write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)])
+    log.info("report: wrote %s%s and %d figures", out_path, f", {metrics_path}" if metrics_path else "", len(figs))
+    return {"tables": out_path, "figures": figs, "metrics": metrics_path}

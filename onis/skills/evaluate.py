@@ -131,6 +131,14 @@ def code_to_subtask(cfg, labels_path: str, index, H: int) -> np.ndarray:
     return m, counts
 
 
+def subtask_codes(cfg, labels_path: str, index, H: int) -> dict[str, int]:
+    """U-OnIS's "true skill" of each subtask: the code its steps carry most often in the
+    TRAIN labels (the labels pi_tr was trained on)."""
+    _, counts = code_to_subtask(cfg, labels_path, index, H)
+    names = common.skill_names(cfg)
+    return {n: int(counts[:, j].argmax()) for j, n in enumerate(names) if counts[:, j].sum() > 0}
+
+
 SPLITS = ("val", "eval")   # validation demos of the train tasks (selection) | eval-task demos (the table)
 
 

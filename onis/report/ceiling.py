@@ -1,0 +1,103 @@
+"""The ceiling of Tables 1/2 and where episodes fail, from the evaluation artifacts only.
+
+* "Skill transfer with true skills": each encoder's pi_tr given the TRUE current subtask's
+  skill at every step (``results/eval/ceiling_<enc>.json``, stage ``evaluate_ceiling_<enc>``)
+  beside the same pi_tr driven by its skill encoder from a video or a language
+  demonstration (Tables 1/2), on the same episodes.  Where the ceiling is low, the
+  controller (pi_tr, psi_enc), not the skills, limits the tables.
+* "Where episodes fail": per subtask, how often an episode that reached it (all earlier
+  subtasks of its task done) stops there, for the ceiling and the OnIS rows of Tables 1/2.
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Sequence
+
+from onis.constants import CEILING_MODALITY, ENCODERS, LEVELS, METHOD_NAMES, MODALITIES, SUBTASKS, TASKS
+
+_COLUMNS = ((CEILING_MODALITY, "true skills"), ("video", "video demo"), ("language", "language demo"))
+
+
+def load_runs(paths: Sequence[str]) -> dict:
+    """{(modality, method): {"rows": {(K, level): summary row}, "episodes": [records]}} of the
+    Tables 1/2 episode set (``specs`` = oneshot)."""
+    out = {}
+    for p in paths:
+        with open(p) as f:
+            r = json.load(f)
+        if r.get("specs", "oneshot") == "oneshot":
+            out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in r["summary"]},
+                                                 "episodes": r["episodes"]}
+    return out
+
+
+def _cell(row: dict | None) -> str:
+    if row is None or row.get("score") is None or math.isnan(row["score"]):
+        return "–"
+    lo, hi = row.get("ci_low"), row.get("ci_high")
+    ci = "" if lo is None else f" [{100 * lo:.0f}, {100 * hi:.0f}]"
+    return f"{100 * row['score']:.1f}{ci}"
+
+
+def ceiling_table(runs: dict) -> str:
+    """One row per (K, level); per encoder: pi_tr with true skills, with video, with language."""
+    encs = [e for e in ENCODERS if (CEILING_MODALITY, METHOD_NAMES[e]) in runs]
+    if not encs:
+        return ""
+    cols = [(mod, METHOD_NAMES[e], f"{METHOD_NAMES[e]} {label}") for e in encs for mod, label in _COLUMNS]
+    keys = sorted({k for mod, m, _ in cols if (mod, m) in runs for k in runs[(mod, m)]["rows"]},
+                  key=lambda k: (k[0], LEVELS.index(k[1])))
+    n = {m: len(runs[(CEILING_MODALITY, m)]["episodes"]) for _, m, _ in cols if (CEILING_MODALITY, m) in runs}
+    out = ["## Skill transfer with true skills (the ceiling of Tables 1/2)", "",
+           "Success rate in % [95% Wilson interval], as in Tables 1/2 and on the same episodes. *true skills*: the "
+           "encoder's pi_tr given the true current subtask's skill at every step, switched when the environment "
+           "reports the subtask done (S-OnIS: the subtask's z_L; U-OnIS: the code its steps carry most often in "
+           "the train labels); no demonstration, skill encoder or skill decoder. *video / language demo*: the same "
+           "pi_tr driven by the skill encoder from the demonstration (Tables 1/2). Not in the paper. Episodes: "
+           + ", ".join(f"{m} {k}" for m, k in n.items()) + ".", "",
+           "| K | non-st. | " + " | ".join(c[2] for c in cols) + " |", "|---|---|" + "---:|" * len(cols)]
+    for K, lv in keys:
+        out.append(f"| {K} | {lv} | " + " | ".join(_cell(runs.get((mod, m), {}).get("rows", {}).get((K, lv)))
+                                                  for mod, m, _ in cols) + " |")
+    return "\n".join(out) + "\n"
+
+
+def failures(episodes: Sequence[dict]) -> dict[str, tuple[int, int]]:
+    """{subtask: (episodes that reached it, episodes that stopped at it)}: an episode that
+    completed i of its K subtasks reached subtasks 0..i of its task and, when i < K,
+    stopped at subtask i."""
+    reached = {s: 0 for s in SUBTASKS}
+    stopped = {s: 0 for s in SUBTASKS}
+    for e in episodes:
+        task = TASKS[int(e["task_id"])][: int(e["K"])]
+        done = int(e["completed"])
+        for s in task[: done + 1]:
+            reached[s] += 1
+        if done < len(task):
+            stopped[task[done]] += 1
+    return {s: (reached[s], stopped[s]) for s in SUBTASKS if reached[s]}
+
+
+def failure_table(runs: dict) -> str:
+    """Per run (the ceilings and the OnIS rows of Tables 1/2) and subtask: stopped / reached."""
+    order = [(mod, METHOD_NAMES[e]) for e in ENCODERS for mod in (CEILING_MODALITY, *MODALITIES)]
+    rows = [(key, failures(runs[key]["episodes"])) for key in order if key in runs]
+    if not rows:
+        return ""
+    subtasks = [s for s in SUBTASKS if any(s in f for _, f in rows)]
+    out = ["## Where episodes fail", "",
+           "Per subtask: of the episodes that reached it (every earlier subtask of the task done), the % that stopped "
+           "there (did not complete it), with the counts stopped / reached; all K and levels of Tables 1/2 pooled.",
+           "", "| run | " + " | ".join(subtasks) + " |", "|---|" + "---:|" * len(subtasks)]
+    for (mod, method), f in rows:
+        label = f"{method} {dict(_COLUMNS)[mod]}"
+        cells = [f"{100 * f[s][1] / f[s][0]:.0f}% ({f[s][1]}/{f[s][0]})" if s in f else "–" for s in subtasks]
+        out.append(f"| {label} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def write_ceiling(paths: Sequence[str]) -> str:
+    runs = load_runs(paths)
+    parts = [t for t in (ceiling_table(runs), failure_table(runs)) if t]
+    return "\n".join(parts)

@@ -1,0 +1,99 @@
+"""``results/metrics.json``: every number of the one-shot tables, machine-readable
+(git-tracked, a DVC metrics file: ``dvc metrics show``, ``dvc metrics diff``).  Written by
+``onis report`` from the evaluation artifacts only.  Schema (percent, 2 decimals)::
+
+    {"profile": "quick", "backbone": "...",
+     "oneshot":  {METHOD: {MODALITY: {"K1": {LEVEL: percent}, "K2": ..., "K4": ...}}},
+     "ceiling":  {METHOD: {"true_skills": {"K1": {LEVEL: percent}, ...}}},
+     "unseen_stationary": {METHOD: {"language": {"K1": {"stationary": percent}, ...}}},
+     "intervals": {"oneshot" | "ceiling" | "unseen_stationary": the same nesting with [low, high]},
+     "episodes":  {"oneshot" | "ceiling" | "unseen_stationary": {METHOD: {MODALITY: n}}},
+     "paper":     {"oneshot": the same nesting, the paper's Tables 1/2 (Multi-DT from tbl:multi_dt)}}
+
+METHOD: the tables' column names (``S-OnIS``, ``U-OnIS``, ``BC-Z``, ``V-DT``, ``L-DT``,
+``Multi-DT``, ``V-SPiRL``, ``L-SPiRL``); MODALITY: ``video`` | ``language`` (``true_skills``
+for the ceiling); LEVEL: ``stationary`` | ``low`` | ``medium`` | ``high``.
+"""
+from __future__ import annotations
+
+import json
+from typing import Sequence
+
+from onis.constants import CEILING_MODALITY, LEVELS
+
+SECTIONS = ("oneshot", "ceiling", "unseen_stationary")
+
+
+def _section(r: dict) -> str:
+    if r.get("specs", "oneshot") == "unseen_stationary":
+        return "unseen_stationary"
+    return "ceiling" if r["modality"] == CEILING_MODALITY else "oneshot"
+
+
+def _put(d: dict, method: str, modality: str, K: int, level: str, value) -> None:
+    d.setdefault(method, {}).setdefault(modality, {}).setdefault(f"K{K}", {})[level] = value
+
+
+def _sorted(d: dict) -> dict:
+    """Methods and modalities by name, K ascending, levels in LEVELS order."""
+    return {m: {mod: {k: {lv: ks[k][lv] for lv in LEVELS if lv in ks[k]} for k in sorted(ks, key=lambda x: int(x[1:]))}
+                for mod, ks in sorted(mods.items())} for m, mods in sorted(d.items())}
+
+
+def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
+    from onis.report.paper import PAPER_MULTI_DT, PAPER_ONESHOT
+
+    vals = {s: {} for s in SECTIONS}
+    ivs = {s: {} for s in SECTIONS}
+    eps: dict = {s: {} for s in SECTIONS}
+    for p in paths:
+        with open(p) as f:
+            r = json.load(f)
+        sec, method, mod = _section(r), r["method"], r["modality"]
+        eps[sec].setdefault(method, {})[mod] = len(r["episodes"])
+        for row in r["summary"]:
+            if row.get("score") is None:
+                continue
+            _put(vals[sec], method, mod, int(row["K"]), row["level"], round(100 * row["score"], 2))
+            _put(ivs[sec], method, mod, int(row["K"]), row["level"],
+                 [round(100 * row["ci_low"], 2), round(100 * row["ci_high"], 2)])
+    paper: dict = {}
+    for mod, table in PAPER_ONESHOT.items():
+        for (K, lv), cols in table.items():
+            for m, v in cols.items():
+                _put(paper, m, mod, K, lv, v)
+    for (K, lv), cols in PAPER_MULTI_DT.items():
+        _put(paper, "Multi-DT", "language", K, lv, cols["Multi-DT"])
+    return {"profile": profile, "backbone": backbone, **{s: _sorted(vals[s]) for s in SECTIONS},
+            "intervals": {s: _sorted(ivs[s]) for s in SECTIONS},
+            "episodes": {s: {m: dict(sorted(v.items())) for m, v in sorted(eps[s].items())} for s in SECTIONS},
+            "paper": {"oneshot": _sorted(paper)}}
+
+
+def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str]) -> dict:
+    from onis.utils.io import atomic_write_json
+
+    m = collect(profile, backbone, paths)
+    atomic_write_json(path, m)
+    return m
+
+
+def check_schema(m: dict) -> None:
+    """Raise ValueError where ``m`` does not follow the schema of the module docstring."""
+    for k in ("profile", "backbone", *SECTIONS, "intervals", "episodes", "paper"):
+        if k not in m:
+            raise ValueError(f"metrics.json: missing key {k!r}")
+    for sec in SECTIONS:
+        for method, mods in m[sec].items():
+            for mod, ks in mods.items():
+                if mod not in ("video", "language", CEILING_MODALITY):
+                    raise ValueError(f"metrics.json: {sec}.{method}: unknown modality {mod!r}")
+                for k, levels in ks.items():
+                    if not (k.startswith("K") and k[1:].isdigit()):
+                        raise ValueError(f"metrics.json: {sec}.{method}.{mod}: bad K key {k!r}")
+                    for lv, v in levels.items():
+                        if lv not in LEVELS or not isinstance(v, (int, float)) or not 0 <= v <= 100:
+                            raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv} = {v!r}")
+                        lo, hi = m["intervals"][sec][method][mod][k][lv]
+                        if not lo <= v <= hi:
+                            raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: {v} outside [{lo}, {hi}]")

@@ -1,0 +1,106 @@
+"""The ceiling (pi_tr with the true skills), where episodes fail, and results/metrics.json."""
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from onis.constants import CEILING_MODALITY, TASKS
+from onis.report import ceiling, metrics
+
+
+class _Env:
+    def __init__(self, subtasks):
+        self.subtasks = tuple(subtasks)
+
+
+def _transfer(skill_dim: int = 3):
+    from conftest import transfer_config
+    from onis.dynamics.train import train_transfer
+    from tests.test_dynamics import _episodes
+
+    torch.set_num_threads(1)
+    eps = [type(e)(np.pad(e.states, ((0, 0), (0, 140 - e.states.shape[1]))), e.actions,
+                   np.zeros((len(e.states), skill_dim), np.float32)) for e in _episodes()]
+    return train_transfer(eps, transfer_config(steps=2, batch_size=8), progress=False)
+
+
+def test_true_skill_policy_follows_the_environment_stage():
+    from onis.evaluate.onis_policy import TrueSkillPolicy
+
+    skill_set = np.eye(3, dtype=np.float32)
+    pol = TrueSkillPolicy(_transfer(), skill_set, {"slide puck": 2, "open door": 0, "push button": 1})
+    pol.reset([_Env(["slide puck", "open door"]), _Env(["push button"])], [None, None])
+    obs = np.zeros((2, 140), np.float32)
+    for stages, want in (((0, 0), [2, 1]), ((1, 0), [0, 1]), ((2, 1), [0, 1])):   # past the end: the last skill
+        pol.act(obs, [{"stage": s} for s in stages], np.array([True, True]))
+        assert [t[-1]["skill"] for t in pol.trace] == want
+    with pytest.raises(ValueError, match="no true skill"):
+        pol.reset([_Env(["close drawer"])], [None])
+
+
+def _record(task_id, K, completed, level="stationary"):
+    return {"task_id": task_id, "K": K, "level": level, "completed": completed, "score": completed / K,
+            "success": completed == K}
+
+
+def test_failures_count_where_episodes_stop():
+    t = TASKS[0]
+    f = ceiling.failures([_record(0, 4, 4), _record(0, 4, 1), _record(0, 1, 0)])
+    assert f[t[0]] == (3, 1)          # reached by all three, the K = 1 episode stopped there
+    assert f[t[1]] == (2, 1)          # reached by the full run and the 1-of-4 run, which stopped there
+    assert f[t[2]] == (1, 0) and f[t[3]] == (1, 0)
+
+
+def _results(tmp_path, method, modality, scores, specs="oneshot"):
+    from onis.evaluate.harness import wilson_interval
+
+    summary, episodes = [], []
+    for (K, lv), s in scores.items():
+        n = 4
+        done = int(round(s * K * n))
+        lo, hi = wilson_interval(done, K * n)
+        summary.append({"K": K, "level": lv, "episodes": n, "score": done / (K * n), "ci_low": lo, "ci_high": hi})
+        episodes += [_record(0, K, done // n)] * n
+    p = tmp_path / f"{method}_{modality}_{specs}.json"
+    p.write_text(json.dumps({"method": method, "modality": modality, "specs": specs, "summary": summary,
+                             "episodes": episodes}))
+    return str(p)
+
+
+def test_metrics_json_has_every_cell_and_its_schema(tmp_path):
+    paths = [_results(tmp_path, "S-OnIS", "video", {(1, "stationary"): 0.75, (4, "high"): 0.5}),
+             _results(tmp_path, "BC-Z", "language", {(1, "low"): 0.25}),
+             _results(tmp_path, "S-OnIS", CEILING_MODALITY, {(1, "stationary"): 1.0}),
+             _results(tmp_path, "S-OnIS", "language", {(2, "stationary"): 0.5}, specs="unseen_stationary")]
+    m = metrics.collect("tiny", "random", paths)
+    metrics.check_schema(m)
+    assert m["oneshot"]["S-OnIS"]["video"] == {"K1": {"stationary": 75.0}, "K4": {"high": 50.0}}
+    assert m["oneshot"]["BC-Z"]["language"]["K1"]["low"] == 25.0
+    assert m["ceiling"]["S-OnIS"][CEILING_MODALITY]["K1"]["stationary"] == 100.0
+    assert m["unseen_stationary"]["S-OnIS"]["language"]["K2"]["stationary"] == 50.0
+    assert m["episodes"]["oneshot"]["S-OnIS"]["video"] == 8
+    assert m["paper"]["oneshot"]["S-OnIS"]["video"]["K1"]["stationary"] == 100.0
+    assert m["paper"]["oneshot"]["Multi-DT"]["language"]["K1"]
+    # the check can fail
+    bad = copy.deepcopy(m)
+    bad["oneshot"]["S-OnIS"]["video"]["K1"]["stationary"] = 175.0
+    with pytest.raises(ValueError, match="K1.stationary"):
+        metrics.check_schema(bad)
+    bad = copy.deepcopy(m)
+    bad["oneshot"]["S-OnIS"]["sound"] = bad["oneshot"]["S-OnIS"].pop("video")
+    with pytest.raises(ValueError, match="unknown modality"):
+        metrics.check_schema(bad)
+
+
+def test_ceiling_table_sits_beside_the_demonstration_rows(tmp_path):
+    paths = [_results(tmp_path, "S-OnIS", "video", {(1, "stationary"): 0.75}),
+             _results(tmp_path, "S-OnIS", CEILING_MODALITY, {(1, "stationary"): 1.0})]
+    text = ceiling.write_ceiling(paths)
+    assert "| K | non-st. | S-OnIS true skills | S-OnIS video demo | S-OnIS language demo |" in text
+    assert "| 1 | stationary | 100.0 [" in text and "| 75.0 [" in text
+    assert "## Where episodes fail" in text
+    assert ceiling.write_ceiling(paths[:1]).startswith("## Where episodes fail")   # no ceiling run: no ceiling table
