@@ -553,6 +553,31 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/eval/ceiling_u_onis.json
+  rollout_gallery:
+    cmd: onis rollout-gallery --params params.yaml --profile quick --threads 1 --log results/logs/rollout_gallery.log --stage rollout_gallery --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --results results/eval/onis_s_onis_video.json --out paper_figures/gallery.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    - results/eval/onis_s_onis_video.json
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - paper_figures/gallery.json:
+        cache: false
   train_bcz:
     cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/bcz.pt
     deps:
@@ -1566,8 +1591,8 @@ stages:
     outs:
     - results/seeds/spread.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --out results/tables.md --metrics
-      results/metrics.json
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
+      --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -1593,6 +1618,7 @@ stages:
     - results/eval/ceiling_s_onis.json
     - results/eval/ceiling_u_onis.json
     - results/seeds/spread.json
+    - paper_figures/gallery.json
     params:
     - profile
     - data

@@ -254,6 +254,7 @@ def cmd_validate_data(args, cfg):
          arg("--semantic-eval", default=None, help="semantic skills results, e.g. results/skills/semantic_eval.json"),
          arg("--oneshot", nargs="*", default=(), help="one-shot evaluation results, e.g. results/eval/onis_s_onis_video.json"),
          arg("--seed-spread", default=None, help="between-seed spread, e.g. results/seeds/spread.json"),
+         arg("--gallery", default=None, help="rollout gallery manifest, e.g. paper_figures/gallery.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
@@ -273,6 +274,8 @@ def cmd_report(args, cfg):
         kw["seed_spread_path"] = args.seed_spread
     if getattr(args, "metrics", None):
         kw["metrics_path"] = args.metrics
+    if getattr(args, "gallery", None):
+        kw["gallery_path"] = args.gallery
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

@@ -70,6 +70,23 @@ def cmd_evaluate_ceiling(args, cfg):
     return 0
 
 
+@command("rollout-gallery", "GIFs of S-OnIS rollouts: the first success and failure of each K of Table 1's run",
+         *inputs("index", "emb", "s_onis", "decoder_s_onis", "transfer_s_onis"),
+         arg("--results", required=True, help="Table 1's S-OnIS run, e.g. results/eval/onis_s_onis_video.json"),
+         arg("--out", required=True, help="manifest JSON, e.g. paper_figures/gallery.json (the GIFs go beside it)"))
+def cmd_rollout_gallery(args, cfg):
+    from onis.evaluate import gallery
+    from onis.skills.common import stage_inputs
+
+    inp = stage_inputs(args)
+    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
+        stats = gallery.run_stage(cfg, inp, args.results, args.out, args.threads)
+        log.info("%s: wrote %s: %s", args.stage, args.out, _short(stats))
+        rec.log_artifact(args.out)
+        _finish(rec, stats, args)
+    return 0
+
+
 @command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",
          arg("--instruction", default=None, help='e.g. "slide the puck, then open the door"'),
          arg("--video", default=None, help="demonstration video (.mp4, .gif, or .npy/.npz frames (N,H,W,3))"),

@@ -141,6 +141,7 @@ _SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
 TRANSFER_PT = "results/dynamics/transfer_{enc}.pt"
 ONESHOT_JSON = "results/eval/onis_{enc}_{mod}.json"
 CEILING_JSON = "results/eval/ceiling_{enc}.json"
+GALLERY_JSON = "paper_figures/gallery.json"
 SEED_SPREAD_JSON = "results/seeds/spread.json"
 _EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn")
 _EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
@@ -315,6 +316,13 @@ STAGES: tuple[Stage, ...] = (
         params=_EVAL_PARAMS[:3], code=_EVAL_CODE,
         doc=f"{enc}: the ceiling, pi_tr with the true skill at every step, on the Tables 1/2 episodes",
     ) for enc in ENCODERS),
+    Stage(
+        name="rollout_gallery", group="evaluate", command="rollout-gallery",
+        inputs={**{k: v for k, v in _eval_inputs("s_onis", "video").items() if k != "backbone"},
+                "results": ONESHOT_JSON.format(enc="s_onis", mod="video")},
+        outs=(Out(GALLERY_JSON, cache=False),), params=_EVAL_PARAMS, code=_EVAL_CODE,
+        doc="GIFs of S-OnIS rollouts (video): the first success and failure of each K of Table 1's run, replayed",
+    ),
     # ---------------------------------------------------------------- baselines (Sec. 4.2, App. B.2)
     *(Stage(
         name=f"train_{name}", group="baselines", command="train-baseline", args=f"--baseline {name}",
@@ -355,7 +363,8 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
-                "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON},
+                "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
+                "gallery": GALLERY_JSON},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
               Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
@@ -680,10 +689,7 @@ def dvc_jobs(dvc_yaml: dict) -> list[Job]:
             sub = (lambda s: s.replace("${item}", str(it))) if it is not None else (lambda s: s)
             outs = tuple(sub(o if isinstance(o, str) else next(iter(o)))
                          for o in (*do.get("outs", []), *do.get("metrics", [])))
-            code = set()
-            for d in do.get("deps", []):
-                if not d.startswith("results/"):
-                    code.add(d)
+            code = {d for d in do.get("deps", []) if d.startswith("onis/")}   # source deps (Stage.code)
             jobs.append(Job(
                 stage=name, cfg=it, cmd=None if not outs else sub(do["cmd"]),
                 inputs=tuple(sub(d) for d in do.get("deps", []) if d not in code),

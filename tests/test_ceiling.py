@@ -104,3 +104,11 @@ def test_ceiling_table_sits_beside_the_demonstration_rows(tmp_path):
     assert "| 1 | stationary | 100.0 [" in text and "| 75.0 [" in text
     assert "## Where episodes fail" in text
     assert ceiling.write_ceiling(paths[:1]).startswith("## Where episodes fail")   # no ceiling run: no ceiling table
+
+
+def test_gallery_picks_the_first_success_and_failure_of_each_k():
+    from onis.evaluate.gallery import pick_episodes
+
+    recs = [_record(0, 1, 0), _record(1, 1, 1), _record(2, 1, 1), _record(3, 4, 2), _record(4, 2, 2)]
+    picked = [(r["task_id"], ok) for r, ok in pick_episodes(recs)]
+    assert picked == [(1, True), (0, False), (3, False)]   # K = 4 has no success: no success GIF
