@@ -1,0 +1,60 @@
+"""How much the non-stationarity levels matter at a given ``env.w_scale`` (issue 12, item 6):
+the scripted expert that compensates w_t and the same expert blind to it, per level, on the
+Tables 1/2 episodes (eval tasks, ``evaluation.seed``), for each ``--w-scale``.  The paper
+executes ``a_t + w_t`` (w_scale 1.0); the setting to keep is the nearest to the paper's for which
+the compensating expert stays >= 95% full-task at every level.
+
+    python scripts/probe_wscale.py --profile quick --w-scale 0.8 1.0 --episodes 8 [--K 1 4]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--profile", default="quick")
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--w-scale", type=float, nargs="+", default=[0.8, 1.0])
+    ap.add_argument("--episodes", type=int, default=8, help="episodes per (K, level) cell")
+    ap.add_argument("--K", type=int, nargs="+", default=[1, 4])
+    ap.add_argument("--json", default=None, help="also write the results here")
+    a = ap.parse_args(argv)
+
+    from onis.config import load_config
+    from onis.constants import LEVELS
+    from onis.evaluate.harness import evaluate, summarise
+    from onis.evaluate.oracle import ExpertPolicy
+    from onis.evaluate.stage import env_kwargs, specs_from_config
+
+    rows = []
+    for ws in a.w_scale:
+        cfg = load_config(a.params, a.profile, overrides={"env.w_scale": ws, "evaluation.episodes_per_cell": a.episodes,
+                                                          "evaluation.K": a.K})
+        specs = specs_from_config(cfg)
+        for comp in (True, False):
+            res = evaluate(ExpertPolicy(compensate=comp), specs, env_kwargs(cfg), batch=cfg.evaluation.batch,
+                           progress=False)
+            for s in summarise(res):
+                full = [r.success for r in res if r.K == s["K"] and r.level == s["level"]]
+                rows.append({"w_scale": ws, "expert": "compensating" if comp else "blind", "K": s["K"],
+                             "level": s["level"], "score": s["score"], "full": sum(full) / len(full),
+                             "episodes": len(full)})
+    print("| w_scale | expert | K | " + " | ".join(LEVELS) + " |")
+    print("|---|---|---|" + "---:|" * len(LEVELS))
+    for ws in a.w_scale:
+        for ex in ("compensating", "blind"):
+            for K in a.K:
+                cell = {r["level"]: r for r in rows if (r["w_scale"], r["expert"], r["K"]) == (ws, ex, K)}
+                vals = [f"{100 * cell[lv]['full']:.0f}% full ({100 * cell[lv]['score']:.0f}%)" if lv in cell else "–"
+                        for lv in LEVELS]
+                print(f"| {ws} | {ex} | {K} | " + " | ".join(vals) + " |")
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(rows, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
