@@ -44,5 +44,6 @@ def test_seed_spread_table(tmp_path):
         {"method": "S-OnIS", "modality": "video", "K": 1, "level": "stationary", "runs": {"main": 0.5, "seed1": 0.75},
          "min": 0.5, "max": 0.75, "range": 0.25}]}))
     t = seed_spread_table(str(p))
-    assert "| S-OnIS | video | 1 | stationary | 50.0 | 75.0 | 25.0 |" in t and "largest 25.0 points" in t
+    assert "| S-OnIS | video | 1 | stationary | 50.0 | 75.0 | 62.5 | 25.0 |" in t and "largest 25.0 points" in t
+    assert "highest of the runs in 0 of 1 cells" in t
     assert seed_spread_table(str(tmp_path / "none.json")) == ""

@@ -38,16 +38,22 @@ def seed_spread_table(path: str) -> str:
         return ""
     cells = sorted(res["cells"], key=lambda c: (c["modality"] != "video", c["method"], c["K"], LEVELS.index(c["level"])))
     ranges = [c["range"] for c in cells if len(c["runs"]) == len(runs)]
+    full = [c for c in cells if len(c["runs"]) == len(runs)]
+    top = sum(c["runs"].get("main") == c["max"] for c in full)
     out = ["## Seed spread (training seeds)", "",
            f"The headline chain (domain CLIP -> skills -> transfer -> OnIS evaluation) retrained with the training "
            f"seeds ({', '.join(f'`{k}`' for k in res['seed_keys'])}) of each replicate, on the same evaluation "
            f"episodes (variants `seed<N>`, stage `seed_spread`, `{path}`); the main run is the tables' number. "
            f"Success rate in %. "
            f"Between-seed range over {len(runs)} runs: median {100 * sorted(ranges)[len(ranges) // 2]:.1f}, "
-           f"largest {100 * max(ranges):.1f} points." if ranges else "", "",
-           "| method | modality | K | level | " + " | ".join(runs) + " | range |",
-           "|---|---|---|---|" + "---:|" * (len(runs) + 1)]
+           f"largest {100 * max(ranges):.1f} points; the main run is the highest of the runs in {top} of "
+           f"{len(full)} cells, so read the *mean* column as the expected number of a fresh training run."
+           if ranges else "", "",
+           "| method | modality | K | level | " + " | ".join(runs) + " | mean | range |",
+           "|---|---|---|---|" + "---:|" * (len(runs) + 2)]
     for c in cells:
         vals = " | ".join(f"{100 * c['runs'][r]:.1f}" if r in c["runs"] else "–" for r in runs)
-        out.append(f"| {c['method']} | {c['modality']} | {c['K']} | {c['level']} | {vals} | {100 * c['range']:.1f} |")
+        mean = 100 * sum(c["runs"].values()) / len(c["runs"])
+        out.append(f"| {c['method']} | {c['modality']} | {c['K']} | {c['level']} | {vals} | {mean:.1f} | "
+                   f"{100 * c['range']:.1f} |")
     return "\n".join(out) + "\n"
