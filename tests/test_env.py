@@ -212,10 +212,10 @@ def test_params_defaults_match_env_constants():
     from onis.envs import EVAL_M_RANGE, LEVEL_B_RANGES
 
     cfg = load_config("params.yaml", profile="paper")
-    assert list(cfg["dynamics"]["train_m"]) == list(TRAIN_M_VALUES)
-    assert tuple(cfg["dynamics"]["eval_m"]) == EVAL_M_RANGE
+    assert list(cfg.dynamics.train_m) == list(TRAIN_M_VALUES)
+    assert tuple(cfg.dynamics.eval_m) == EVAL_M_RANGE
     for level, (lo, hi) in LEVEL_B_RANGES.items():
-        assert np.allclose(cfg["dynamics"]["levels"][level], (lo, hi), atol=1e-3), level
+        assert np.allclose(getattr(cfg.dynamics.levels, level), (lo, hi), atol=1e-3), level
     import inspect
 
     defaults = inspect.signature(MultiStageMetaWorld).parameters
@@ -225,7 +225,7 @@ def test_params_defaults_match_env_constants():
         default = defaults[key].default
         if key == "max_steps_per_subtask" and default is None:   # None: the scene's budget, else this
             default = MAX_STEPS_PER_SUBTASK
-        assert cfg["env"][key] == default, key
+        assert getattr(cfg.env, key) == default, key
 
 
 def test_rendering_then_torch_training_does_not_crash(tmp_path):
