@@ -6,7 +6,7 @@ from __future__ import annotations
 import logging
 import sys
 
-from onis.cli import _finish, _short, _tracked, arg, command, inputs
+from onis.cli import _finish, _short, _stage, _tracked, arg, command, inputs
 from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS
 
 log = logging.getLogger("onis")
@@ -59,15 +59,8 @@ def cmd_evaluate(args, cfg):
          arg("--out", required=True, help="results JSON, e.g. results/eval/ceiling_s_onis.json"))
 def cmd_evaluate_ceiling(args, cfg):
     from onis.evaluate import stage
-    from onis.skills.common import stage_inputs
 
-    inp = stage_inputs(args)
-    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
-        stats = stage.run_ceiling(cfg, args.encoder, inp, args.out, args.threads, rec)
-        log.info("%s: wrote %s: %s", args.stage, args.out, _short(stats))
-        rec.log_artifact(args.out)
-        _finish(rec, stats, args)
-    return 0
+    return _stage(args, cfg, stage.run_ceiling, args.encoder)
 
 
 @command("rollout-gallery", "GIFs of S-OnIS rollouts: the first success and failure of each K of Table 1's run",
@@ -76,15 +69,8 @@ def cmd_evaluate_ceiling(args, cfg):
          arg("--out", required=True, help="manifest JSON, e.g. paper_figures/gallery.json (the GIFs go beside it)"))
 def cmd_rollout_gallery(args, cfg):
     from onis.evaluate import gallery
-    from onis.skills.common import stage_inputs
 
-    inp = stage_inputs(args)
-    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
-        stats = gallery.run_stage(cfg, inp, args.results, args.out, args.threads)
-        log.info("%s: wrote %s: %s", args.stage, args.out, _short(stats))
-        rec.log_artifact(args.out)
-        _finish(rec, stats, args)
-    return 0
+    return _stage(args, cfg, gallery.run_stage, args.results)
 
 
 @command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",

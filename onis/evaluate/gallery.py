@@ -71,7 +71,7 @@ def write_gif(path: str, frames, fps: int = 10) -> None:
         imageio.mimsave(tmp, [np.asarray(f) for f in frames], format="GIF", duration=1.0 / fps, loop=0)
 
 
-def run_stage(cfg, inputs, results_path: str, manifest: str, threads: int, stride: int = 3,
+def run_stage(cfg, results_path: str, inputs, manifest: str, threads: int, rec=None, stride: int = 3,
               render_size: int = 96) -> dict:
     from onis.envs import MultiStageMetaWorld
     from onis.skills.common import setup_torch
@@ -111,23 +111,3 @@ def run_stage(cfg, inputs, results_path: str, manifest: str, threads: int, strid
     demos.close()
     atomic_write_json(manifest, {"episodes": shown})
     return {"gifs": len(shown), "replays_matching_table": sum(s["success"] == s["table_success"] for s in shown)}
-
-
-def gallery_markdown(manifest: str, rel_to: str) -> str:
-    """The report's gallery section: the GIFs with their episodes."""
-    with open(manifest) as f:
-        eps = json.load(f)["episodes"]
-    if not eps:
-        return ""
-    out = ["## Rollout gallery (S-OnIS, video demonstrations)", "",
-           "The first success and the first failure of each K in Table 1's S-OnIS run, replayed alone (same "
-           "demonstration, seed and dynamics) and filmed; a caption gives the replay's outcome "
-           "(subtasks completed / K) and the table's.", ""]
-    for e in eps:
-        rel = os.path.relpath(e["gif"], rel_to)
-        out.append(f"**K = {e['K']}, {e['level']}, task {e['task_id']} ({', '.join(e['subtasks'])}), "
-                   f"m = {e['m']:.2f}, b = {e['b']:.2f}**: replay {'success' if e['success'] else 'failure'} "
-                   f"({e['completed']}/{e['K']}; table: {e['table_completed']}/{e['K']})  ")
-        out.append(f"![{os.path.basename(rel)}]({rel})")
-        out.append("")
-    return "\n".join(out) + "\n"

@@ -10,34 +10,12 @@
 """
 from __future__ import annotations
 
-import json
-import math
 from typing import Sequence
 
 from onis.constants import CEILING_MODALITY, ENCODERS, LEVELS, METHOD_NAMES, MODALITIES, SUBTASKS, TASKS
+from onis.report.oneshot import _cell, load_results
 
 _COLUMNS = ((CEILING_MODALITY, "true skills"), ("video", "video demo"), ("language", "language demo"))
-
-
-def load_runs(paths: Sequence[str]) -> dict:
-    """{(modality, method): {"rows": {(K, level): summary row}, "episodes": [records]}} of the
-    Tables 1/2 episode set (``specs`` = oneshot)."""
-    out = {}
-    for p in paths:
-        with open(p) as f:
-            r = json.load(f)
-        if r.get("specs", "oneshot") == "oneshot":
-            out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in r["summary"]},
-                                                 "episodes": r["episodes"]}
-    return out
-
-
-def _cell(row: dict | None) -> str:
-    if row is None or row.get("score") is None or math.isnan(row["score"]):
-        return "–"
-    lo, hi = row.get("ci_low"), row.get("ci_high")
-    ci = "" if lo is None else f" [{100 * lo:.0f}, {100 * hi:.0f}]"
-    return f"{100 * row['score']:.1f}{ci}"
 
 
 def ceiling_table(runs: dict) -> str:
@@ -48,7 +26,7 @@ def ceiling_table(runs: dict) -> str:
     cols = [(mod, METHOD_NAMES[e], f"{METHOD_NAMES[e]} {label}") for e in encs for mod, label in _COLUMNS]
     keys = sorted({k for mod, m, _ in cols if (mod, m) in runs for k in runs[(mod, m)]["rows"]},
                   key=lambda k: (k[0], LEVELS.index(k[1])))
-    n = {m: len(runs[(CEILING_MODALITY, m)]["episodes"]) for _, m, _ in cols if (CEILING_MODALITY, m) in runs}
+    n = {m: runs[(CEILING_MODALITY, m)]["episodes"] for _, m, _ in cols if (CEILING_MODALITY, m) in runs}
     out = ["## Skill transfer with true skills (the ceiling of Tables 1/2)", "",
            "Success rate in % [95% Wilson interval], as in Tables 1/2 and on the same episodes. *true skills*: the "
            "encoder's pi_tr given the true current subtask's skill at every step, switched when the environment "
@@ -58,8 +36,8 @@ def ceiling_table(runs: dict) -> str:
            + ", ".join(f"{m} {k}" for m, k in n.items()) + ".", "",
            "| K | non-st. | " + " | ".join(c[2] for c in cols) + " |", "|---|---|" + "---:|" * len(cols)]
     for K, lv in keys:
-        out.append(f"| {K} | {lv} | " + " | ".join(_cell(runs.get((mod, m), {}).get("rows", {}).get((K, lv)))
-                                                  for mod, m, _ in cols) + " |")
+        out.append(f"| {K} | {lv} | " + " | ".join(_cell(runs.get((mod, m), {}).get("rows", {}).get((K, lv)), None,
+                                                        show_paper=False) for mod, m, _ in cols) + " |")
     return "\n".join(out) + "\n"
 
 
@@ -82,7 +60,7 @@ def failures(episodes: Sequence[dict]) -> dict[str, tuple[int, int]]:
 def failure_table(runs: dict) -> str:
     """Per run (the ceilings and the OnIS rows of Tables 1/2) and subtask: stopped / reached."""
     order = [(mod, METHOD_NAMES[e]) for e in ENCODERS for mod in (CEILING_MODALITY, *MODALITIES)]
-    rows = [(key, failures(runs[key]["episodes"])) for key in order if key in runs]
+    rows = [(key, failures(runs[key]["records"])) for key in order if key in runs]
     if not rows:
         return ""
     subtasks = [s for s in SUBTASKS if any(s in f for _, f in rows)]
@@ -98,6 +76,6 @@ def failure_table(runs: dict) -> str:
 
 
 def write_ceiling(paths: Sequence[str]) -> str:
-    runs = load_runs(paths)
+    runs = load_results(paths)
     parts = [t for t in (ceiling_table(runs), failure_table(runs)) if t]
     return "\n".join(parts)

@@ -74,6 +74,7 @@ def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str]) 
     from onis.utils.io import atomic_write_json
 
     m = collect(profile, backbone, paths)
+    check_schema(m)   # a malformed file is never written
     atomic_write_json(path, m)
     return m
 

@@ -39,18 +39,19 @@ def load_results(paths: Sequence[str], specs: str = "oneshot") -> dict:
         if r.get("specs", "oneshot") != specs:
             continue
         out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in r["summary"]},
-                                             "path": p, "episodes": len(r["episodes"]),
+                                             "path": p, "episodes": len(r["episodes"]), "records": r["episodes"],
                                              "throughput": r.get("throughput", {})}
     return out
 
 
-def _cell(row: dict | None, paper: float | None) -> str:
-    pp = "–" if paper is None else f"{paper:.1f}"
+def _cell(row: dict | None, paper: float | None, show_paper: bool = True) -> str:
+    """``ours [interval] (paper)``; without ``show_paper`` (a table the paper lacks) no parentheses."""
+    pp = f" ({'–' if paper is None else f'{paper:.1f}'})" if show_paper else ""
     if row is None or row.get("score") is None or math.isnan(row["score"]):
-        return f"– ({pp})"
+        return f"–{pp}"
     lo, hi = row.get("ci_low"), row.get("ci_high")
     ci = "" if lo is None or (isinstance(lo, float) and math.isnan(lo)) else f" [{100 * lo:.0f}, {100 * hi:.0f}]"
-    return f"{100 * row['score']:.1f}{ci} ({pp})"
+    return f"{100 * row['score']:.1f}{ci}{pp}"
 
 
 def oneshot_table(results: dict, modality: str) -> str:

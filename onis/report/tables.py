@@ -131,7 +131,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         if ceiling:
             text += "\n" + ceiling
     if gallery_path and os.path.exists(gallery_path):
-        from onis.evaluate.gallery import gallery_markdown
+        from onis.report.gallery import gallery_markdown
 
         text += "\n" + gallery_markdown(gallery_path, os.path.dirname(out_path) or ".")
     if seed_spread_path:
