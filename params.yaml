@@ -148,6 +148,7 @@ skill_transfer:
   # not in the paper (ours):
   steps: 20000                # Algorithm 1 iterations (joint with psi_enc, psi_dec)
   seed: 0
+  ema: 0.999                  # exponential moving average of the weights (0: off); the EMA is the deployed model
 
 baselines:
   seed: 0                     # ours: base seed of the baseline stages (derived per stage)

@@ -231,6 +231,7 @@ class SkillTransfer(Params):
     lr: float = param(_lr)
     steps: int = param(_steps)
     seed: int = param(_seed)
+    ema: float = param(Float(0.0, 0.99999))   # decay of the weights' EMA (0: off); the EMA is the model
 
 
 # --------------------------------------------------------------------------- baselines

@@ -121,3 +121,17 @@ def test_ablation_switches_drop_their_losses():
                           **{f"dynamics_encoder.{k}": False for k in ("contrastive", "recon", "vq")})
     h = train_transfer(_episodes(), cfg, progress=False).history
     assert set(h["con"]) == {0.0} and set(h["rec"]) == {0.0} and set(h["vq"]) == {0.0}
+
+
+def test_the_model_is_the_ema_of_the_weights():
+    torch.set_num_threads(1)
+    plain = train_transfer(_episodes(), transfer_config(steps=30, batch_size=16, ema=0.0), progress=False)
+    ema = train_transfer(_episodes(), transfer_config(steps=30, batch_size=16, ema=0.9), progress=False)
+    # the same training run (same seed, same batches), different deployed weights
+    assert plain.history["bc"] == ema.history["bc"]
+    w0, w1 = plain.policy.net.net[0].weight, ema.policy.net.net[0].weight
+    assert not torch.allclose(w0, w1)
+    from onis.dynamics.train import _ema_fn
+
+    f = _ema_fn(0.999)   # warm-up: early updates move the average most of the way (decay 0.1 at n = 0)
+    assert torch.equal(f(torch.zeros(2), torch.ones(2), 0), torch.full((2,), 0.9))

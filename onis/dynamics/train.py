@@ -38,8 +38,9 @@ from onis.nn import paired_info_nce
 from onis.params import DynamicsEncoder as DynamicsEncoderParams
 from onis.params import SkillTransfer as SkillTransferParams
 
+from .batching import FlatBatcher
 from .dynamics_encoder import DynamicsEncoder, InverseDynamicsDecoder
-from .sampling import PairSampler, subtrajectories
+from .sampling import subtrajectories
 from .skill_transfer import SkillTransfer
 
 
@@ -91,7 +92,7 @@ _LEGACY_KEYS = {"subtraj_len": ("de", "subtraj_len"), "batch_size": ("st", "batc
 
 def _legacy_config(flat: dict) -> dict:
     out = {"de": {"n_fc_layers": 3, "recurrent": "lstm", "activation": "leaky_relu"},
-           "dec": {"activation": "leaky_relu"}, "st": {"activation": "leaky_relu", "seed": 0}}
+           "dec": {"activation": "leaky_relu"}, "st": {"activation": "leaky_relu", "seed": 0, "ema": 0.0}}
     for k, (sec, key) in _LEGACY_KEYS.items():
         out[sec][key] = flat[k]
     out["de"]["batch_size"] = flat["batch_size"]
@@ -144,35 +145,14 @@ def load_model(blob: dict) -> TransferModel:
     return TransferModel(enc, dec, pol, blob["state_mean"], blob["state_std"], cfg, blob.get("history", {}))
 
 
-class _Batcher:
-    def __init__(self, episodes: list[Episode], cfg: TransferConfig, mean, std):
-        self.eps, self.cfg = episodes, cfg
-        self.lengths = np.array([len(e.states) for e in episodes])
-        self.p = self.lengths / self.lengths.sum()
-        self.norm_states = [((e.states - mean) / std).astype(np.float32) for e in episodes]
-        self.sampler = PairSampler(cfg.dynamics_encoder.pair_strategy, cfg.dynamics_encoder.pair_n)
+def _ema_fn(decay: float):
+    """EMA update with the usual warm-up: the decay is min(decay, (1 + n) / (10 + n)) after n
+    updates, so short runs are not dominated by the initial weights."""
+    def avg(p_avg, p, n):
+        d = min(decay, (1.0 + float(n)) / (10.0 + float(n)))
+        return p_avg + (p - p_avg) * (1.0 - d)
 
-    def sample(self, rng: np.random.Generator):
-        de = self.cfg.dynamics_encoder
-        h0, dims = de.subtraj_len, de.input_dims
-        ep = rng.choice(len(self.eps), size=self.cfg.skill_transfer.batch_size, p=self.p)
-        out = {k: [] for k in ("tau", "tau_pos", "s", "z", "a", "rec_s", "rec_s1", "rec_a", "rec_mask")}
-        for e in np.unique(ep):
-            rows = np.flatnonzero(ep == e)
-            T = self.lengths[e]
-            t = rng.integers(0, T, size=len(rows))
-            tp = self.sampler.partner(t, T, rng)
-            S, A, Z = self.norm_states[e], self.eps[e].actions.astype(np.float32), self.eps[e].skills
-            P = S[:, :dims]
-            out["tau"].append(subtrajectories(P, A, t, h0))
-            out["tau_pos"].append(subtrajectories(P, A, tp, h0))
-            out["s"].append(S[t]); out["z"].append(Z[t]); out["a"].append(A[t])
-            i = t[:, None] - h0 + np.arange(h0)[None]          # transitions i -> i+1 inside tau_t
-            valid = i >= 0
-            ic = np.clip(i, 0, T - 1)
-            out["rec_s"].append(S[ic]); out["rec_s1"].append(S[np.clip(i + 1, 0, T - 1)])
-            out["rec_a"].append(A[ic]); out["rec_mask"].append(valid)
-        return {k: torch.as_tensor(np.concatenate(v, 0)) for k, v in out.items()}
+    return avg
 
 
 def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool = True,
@@ -192,11 +172,14 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     opts = [torch.optim.Adam(enc.parameters(), lr=de.lr),
             torch.optim.Adam(dec.parameters(), lr=de.decoder.lr),
             torch.optim.Adam(pol.parameters(), lr=st.lr)]
-    batcher = _Batcher(episodes, cfg, mean, std)
+    batcher = FlatBatcher([(e.states - mean) / std for e in episodes], [e.actions for e in episodes],
+                          [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n)
+    ema = [torch.optim.swa_utils.AveragedModel(m, avg_fn=_ema_fn(st.ema)) for m in (enc, dec, pol)] \
+        if st.ema > 0 else None
     hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
     bar = tqdm(range(st.steps), desc="skill transfer (Alg. 1)", disable=not progress)
     for step in bar:
-        b = batcher.sample(rng)
+        b = {k: torch.from_numpy(v) for k, v in batcher.sample(st.batch_size, rng).items()}
         out = enc(b["tau"])
         loss_bc = F.mse_loss(pol(b["s"], b["z"], out.z_q), b["a"])
         loss = loss_bc + out.loss
@@ -216,6 +199,9 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
         loss.backward()
         for o in opts:
             o.step()
+        if ema is not None:
+            for avg, m in zip(ema, (enc, dec, pol)):
+                avg.update_parameters(m)
         if step % cfg.log_every == 0 or step == st.steps - 1:
             used = int((enc.vq.usage(out.indices) > 0).sum()) if de.vq else 0
             rec = {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
@@ -225,6 +211,11 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             bar.set_postfix(bc=f"{rec['bc']:.4f}", con=f"{rec['con']:.3f}", rec=f"{rec['rec']:.4f}")
             if on_log:
                 on_log(rec)
+    if ema is not None:   # the EMA of the weights is the model (parameters; buffers stay the trained ones)
+        with torch.no_grad():
+            for avg, m in zip(ema, (enc, dec, pol)):
+                for p_avg, p in zip(avg.module.parameters(), m.parameters()):
+                    p.copy_(p_avg)
     return TransferModel(enc, dec, pol, mean, std, cfg, hist)
 
 
