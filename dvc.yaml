@@ -352,14 +352,20 @@ stages:
     deps:
     - onis/dynamics
     - onis/nn
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
     outs:
     - results/dynamics/transfer_s_onis.pt
   train_transfer_u_onis:
@@ -367,14 +373,20 @@ stages:
     deps:
     - onis/dynamics
     - onis/nn
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/skills/labels_u_onis.h5
     params:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
     outs:
     - results/dynamics/transfer_u_onis.pt
   evaluate_s_onis_video:
@@ -1102,14 +1114,20 @@ stages:
     deps:
     - onis/dynamics
     - onis/nn
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/seeds/seed1/skills/labels_s_onis.h5
     params:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed1:
@@ -1206,14 +1224,20 @@ stages:
     deps:
     - onis/dynamics
     - onis/nn
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/seeds/seed1/skills/labels_u_onis.h5
     params:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed1:
@@ -1401,14 +1425,20 @@ stages:
     deps:
     - onis/dynamics
     - onis/nn
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/seeds/seed2/skills/labels_s_onis.h5
     params:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
     outs:
     - results/seeds/seed2/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed2:
@@ -1505,14 +1535,20 @@ stages:
     deps:
     - onis/dynamics
     - onis/nn
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/seeds/seed2/skills/labels_u_onis.h5
     params:
     - profile
     - dynamics_encoder
     - skill_transfer
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
     outs:
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed2:

@@ -149,6 +149,10 @@ skill_transfer:
   steps: 20000                # Algorithm 1 iterations (joint with psi_enc, psi_dec)
   seed: 0
   ema: 0.999                  # exponential moving average of the weights (0: off); the EMA is the deployed model
+  selection:                  # keep the weights with the best closed-loop score on the VALIDATION split
+    every: 1000               #   (train tasks, own seeds, training dynamics; pi_tr with the true skills); 0: off
+    episodes: 16              #   validation episodes per K
+    K: [1, 4]
 
 baselines:
   seed: 0                     # ours: base seed of the baseline stages (derived per stage)
@@ -224,7 +228,7 @@ profiles:
       u_onis: {batch_size: 64, steps: 40, negatives: 4}
       decoder: {batch_size: 64, steps: 100}
     dynamics_encoder: {batch_size: 64}
-    skill_transfer: {batch_size: 64, steps: 60}
+    skill_transfer: {batch_size: 64, steps: 60, selection: {every: 30, episodes: 2, K: [1]}}
     baselines:
       bcz: {batch_size: 64, steps: 30}
       dt: {batch_size: 16, steps: 30, context_len: 8}

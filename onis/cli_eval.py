@@ -28,8 +28,14 @@ def cmd_train_transfer(args, cfg):
     if args.encoder not in inp.labels:
         raise SystemExit(f"onis train-transfer: needs --labels-{args.encoder.replace('_', '-')}")
     name = args.stage
+    validate = None
+    if cfg.skill_transfer.selection.every:
+        from onis.evaluate.selection import rollout_validator
+
+        validate = rollout_validator(cfg, args.encoder, inp.labels[args.encoder], inp.index)
     with _tracked(name, cfg, args, {"out": args.out}) as rec:
-        stats = stage.run_stage(cfg, args.encoder, inp.index, inp.labels[args.encoder], args.out, args.threads, rec)
+        stats = stage.run_stage(cfg, args.encoder, inp.index, inp.labels[args.encoder], args.out, args.threads, rec,
+                                validate)
         log.info("%s: wrote %s: %s", name, args.out, _short(stats))
         _finish(rec, stats, args)
     return 0

@@ -223,6 +223,15 @@ class DynamicsEncoder(Params):
 
 
 @section
+class RolloutSelection(Params):
+    """Model selection of Algorithm 1 by rollouts on the validation split (onis.evaluate.selection)."""
+
+    every: int = param(Int(0, 10_000_000))     # steps between validations (0: off, deploy the final weights)
+    episodes: int = param(Int(1, 10_000))      # validation episodes per K
+    K: list = param(List(Int(1, 10), min_len=1, unique=True))
+
+
+@section
 class SkillTransfer(Params):
     batch_size: int = param(_batch)
     n_layers: int = param(_layers)
@@ -232,6 +241,7 @@ class SkillTransfer(Params):
     steps: int = param(_steps)
     seed: int = param(_seed)
     ema: float = param(Float(0.0, 0.99999))   # decay of the weights' EMA (0: off); the EMA is the model
+    selection: RolloutSelection
 
 
 # --------------------------------------------------------------------------- baselines

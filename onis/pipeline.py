@@ -292,7 +292,9 @@ STAGES: tuple[Stage, ...] = (
         name=f"train_transfer_{enc}", group="dynamics", command="train-transfer", args=f"--encoder {enc}",
         inputs={"index": INDEX_JSON, f"labels_{enc}": SKILL_LABELS_H5.format(enc=enc)},
         outs=(Out(TRANSFER_PT.format(enc=enc)),),
-        params=("dynamics_encoder", "skill_transfer"), code=("onis/dynamics", "onis/nn"),
+        # the validation rollouts of the model selection read the env, the training dynamics and evaluation.*
+        params=("dynamics_encoder", "skill_transfer", "env", "dynamics", "evaluation"),
+        code=("onis/dynamics", "onis/nn", "onis/evaluate", "onis/envs"),
         doc=f"{enc}: psi_enc + q, psi_dec, pi_tr jointly (Algorithm 1) on the {enc}-labelled train data",
     ) for enc in ENCODERS),
     # ---------------------------------------------------------------- evaluate (Algorithm 2, Tables 1-2)

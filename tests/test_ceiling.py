@@ -112,3 +112,19 @@ def test_gallery_picks_the_first_success_and_failure_of_each_k():
     recs = [_record(0, 1, 0), _record(1, 1, 1), _record(2, 1, 1), _record(3, 4, 2), _record(4, 2, 2)]
     picked = [(r["task_id"], ok) for r, ok in pick_episodes(recs)]
     assert picked == [(1, True), (0, False), (3, False)]   # K = 4 has no success: no success GIF
+
+
+def test_validation_split_is_train_tasks_in_training_dynamics():
+    from conftest import ROOT
+    from onis.config import load_config
+    from onis.constants import EVAL_TASK_IDS, TRAIN_TASK_IDS
+    from onis.evaluate.selection import validation_specs
+    from onis.evaluate.stage import specs_from_config
+
+    cfg = load_config(ROOT / "params.yaml", "quick")
+    val = validation_specs(cfg)
+    m = cfg.dynamics.train_m
+    assert {s.task_id for s in val} <= set(TRAIN_TASK_IDS) and not {s.task_id for s in val} & set(EVAL_TASK_IDS)
+    assert all(s.b == 0.0 and min(m) <= s.m <= max(m) for s in val)
+    assert sorted({s.K for s in val}) == sorted(cfg.skill_transfer.selection.K)
+    assert not {s.seed for s in val} & {s.seed for s in specs_from_config(cfg)}   # own seeds

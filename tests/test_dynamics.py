@@ -135,3 +135,22 @@ def test_the_model_is_the_ema_of_the_weights():
 
     f = _ema_fn(0.999)   # warm-up: early updates move the average most of the way (decay 0.1 at n = 0)
     assert torch.equal(f(torch.zeros(2), torch.ones(2), 0), torch.full((2,), 0.9))
+
+
+def test_rollout_selection_keeps_the_best_validated_weights():
+    torch.set_num_threads(1)
+    over = {"skill_transfer.selection.every": 10}
+    scores = iter([0.2, 0.9, 0.1])
+    seen = []
+
+    def validate(model):
+        seen.append(model.policy.net.net[0].weight.detach().clone())
+        return next(scores)
+
+    sel = train_transfer(_episodes(), transfer_config(steps=30, batch_size=16, ema=0.9, **over), progress=False,
+                         validate=validate)
+    assert sel.history["val_step"] == [10, 20, 30] and sel.history["selected_step"] == 20
+    # the deployed weights are those validated at step 20 = a 20-step run's (same seed, same batches)
+    short = train_transfer(_episodes(), transfer_config(steps=20, batch_size=16, ema=0.9), progress=False)
+    torch.testing.assert_close(sel.policy.net.net[0].weight, seen[1])
+    torch.testing.assert_close(sel.policy.net.net[0].weight, short.policy.net.net[0].weight)

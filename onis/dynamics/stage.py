@@ -16,7 +16,9 @@ import torch
 log = logging.getLogger(__name__)
 
 
-def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int, rec) -> dict:
+def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int, rec, validate=None) -> dict:
+    """``validate(model) -> score``: rollouts on the validation split for model selection
+    (``skill_transfer.selection``; built by the caller, onis.evaluate.selection)."""
     from onis.skills.common import setup_torch
     from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
@@ -35,9 +37,11 @@ def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int
     episodes, meta = load_episodes(index, labels)
     log.info("train_transfer %s: %d episodes, %d steps, skill dim %d, %s", encoder, len(episodes),
              sum(len(e.states) for e in episodes), episodes[0].skills.shape[1], tcfg)
-    model = train_transfer(episodes, tcfg)
+    model = train_transfer(episodes, tcfg, validate=validate)
     for k in ("bc", "con", "rec", "vq", "codes_used"):
         rec.log_curve(f"transfer_{k}", model.history["step"], model.history[k])
+    if model.history["val_step"]:
+        rec.log_curve("transfer_val_score", model.history["val_step"], model.history["val_score"])
     for m in (model.encoder, model.decoder, model.policy):
         m.eval()
     with torch.no_grad():
@@ -51,6 +55,9 @@ def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int
              "bc_first": h["bc"][0], "bc_last": h["bc"][-1], "con_first": h["con"][0], "con_last": h["con"][-1],
              "rec_first": h["rec"][0], "rec_last": h["rec"][-1], "codes_used": h["codes_used"][-1],
              **{f"purity_{k}": v for k, v in purity.items()}, "seconds": time.time() - t0}
+    if h["val_step"]:
+        stats.update(selected_step=h["selected_step"], val_score_best=max(h["val_score"]),
+                     val_score_last=h["val_score"][-1])
     log.info("train_transfer %s: %s -> %s", encoder, {k: round(v, 4) if isinstance(v, float) else v
                                                        for k, v in stats.items()}, out)
     return stats

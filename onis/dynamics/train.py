@@ -27,6 +27,7 @@ zero action; their transitions are left out of loss_rec.
 """
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,7 +93,8 @@ _LEGACY_KEYS = {"subtraj_len": ("de", "subtraj_len"), "batch_size": ("st", "batc
 
 def _legacy_config(flat: dict) -> dict:
     out = {"de": {"n_fc_layers": 3, "recurrent": "lstm", "activation": "leaky_relu"},
-           "dec": {"activation": "leaky_relu"}, "st": {"activation": "leaky_relu", "seed": 0, "ema": 0.0}}
+           "dec": {"activation": "leaky_relu"},
+           "st": {"activation": "leaky_relu", "seed": 0, "ema": 0.0, "selection": {"every": 0, "episodes": 1, "K": [1]}}}
     for k, (sec, key) in _LEGACY_KEYS.items():
         out[sec][key] = flat[k]
     out["de"]["batch_size"] = flat["batch_size"]
@@ -156,8 +158,12 @@ def _ema_fn(decay: float):
 
 
 def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool = True,
-                   on_log=None) -> TransferModel:
-    """Algorithm 1 on the given episodes; returns the trained modules and the loss history."""
+                   on_log=None, validate=None) -> TransferModel:
+    """Algorithm 1 on the given episodes; returns the trained modules and the loss history.
+
+    ``validate(model) -> score``: called every ``skill_transfer.selection.every`` steps (and
+    at the end) with the deployable model (the EMA weights); the best-scoring weights are
+    returned (history ``val_step``, ``val_score``, ``selected_step``)."""
     if not episodes:
         raise ValueError("no episodes to train on")
     torch.manual_seed(cfg.seed)
@@ -176,7 +182,9 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
                           [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n)
     ema = [torch.optim.swa_utils.AveragedModel(m, avg_fn=_ema_fn(st.ema)) for m in (enc, dec, pol)] \
         if st.ema > 0 else None
-    hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
+    hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used", "val_step", "val_score")}
+    every = st.selection.every if validate is not None else 0
+    best: tuple[float, int, list] | None = None
     bar = tqdm(range(st.steps), desc="skill transfer (Alg. 1)", disable=not progress)
     for step in bar:
         b = {k: torch.from_numpy(v) for k, v in batcher.sample(st.batch_size, rng).items()}
@@ -202,6 +210,15 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
         if ema is not None:
             for avg, m in zip(ema, (enc, dec, pol)):
                 avg.update_parameters(m)
+        if every and ((step + 1) % every == 0 or step == st.steps - 1):
+            snap = _deployed(enc, dec, pol, ema)
+            score = float(validate(TransferModel(*snap, mean, std, cfg, {})))
+            hist["val_step"].append(step + 1)
+            hist["val_score"].append(score)
+            if best is None or score > best[0]:
+                best = (score, step + 1, [m.state_dict() for m in snap])
+            if on_log:
+                on_log({"step": step, "val_score": score})
         if step % cfg.log_every == 0 or step == st.steps - 1:
             used = int((enc.vq.usage(out.indices) > 0).sum()) if de.vq else 0
             rec = {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
@@ -211,12 +228,26 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             bar.set_postfix(bc=f"{rec['bc']:.4f}", con=f"{rec['con']:.3f}", rec=f"{rec['rec']:.4f}")
             if on_log:
                 on_log(rec)
-    if ema is not None:   # the EMA of the weights is the model (parameters; buffers stay the trained ones)
+    enc, dec, pol = _deployed(enc, dec, pol, ema)
+    if best is not None:
+        for m, sd in zip((enc, dec, pol), best[2]):
+            m.load_state_dict(sd)
+        hist["selected_step"] = best[1]
+    return TransferModel(enc, dec, pol, mean, std, cfg, hist)
+
+
+def _deployed(enc, dec, pol, ema) -> tuple:
+    """Copies of the modules with the deployed weights: the EMA's parameters where there is an
+    EMA (buffers stay the trained ones), else the trained ones."""
+    out = tuple(copy.deepcopy(m) for m in (enc, dec, pol))
+    if ema is not None:
         with torch.no_grad():
-            for avg, m in zip(ema, (enc, dec, pol)):
+            for avg, m in zip(ema, out):
                 for p_avg, p in zip(avg.module.parameters(), m.parameters()):
                     p.copy_(p_avg)
-    return TransferModel(enc, dec, pol, mean, std, cfg, hist)
+    for m in out:
+        m.eval()
+    return out
 
 
 @torch.no_grad()
