@@ -28,6 +28,7 @@ zero action; their transitions are left out of loss_rec.
 from __future__ import annotations
 
 import copy
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -43,6 +44,8 @@ from .batching import FlatBatcher
 from .dynamics_encoder import DynamicsEncoder, InverseDynamicsDecoder
 from .sampling import subtrajectories
 from .skill_transfer import SkillTransfer
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -217,6 +220,8 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             hist["val_score"].append(score)
             if best is None or score > best[0]:
                 best = (score, step + 1, [m.state_dict() for m in snap])
+            log.info("skill transfer: step %d, validation score %.3f (best %.3f at step %d)", step + 1, score,
+                     best[0], best[1])
             if on_log:
                 on_log({"step": step, "val_score": score})
         if step % cfg.log_every == 0 or step == st.steps - 1:
