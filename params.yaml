@@ -79,7 +79,7 @@ skills:
     # not in the paper (ours):
     lr: 2.0e-3                # Adam; CoOp's rate (the paper gives none for theta_p)
     steps: 2000
-    label_at: start           # pair v_{t:t+H} with l_t as the paper writes (middle: l at the window's middle)
+    label_at: middle          # the step a window v_{t:t+H} shows, in the prompt pairs AND the labels: start = l_t (the paper; labels then run ~H/2 steps ahead: 8.4% of quick steps wrong, 94% of them the next subtask) | middle (3.6% wrong; issue 12)
     sequence: segment         # skill sequence of a video: segment (each subtask one run) | sticky | argmax (onis/skills/sequence.py)
     switch_penalty: 0.05      # cosine units per skill switch (segment, sticky)
   u_onis:                     # Table "Hyperparameters for U-OnIS"

@@ -162,8 +162,28 @@ def collapse(seq: Sequence[int]) -> list[int]:
 
 
 def window_middle(T: int, H: int) -> np.ndarray:
+    """The middle step of every window v_{t:t+H} (windows shrink at the end), (T,) int64."""
     t = np.arange(T)
     return t + (np.minimum(t + H, T) - t - 1) // 2
+
+
+def described_step(T: int, H: int, label_at: str) -> np.ndarray:
+    """The step whose subtask the window v_{t:t+H} is taken to show (``skills.s_onis.label_at``):
+    ``start`` -> t (the paper's pairing of v_{t:t+H} with l_t); ``middle`` -> its middle step."""
+    if label_at == "start":
+        return np.arange(T)
+    if label_at == "middle":
+        return window_middle(T, H)
+    raise ValueError(f"label_at must be 'start' or 'middle', got {label_at!r}")
+
+
+def window_of_step(T: int, H: int, label_at: str) -> np.ndarray:
+    """The inverse of :func:`described_step`: for every step j the window that describes it
+    (the last window t with described_step(t) <= j; the first window for the steps before
+    the first described one), (T,) int64.  ``middle`` labels step j with Phi_enc of the
+    window centred on it, so a label switches where the video switches, not H/2 steps early."""
+    d = described_step(T, H, label_at)
+    return np.maximum(np.searchsorted(d, np.arange(T), side="right") - 1, 0).astype(np.int64)
 
 
 def ground_truth(subtask_ids: np.ndarray, subtasks: Sequence[str], skill_names: Sequence[str],

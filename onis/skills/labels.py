@@ -2,7 +2,9 @@
 the skill-done label.
 
 * S-OnIS: ``z_t = Phi_enc(v_{t:t+H})``, decoded as ``skills.s_onis.sequence`` says (video path; the paper's "we assign the inferred
-  skill z_t = Phi_enc(v_{t:t+H}) to each tuple (s_t, v_t, l_t, a_t)").
+  skill z_t = Phi_enc(v_{t:t+H}) to each tuple (s_t, v_t, l_t, a_t)") when ``skills.s_onis.label_at: start``;
+  with ``middle`` step t gets the skill of the window centred on it, ``Phi_enc(v_{t-H/2:t+H/2})``
+  (:func:`onis.skills.common.window_of_step`), the same alignment the prompt was trained with.
 * U-OnIS: ``z_t = theta_l(Phi_L(l), s_{t-H:t})``, the quantized skill of the episode's own
   instruction (the code the BC objective shaped; theta_v is trained to reproduce it).
 * ``done_t = 1`` iff the inferred skill changes at some i in [t-w, t+w] (``skills.decoder.done_window``).
@@ -33,8 +35,9 @@ log = logging.getLogger(__name__)
 
 
 class _Labeller:
-    def __init__(self, encoder: str, path: str, sequence: str = "argmax", penalty: float = 0.0):
-        self.encoder, self.sequence, self.penalty = encoder, sequence, penalty
+    def __init__(self, encoder: str, path: str, sequence: str = "argmax", penalty: float = 0.0,
+                 label_at: str = "start"):
+        self.encoder, self.sequence, self.penalty, self.label_at = encoder, sequence, penalty, label_at
         if encoder == "s_onis":
             from onis.skills.s_onis import SOnIS
 
@@ -57,8 +60,9 @@ class _Labeller:
     def label(self, ep, d: dict, emb: "common.Embeddings") -> np.ndarray:
         if self.encoder == "s_onis":
             fe, fi = emb.frames(ep.key)
-            return self.enc.encode_video(common.clip_window_embeddings(fe, fi, ep.length, self.H),
-                                         self.sequence, self.penalty)
+            phi = common.clip_window_embeddings(fe, fi, ep.length, self.H)
+            phi = phi[common.window_of_step(ep.length, self.H, self.label_at)]   # step j <- the window describing j
+            return self.enc.encode_video(phi, self.sequence, self.penalty)
         text = self.text_of.get(ep.instruction)
         if text is None:
             raise ValueError(f"instruction {ep.instruction!r} has no stored text embedding")
@@ -76,7 +80,7 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
     common.setup_torch(threads, derive_seed(cfg.skills.seed, "label_skills", encoder))
     model_path = inputs.s_onis if encoder == "s_onis" else inputs.u_onis
     so = cfg.skills.s_onis
-    lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty))
+    lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty), str(so.label_at))
     w = int(cfg.skills.decoder.done_window)
     idx = DatasetIndex(inputs.index)
     embs: dict[str, common.Embeddings] = {}

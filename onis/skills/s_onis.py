@@ -131,9 +131,7 @@ def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, 
             raise ValueError(f"annotated episode {ep.key}: subtask instructions {unknown} are not among L = "
                              f"{sorted(label_of)}")
         lab = np.asarray([label_of[s] for s in d["subtask_instructions"]], np.int64)
-        if label_at == "middle":
-            lab = lab[common.window_middle(T, H)]
-        Y.append(lab)
+        Y.append(lab[common.described_step(T, H, label_at)])
     if not X:
         raise ValueError("no annotated episodes in the index")
     return np.concatenate(X), np.concatenate(Y)
