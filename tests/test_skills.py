@@ -59,6 +59,28 @@ def test_ground_truth_windows_and_boundary_matching():
     np.testing.assert_array_equal(w[4, :, 0], [2, 3, 4])
 
 
+def test_centred_labels_switch_where_the_windows_middle_switches():
+    """label_at: middle -- step j is labelled by the window centred on it, so a label switches
+    where the video does, not H/2 steps early (issue 12); start is the identity (the paper)."""
+    T, H = 20, 6
+    np.testing.assert_array_equal(common.window_of_step(T, H, "start"), np.arange(T))
+    d = common.described_step(T, H, "middle")
+    w = common.window_of_step(T, H, "middle")
+    assert d[0] == 2 and d[-1] == T - 1 and (np.diff(d) >= 0).all()
+    # every step from the first described one on is labelled by a window that describes it
+    for j in range(d[0], T):
+        assert d[w[j]] <= j and (w[j] == T - 1 or d[w[j] + 1] > j or d[w[j] + 1] == d[w[j]])
+    assert (w[: d[0] + 1] == 0).all()
+    # a subtask switch at step 10: the window-start labels (what a window mostly shows = its
+    # middle) switch at 10 - 2; re-indexed by window_of_step they switch at 10
+    sid = np.array([0] * 10 + [1] * 10)
+    shown = sid[d]                      # the subtask each window v_{t:t+H} shows
+    assert np.flatnonzero(np.diff(shown))[0] + 1 == 8
+    np.testing.assert_array_equal(shown[w], sid)
+    with pytest.raises(ValueError, match="label_at"):
+        common.described_step(T, H, "end")
+
+
 # --------------------------------------------------------------------------- VQ
 def test_vq_straight_through_passes_gradients_and_uses_several_codes():
     torch.manual_seed(0)
