@@ -1628,7 +1628,7 @@ stages:
     - results/seeds/spread.json
   report:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
-      --out results/tables.md --metrics results/metrics.json
+      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -1655,6 +1655,14 @@ stages:
     - results/eval/ceiling_u_onis.json
     - results/seeds/spread.json
     - paper_figures/gallery.json
+    - results/dynamics/transfer_s_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    - results/baselines/bcz.pt
+    - results/baselines/dt_video.pt
+    - results/baselines/dt_language.pt
+    - results/baselines/mgdt_language.pt
+    - results/baselines/spirl_video.pt
+    - results/baselines/spirl_language.pt
     params:
     - profile
     - data
@@ -1666,6 +1674,8 @@ stages:
     - results/tables.md:
         cache: false
     - paper_figures/multistage_task.png:
+        cache: false
+    - paper_figures/training_curves.png:
         cache: false
     - paper_figures/expert_success.png:
         cache: false

@@ -255,6 +255,8 @@ def cmd_validate_data(args, cfg):
          arg("--oneshot", nargs="*", default=(), help="one-shot evaluation results, e.g. results/eval/onis_s_onis_video.json"),
          arg("--seed-spread", default=None, help="between-seed spread, e.g. results/seeds/spread.json"),
          arg("--gallery", default=None, help="rollout gallery manifest, e.g. paper_figures/gallery.json"),
+         arg("--training", nargs="*", default=(), help="trained models whose curves the report shows, e.g. "
+             "results/dynamics/transfer_s_onis.pt results/baselines/bcz.pt"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
@@ -276,6 +278,8 @@ def cmd_report(args, cfg):
         kw["metrics_path"] = args.metrics
     if getattr(args, "gallery", None):
         kw["gallery_path"] = args.gallery
+    if getattr(args, "training", None):
+        kw["training_paths"] = list(args.training)
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

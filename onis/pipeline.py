@@ -188,6 +188,7 @@ _UNSEEN = tuple(UNSEEN_JSON.format(name=n) for n in (*ENCODERS, *(BASELINES[b].e
 _ONIS_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES)
 _CEILING = tuple(CEILING_JSON.format(enc=e) for e in ENCODERS)
 _ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN + _CEILING
+_TRAINED = tuple(TRANSFER_PT.format(enc=e) for e in ENCODERS) + tuple(BASELINE_PT.format(name=n) for n in BASELINES)
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
@@ -366,8 +367,9 @@ STAGES: tuple[Stage, ...] = (
         name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
-                "gallery": GALLERY_JSON},
+                "gallery": GALLERY_JSON, "training": _TRAINED},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
+              Out(f"{FIGURES_DIR}/training_curves.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
               Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
               Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs

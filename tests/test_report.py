@@ -121,3 +121,24 @@ def test_tracking_disabled(tmp_path, monkeypatch):
     with tracking.run("x") as rec:
         rec.log_metric("a", 1)
     assert not (tmp_path / "mlflow.db").exists()
+
+
+def test_training_table_and_figure_from_checkpoints(tmp_path):
+    """The report's "Training and model selection" section reads each checkpoint's curves:
+    pi_tr's logged BC loss and validation history, a baseline's action loss and selection."""
+    import torch
+
+    from onis.report.training import write_training
+
+    tr = tmp_path / "transfer_s_onis.pt"
+    torch.save({"kind": "transfer", "skill_encoder": "s_onis",
+                "history": {"step": [0, 50, 99], "bc": [0.5, 0.1, 0.02], "val_step": [50, 100],
+                            "val_score": [0.25, 0.75], "selected_step": 100}}, tr)
+    bl = tmp_path / "dt_video.pt"
+    torch.save({"kind": "dt", "variant": "dt_video", "curves": {"loss": [1.0] * 19 + [0.3]},
+                "selection": {"val_step": [10, 20], "val_score": [0.5, 0.125], "selected_step": 10}}, bl)
+    text, figs = write_training([str(tr), str(bl), str(tmp_path / "missing.pt")], str(tmp_path / "figs"))
+    rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ")}
+    assert "| 100 | 0.0200 | 50: 0.25, 100: 0.75 | 100 |" in rows["pi_tr (S-OnIS)"]
+    assert "| 20 | 0.3000 | 10: 0.50, 20: 0.12 | 10 |" in rows["dt_video"]
+    assert figs and (tmp_path / "figs" / "training_curves.png").stat().st_size > 1000

@@ -99,7 +99,7 @@ def dataset_table(stats: dict, index_path: str) -> str:
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
-                 metrics_path: str | None = None, gallery_path: str | None = None) -> dict:
+                 metrics_path: str | None = None, gallery_path: str | None = None, training_paths=()) -> dict:
     """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
     ``{"tables": path, "figures": [...], "metrics": path | None}``."""
     from onis.utils.io import atomic_write_text
@@ -130,6 +130,12 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)])
         if ceiling:
             text += "\n" + ceiling
+    if training_paths:
+        from onis.report.training import write_training
+
+        t, f = write_training(training_paths, figures_dir)
+        text += "\n" + t
+        figs += f
     if gallery_path and os.path.exists(gallery_path):
         from onis.report.gallery import gallery_markdown
 
