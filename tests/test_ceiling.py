@@ -128,3 +128,17 @@ def test_validation_split_is_train_tasks_in_training_dynamics():
     assert all(s.b == 0.0 and min(m) <= s.m <= max(m) for s in val)
     assert sorted({s.K for s in val}) == sorted(cfg.skill_transfer.selection.K)
     assert not {s.seed for s in val} & {s.seed for s in specs_from_config(cfg)}   # own seeds
+
+
+def test_trained_vs_unseen_dynamics_split_by_abs_m(tmp_path):
+    """Each episode lands in the column of its |m|: inside the training range or beyond it."""
+    recs = [dict(_record(0, 1, 1), m=0.1), dict(_record(0, 1, 0), m=-0.3), dict(_record(0, 1, 0), m=-0.4),
+            dict(_record(0, 1, 0), m=0.44)]
+    p = tmp_path / "ceiling.json"
+    p.write_text(json.dumps({"method": "S-OnIS", "modality": CEILING_MODALITY, "specs": "oneshot",
+                             "summary": [{"K": 1, "level": "stationary", "episodes": 4, "score": 0.25,
+                                          "ci_low": 0.0, "ci_high": 1.0}], "episodes": recs}))
+    text = ceiling.write_ceiling([str(p)], m_train=0.3)
+    row = next(line for line in text.splitlines() if line.startswith("| S-OnIS true skills | 50.0"))
+    assert "| 50.0 [" in row and "(2) | 0.0 [0, " in row   # |m| <= 0.3: 1 of 2; beyond: 0 of 2
+    assert "## Trained vs unseen dynamics" not in ceiling.write_ceiling([str(p)])   # no range given: no split

@@ -7,6 +7,9 @@
   controller (pi_tr, psi_enc), not the skills, limits the tables.
 * "Where episodes fail": per subtask, how often an episode that reached it (all earlier
   subtasks of its task done) stops there, for the ceiling and the OnIS rows of Tables 1/2.
+* "Trained vs unseen dynamics": the same runs split by the episode's |m| -- inside the
+  training range (``dynamics.train_m``) or beyond it (the paper's test m ~ U[-0.45, 0.45]
+  reaches past the trained [-0.3, 0.3]).
 """
 from __future__ import annotations
 
@@ -75,7 +78,45 @@ def failure_table(runs: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_ceiling(paths: Sequence[str]) -> str:
+def dynamics_split_table(runs: dict, m_train: float) -> str:
+    """Per run and K: score [95% interval] of the episodes with |m| <= m_train and > m_train
+    (all levels pooled)."""
+    from onis.evaluate.harness import wilson_interval
+
+    order = [(mod, METHOD_NAMES[e]) for e in ENCODERS for mod in (CEILING_MODALITY, *MODALITIES)]
+    keys = [k for k in order if k in runs]
+    if not keys:
+        return ""
+    Ks = sorted({int(e["K"]) for k in keys for e in runs[k]["records"]})
+
+    def cell(eps):
+        if not eps:
+            return "–"
+        n, done = sum(int(e["K"]) for e in eps), sum(int(e["completed"]) for e in eps)
+        lo, hi = wilson_interval(done, n)
+        return f"{100 * done / n:.1f} [{100 * lo:.0f}, {100 * hi:.0f}] ({len(eps)})"
+
+    head = " | ".join(f"K = {K}, {rng}" for K in Ks for rng in (f"|m| <= {m_train:g}", f"|m| > {m_train:g}"))
+    out = ["## Trained vs unseen dynamics", "",
+           f"The runs above split by the episode's |m|: inside the training range (|m| <= {m_train:g}, "
+           "`dynamics.train_m`) or beyond it (the paper's test m ~ U[-0.45, 0.45]); score in % [95% Wilson "
+           "interval] (episodes), all levels pooled. Not in the paper.", "",
+           "| run | " + head + " |", "|---|" + "---:|" * (2 * len(Ks))]
+    for mod, method in keys:
+        eps = runs[(mod, method)]["records"]
+        cells = []
+        for K in Ks:
+            k_eps = [e for e in eps if int(e["K"]) == K]
+            inside = [e for e in k_eps if abs(float(e["m"])) <= m_train + 1e-9]
+            cells += [cell(inside), cell([e for e in k_eps if e not in inside])]
+        out.append(f"| {method} {dict(_COLUMNS)[mod]} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def write_ceiling(paths: Sequence[str], m_train: float | None = None) -> str:
+    """The ceiling table, where episodes fail, and (``m_train``: the largest trained |m|) the
+    trained-vs-unseen dynamics split."""
     runs = load_results(paths)
-    parts = [t for t in (ceiling_table(runs), failure_table(runs)) if t]
+    parts = [t for t in (ceiling_table(runs), failure_table(runs),
+                         dynamics_split_table(runs, m_train) if m_train is not None else "") if t]
     return "\n".join(parts)

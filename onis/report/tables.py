@@ -127,7 +127,8 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         t, f = write_oneshot(oneshot_paths, figures_dir)
         text += "\n" + t
         figs += f
-        ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)])
+        ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)],
+                                m_train=max(abs(float(m)) for m in cfg.dynamics.train_m))
         if ceiling:
             text += "\n" + ceiling
     if training_paths:
