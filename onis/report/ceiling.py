@@ -60,10 +60,16 @@ def failures(episodes: Sequence[dict]) -> dict[str, tuple[int, int]]:
     return {s: (reached[s], stopped[s]) for s in SUBTASKS if reached[s]}
 
 
+def _ceiling_then_oneshot(runs: dict) -> list:
+    """The (modality, method) keys of the ceilings and the OnIS rows present in ``runs``, per
+    encoder: true skills, video, language."""
+    return [(mod, METHOD_NAMES[e]) for e in ENCODERS for mod in (CEILING_MODALITY, *MODALITIES)
+            if (mod, METHOD_NAMES[e]) in runs]
+
+
 def failure_table(runs: dict) -> str:
     """Per run (the ceilings and the OnIS rows of Tables 1/2) and subtask: stopped / reached."""
-    order = [(mod, METHOD_NAMES[e]) for e in ENCODERS for mod in (CEILING_MODALITY, *MODALITIES)]
-    rows = [(key, failures(runs[key]["records"])) for key in order if key in runs]
+    rows = [(key, failures(runs[key]["records"])) for key in _ceiling_then_oneshot(runs)]
     if not rows:
         return ""
     subtasks = [s for s in SUBTASKS if any(s in f for _, f in rows)]
@@ -83,8 +89,7 @@ def dynamics_split_table(runs: dict, m_train: float) -> str:
     (all levels pooled)."""
     from onis.evaluate.harness import wilson_interval
 
-    order = [(mod, METHOD_NAMES[e]) for e in ENCODERS for mod in (CEILING_MODALITY, *MODALITIES)]
-    keys = [k for k in order if k in runs]
+    keys = _ceiling_then_oneshot(runs)
     if not keys:
         return ""
     Ks = sorted({int(e["K"]) for k in keys for e in runs[k]["records"]})
