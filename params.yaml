@@ -38,6 +38,8 @@ data:
   frame_stride: 1             # keep every n-th rendered frame
   seed: 0
   config_ids: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]   # which train_m configs to build
+  expert_noise: 0.0           # ours (DART): std of Gaussian noise added to the EXECUTED arm action of the train
+                              # episodes; the recorded label stays the clean expert action (onis/data/generate.py)
 
 # CLIP backbones and frame embeddings (onis/clip; README "CLIP backbones").
 clip:

@@ -80,6 +80,7 @@ class Data(Params):
     frame_stride: int = param(Int(1, 100))
     seed: int = param(_seed)
     config_ids: list = param(List(Int(0, 63), min_len=1, unique=True))
+    expert_noise: float = param(Float(0.0, 1.0))   # DART: std of the noise on the executed arm action (train data)
     # optional: restrict the train tasks (ids into onis.envs.TASKS, subset of TRAIN_TASK_IDS)
     task_ids: list | None = param(Opt(List(Int(0, 23), min_len=1, unique=True)))
 

@@ -207,6 +207,42 @@ def test_frames_roundtrip_direct_chunks(tmp_path):
     assert np.allclose(rec.w[1:], 0.05)
 
 
+def test_dart_noise_moves_the_executed_action_not_the_label():
+    """data.expert_noise (DART): the env executes the noisy action, the file records the clean
+    expert action at the state it was taken in; seeded; 0 = the plain expert rollout."""
+    executed = []
+
+    class Recording(FakeEnv):
+        def step(self, a):
+            executed.append(np.array(a, np.float32))
+            return super().step(a)
+
+    def run(noise, seed=3):
+        executed.clear()
+        env = Recording(_DEFAULT, FakeDynamics(0.0), render_size=16)
+        rec = generate.run_episode(env, FakeExpert, seed, 2, pool=None, noise=noise)
+        return rec, np.stack(executed)
+
+    clean, ex0 = run(0.0)
+    np.testing.assert_array_equal(clean.actions, ex0)
+    noisy, ex1 = run(0.3)
+    d = ex1[:, :3] - noisy.actions[:, :3]
+    assert np.abs(d).max() > 0.05 and np.all(ex1[:, 3] == noisy.actions[:, 3])   # arm only
+    assert np.all(np.abs(ex1) <= 1.0)
+    # the label is the (stateless) expert's action at the recorded, off-path state
+    env = Recording(_DEFAULT, FakeDynamics(0.0), render_size=16)
+    env.reset(seed=3)
+    expert = FakeExpert(env)
+    n = min(len(noisy.states), len(clean.states))
+    assert not np.allclose(noisy.states[:n], clean.states[:n])
+    for t in range(len(noisy.states)):
+        want = expert.act(noisy.states[t], {"n_completed": int(noisy.subtask_ids[t]), "w": 0.0})
+        np.testing.assert_allclose(noisy.actions[t], want, atol=1e-6)
+    again, ex2 = run(0.3)                       # seeded
+    np.testing.assert_array_equal(ex1, ex2)
+    np.testing.assert_array_equal(noisy.actions, again.actions)
+
+
 def test_determinism_byte_identical(tmp_path, monkeypatch):
     a, b = str(tmp_path / "a.h5"), str(tmp_path / "b.h5")
     generate.generate_config_dataset(_cfg(), 2, a, _env_api_override=_api())

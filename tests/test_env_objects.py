@@ -69,3 +69,36 @@ def test_long_horizon_scene():
     assert env.state_dim == 4 + 17 * max(8, env.state_dim and (env.state_dim - 4) // 17)
     info = _run(env, seed=0)
     assert info["n_completed"] == 3
+
+
+def test_drawer_close_success_is_meta_worlds():
+    """SawyerDrawerCloseEnvV3 counts target_to_obj <= TARGET_RADIUS + 0.015 with TARGET_RADIUS the
+    base class's 0.05 (its own _TARGET_RADIUS = 0.04 is never read): 0.065, i.e. the drawer within
+    ~3 cm of closed -- not 0.055 (~1 cm)."""
+    import mujoco
+
+    from onis.envs.objects import _drawer_goal, _drawer_pos, _drawer_success
+
+    env = MultiStageMetaWorld(subtasks=["close drawer"])
+    env.reset(seed=0)
+    adr = env._jnt["drawer"].qposadr[0]
+    for q, want in ((-0.01, True), (-0.025, True), (-0.03, True), (-0.035, False), (-0.15, False)):
+        env.data.qpos[adr] = q
+        mujoco.mj_forward(env.model, env.data)
+        d = float(np.linalg.norm(_drawer_pos(env) - _drawer_goal(env)))
+        assert _drawer_success(env) == want == (d <= 0.065), (q, d)
+
+
+def test_success_is_checked_on_the_forwarded_state():
+    """As Meta-world's step: mj_forward after mj_step, so the observation and the success checks
+    read the kinematics of the new state (the hand's xpos equals a fresh forward pass)."""
+    import mujoco
+
+    env = MultiStageMetaWorld(subtasks=["push button"])
+    env.reset(seed=0)
+    for _ in range(3):
+        obs, *_ = env.step(np.array([0.5, 0.5, -0.5, 1.0]))
+    d = mujoco.MjData(env.model)
+    d.qpos[:], d.qvel[:], d.mocap_pos[:], d.mocap_quat[:] = env.data.qpos, env.data.qvel, env.data.mocap_pos, env.data.mocap_quat
+    mujoco.mj_forward(env.model, d)
+    np.testing.assert_allclose(obs[:3], d.body("hand").xpos, atol=1e-9)

@@ -25,6 +25,10 @@ so a killed job leaves no half-written output.
 Frames are deflated in one worker thread while the env steps (``ONIS_COMPRESS_THREADS=0``
 turns that off; the bytes are the same either way).  ``ONIS_NO_PROGRESS=1`` hides tqdm.
 
+``data.expert_noise`` > 0 (DART, train data only; :func:`run_episode`): the executed action is the
+expert's plus Gaussian noise, the recorded action the clean one.  Annotated episodes, validation
+and eval demonstrations are always clean.
+
 Episodes the expert fails are kept (``success=False``); ``onis.data.stats`` reports the
 expert's success.  Optional key ``data.task_ids`` restricts the train tasks (a subset of
 ``TRAIN_TASK_IDS``; tiny profiles).
@@ -235,11 +239,17 @@ def _n_completed(info: Mapping, fallback: int) -> int:
 
 
 def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
-                pool: Optional[ThreadPoolExecutor] = None, render: bool = True
+                pool: Optional[ThreadPoolExecutor] = None, render: bool = True, noise: float = 0.0
                 ) -> EpisodeRecord:
     """Roll the expert out until terminated or truncated; render every ``frame_stride``
     steps (the pre-action observation, step 0 included) and deflate frames (in ``pool``
-    when given, overlapping with stepping)."""
+    when given, overlapping with stepping).
+
+    ``noise`` (``data.expert_noise``, DART, Laskey et al. 2017): the EXECUTED arm action is
+    ``clip(a + N(0, noise^2 I_3), -1, 1)`` (gripper untouched), the RECORDED action the clean
+    expert action ``a``: the data visit states off the expert's path, labelled with how the
+    expert recovers from them.  The noise is drawn from ``seed`` (same params, same data)."""
+    rng = np.random.default_rng([int(seed), 0xDA27]) if noise > 0 else None
     obs, info = env.reset(seed=int(seed))
     expert = expert_cls(env)
     if hasattr(expert, "reset"):
@@ -268,7 +278,11 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
         actions.append(a)
         sids.append(min(max(nc, 0), K - 1))
         w_next = info.get("w", 0.0)
-        obs, reward, terminated, truncated, info = env.step(a)
+        executed = a
+        if rng is not None:
+            executed = a.copy()
+            executed[:3] = np.clip(a[:3] + rng.normal(0.0, noise, 3), -1.0, 1.0)
+        obs, reward, terminated, truncated, info = env.step(executed)
         ws.append(float(info.get("w_applied", w_next)))
         nc_new = _n_completed(info, nc + int(reward))
         if nc_new > nc:
@@ -352,7 +366,8 @@ def _write(cfg: Any, api: Any, out_path: str, kind: str, specs: Sequence[_Spec],
                         env.close()
                     env = make_env(api, cfg, sp.subtasks, sp.dynamics, sp.env_seed)
                     env_key = sp.key
-                rec = run_episode(env, api.Expert, sp.seed, stride, pool)
+                rec = run_episode(env, api.Expert, sp.seed, stride, pool,
+                                  noise=float(cfg.data.expert_noise) if kind == "train" else 0.0)
                 if rec.frame_size != render_size:
                     raise ValueError(f"env rendered {rec.frame_size}px frames, "
                                      f"data.render_size={render_size}")

@@ -297,6 +297,9 @@ class MultiStageMetaWorld(gym.Env):
         self.data.mocap_quat[self._mocap_id] = np.array([1.0, 0.0, 1.0, 0.0])
         self.data.ctrl[:] = [a[3], -a[3]]
         mujoco.mj_step(self.model, self.data, nstep=FRAME_SKIP)
+        # as Meta-world's SawyerXYZEnv.step: forward kinematics of the new state before the
+        # observation and the success checks (mj_step leaves xpos one substep old)
+        mujoco.mj_forward(self.model, self.data)
         self.t += 1
 
         reward = self._update_progress()

@@ -63,8 +63,9 @@ def _drawer_goal(env):
 
 
 def _drawer_success(env):
-    # SawyerDrawerCloseEnvV3: target_to_obj <= TARGET_RADIUS (0.04) + 0.015
-    return float(np.linalg.norm(_drawer_pos(env) - _drawer_goal(env))) <= 0.055
+    # SawyerDrawerCloseEnvV3: target_to_obj <= self.TARGET_RADIUS + 0.015, and self.TARGET_RADIUS
+    # resolves to SawyerXYZEnv's 0.05 (the class sets _TARGET_RADIUS = 0.04, which nothing reads)
+    return float(np.linalg.norm(_drawer_pos(env) - _drawer_goal(env))) <= 0.065
 
 
 def _drawer_skill(env, hand):
