@@ -111,6 +111,30 @@ def test_expert_compensates_time_varying_dynamics():
     assert info["success"]
 
 
+@pytest.mark.parametrize("subtasks, objects", [
+    (TASKS[EVAL_TASK_IDS[0]], None),
+    (TASKS[TRAIN_TASK_IDS[3]], None),
+    (["close box", "push button"], ("box", "drawer", "button", "door")),
+    (["insert stick", "close drawer"], ("puck", "drawer", "button", "stick")),
+])
+def test_expert_is_a_function_of_obs_subtask_and_w(subtasks, objects):
+    """Issue 12 item 2: a fresh expert gives the running expert's action at every step of an
+    episode (no latched phase or counter), so a Markov policy can imitate it."""
+    kw = {"objects": objects} if objects else {}
+    env = MultiStageMetaWorld(subtasks=list(subtasks), **kw)
+    expert = Expert(env)
+    obs, info = env.reset(seed=2, options={"dynamics": sample_eval_dynamics("high", np.random.default_rng(1))})
+    steps = 0
+    while True:
+        a = expert.act(obs, info)
+        assert np.array_equal(a, Expert(env).act(obs, info)), (steps, info["stage"])
+        obs, _, term, trunc, info = env.step(a)
+        steps += 1
+        if term or trunc:
+            break
+    assert info["success"], info
+
+
 def test_frame_shape_and_not_blank():
     env = MultiStageMetaWorld(subtasks=TASKS[0], render_size=64)
     env.reset(seed=0)
