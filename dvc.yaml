@@ -591,12 +591,14 @@ stages:
     - paper_figures/gallery.json:
         cache: false
   train_bcz:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/bcz.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/bcz.pt
     deps:
     - onis/baselines
     - onis/nn
     - onis/skills/common.py
     - onis/clip
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/clip/backbone.json
     - results/clip/emb_cfg0.h5
@@ -612,21 +614,29 @@ stages:
     - results/clip/emb_cfg10.h5
     - results/clip/emb_cfg11.h5
     - results/clip/emb_cfg12.h5
+    - results/clip/emb_val_demos.h5
     params:
     - profile
     - baselines.seed
+    - baselines.ema
+    - baselines.selection
     - baselines.bcz
-    - env.max_steps_per_subtask
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.baselines.bcz
+    - profiles.quick.evaluation
     outs:
     - results/baselines/bcz.pt
   train_dt_video:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --stage train_dt_video --baseline dt_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/dt_video.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --stage train_dt_video --baseline dt_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/dt_video.pt
     deps:
     - onis/baselines
     - onis/nn
     - onis/skills/common.py
     - onis/clip
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/clip/backbone.json
     - results/clip/emb_cfg0.h5
@@ -642,21 +652,29 @@ stages:
     - results/clip/emb_cfg10.h5
     - results/clip/emb_cfg11.h5
     - results/clip/emb_cfg12.h5
+    - results/clip/emb_val_demos.h5
     params:
     - profile
     - baselines.seed
+    - baselines.ema
+    - baselines.selection
     - baselines.dt
-    - env.max_steps_per_subtask
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.baselines.dt
+    - profiles.quick.evaluation
     outs:
     - results/baselines/dt_video.pt
   train_dt_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --stage train_dt_language --baseline dt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/dt_language.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --stage train_dt_language --baseline dt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/dt_language.pt
     deps:
     - onis/baselines
     - onis/nn
     - onis/skills/common.py
     - onis/clip
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/clip/backbone.json
     - results/clip/emb_cfg0.h5
@@ -672,21 +690,29 @@ stages:
     - results/clip/emb_cfg10.h5
     - results/clip/emb_cfg11.h5
     - results/clip/emb_cfg12.h5
+    - results/clip/emb_val_demos.h5
     params:
     - profile
     - baselines.seed
+    - baselines.ema
+    - baselines.selection
     - baselines.dt
-    - env.max_steps_per_subtask
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.baselines.dt
+    - profiles.quick.evaluation
     outs:
     - results/baselines/dt_language.pt
   train_mgdt_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --stage train_mgdt_language --baseline mgdt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/mgdt_language.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --stage train_mgdt_language --baseline mgdt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/mgdt_language.pt
     deps:
     - onis/baselines
     - onis/nn
     - onis/skills/common.py
     - onis/clip
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/clip/backbone.json
     - results/clip/emb_cfg0.h5
@@ -702,21 +728,29 @@ stages:
     - results/clip/emb_cfg10.h5
     - results/clip/emb_cfg11.h5
     - results/clip/emb_cfg12.h5
+    - results/clip/emb_val_demos.h5
     params:
     - profile
     - baselines.seed
+    - baselines.ema
+    - baselines.selection
     - baselines.dt
-    - env.max_steps_per_subtask
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.baselines.dt
+    - profiles.quick.evaluation
     outs:
     - results/baselines/mgdt_language.pt
   train_spirl_video:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --stage train_spirl_video --baseline spirl_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/spirl_video.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --stage train_spirl_video --baseline spirl_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/spirl_video.pt
     deps:
     - onis/baselines
     - onis/nn
     - onis/skills/common.py
     - onis/clip
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/clip/backbone.json
     - results/clip/emb_cfg0.h5
@@ -732,21 +766,29 @@ stages:
     - results/clip/emb_cfg10.h5
     - results/clip/emb_cfg11.h5
     - results/clip/emb_cfg12.h5
+    - results/clip/emb_val_demos.h5
     params:
     - profile
     - baselines.seed
+    - baselines.ema
+    - baselines.selection
     - baselines.spirl
-    - env.max_steps_per_subtask
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.baselines.spirl
+    - profiles.quick.evaluation
     outs:
     - results/baselines/spirl_video.pt
   train_spirl_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --stage train_spirl_language --baseline spirl_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/baselines/spirl_language.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --stage train_spirl_language --baseline spirl_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/spirl_language.pt
     deps:
     - onis/baselines
     - onis/nn
     - onis/skills/common.py
     - onis/clip
+    - onis/evaluate
+    - onis/envs
     - results/data/index.json
     - results/clip/backbone.json
     - results/clip/emb_cfg0.h5
@@ -762,12 +804,18 @@ stages:
     - results/clip/emb_cfg10.h5
     - results/clip/emb_cfg11.h5
     - results/clip/emb_cfg12.h5
+    - results/clip/emb_val_demos.h5
     params:
     - profile
     - baselines.seed
+    - baselines.ema
+    - baselines.selection
     - baselines.spirl
-    - env.max_steps_per_subtask
+    - env
+    - dynamics
+    - evaluation
     - profiles.quick.baselines.spirl
+    - profiles.quick.evaluation
     outs:
     - results/baselines/spirl_language.pt
   evaluate_bcz_video:

@@ -156,6 +156,12 @@ skill_transfer:
 
 baselines:
   seed: 0                     # ours: base seed of the baseline stages (derived per stage)
+  # the same step policy as skill_transfer (issue 12: a fair comparison), ours:
+  ema: 0.999                  # exponential moving average of the weights; the EMA is the deployed model
+  selection:                  # keep the weights with the best closed-loop score on the VALIDATION split (train
+    every: 1000               #   tasks, own seeds, training dynamics; the baseline's own policy given the
+    episodes: 16              #   instruction or a val_demos video of the task); 0: off
+    K: [1, 4]
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
     n_layers: 5               # language regression network: 5 FC ...
@@ -230,6 +236,7 @@ profiles:
     dynamics_encoder: {batch_size: 64}
     skill_transfer: {batch_size: 64, steps: 60, selection: {every: 30, episodes: 2, K: [1]}}
     baselines:
+      selection: {every: 30, episodes: 2, K: [1]}
       bcz: {batch_size: 64, steps: 30}
       dt: {batch_size: 16, steps: 30, context_len: 8}
       spirl: {batch_size: 64, steps: 30}
@@ -253,10 +260,10 @@ profiles:
     skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}
     dynamics_encoder: {decoder: {lr: 1.0e-3}}
     evaluation: {episodes_per_cell: 24}
-    baselines:
-      bcz: {batch_size: 256, steps: 1500, lr: 3.0e-4}
-      dt: {steps: 800, lr: 3.0e-4, context_len: 10}
-      spirl: {batch_size: 256, steps: 1500, lr: 3.0e-4}
+    baselines:   # the same number of updates as pi_tr (skill_transfer.steps)
+      bcz: {batch_size: 256, steps: 2500, lr: 3.0e-4}
+      dt: {steps: 2500, lr: 3.0e-4, context_len: 10}
+      spirl: {batch_size: 256, steps: 2500, lr: 3.0e-4}
     clip:
       # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
       # every 5th step rendered (2x frames of the same rollouts for ~+20 s of corpus)

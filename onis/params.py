@@ -294,6 +294,8 @@ class SPiRL(Params):
 @section
 class Baselines(Params):
     seed: int = param(_seed)
+    ema: float = param(Float(0.0, 0.99999))   # as skill_transfer.ema: the EMA of the weights is the model
+    selection: RolloutSelection               # as skill_transfer.selection, with the baseline's own policy
     bcz: BCZ
     dt: DT
     spirl: SPiRL

@@ -329,10 +329,14 @@ STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- baselines (Sec. 4.2, App. B.2)
     *(Stage(
         name=f"train_{name}", group="baselines", command="train-baseline", args=f"--baseline {name}",
-        inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": EMB_CFG_H5},
+        inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": (EMB_CFG_H5, EMB_VAL_DEMOS_H5)},
         outs=(Out(BASELINE_PT.format(name=name)),),
-        params=("baselines.seed", f"baselines.{v.family}", "env.max_steps_per_subtask"), code=_BASELINES_CODE,
-        doc=f"baseline {name}: trained on every train episode with its instruction / video CLIP embedding",
+        # the validation rollouts of the model selection read the env, the training dynamics and evaluation.*
+        params=("baselines.seed", "baselines.ema", "baselines.selection", f"baselines.{v.family}", "env", "dynamics",
+                "evaluation"),
+        code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        doc=f"baseline {name}: trained on every train episode with its instruction / video CLIP embedding; "
+            "EMA + rollout selection on the validation split",
     ) for name, v in BASELINES.items()),
     *(Stage(
         name=f"evaluate_{v.eval_name}_{mod}", group="baselines", command="evaluate-baseline",

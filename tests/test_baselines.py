@@ -73,6 +73,44 @@ def test_each_baseline_loss_falls(name):
     assert not model.training
 
 
+@pytest.mark.parametrize("name", ["bcz", "dt_language", "spirl_video"])
+def test_each_baseline_deploys_the_ema_and_the_best_validated_weights(name):
+    """The baselines train with the same step policy as pi_tr (issue 12 item 5): the deployed
+    weights are the EMA's, and with selection those validated best (= a run of that length)."""
+    from onis.nn.averaging import Selection
+
+    torch.set_num_threads(1)
+    ts, cfg, spec = _trainset(), _Cfg(), BASELINES[name]
+    batch, lr = (16, 1e-3) if spec.family == "dt" else (32, 3e-3)
+
+    def run(steps, ema, every=0, validate=None):
+        torch.manual_seed(0)
+        model = spec.module.build(cfg, ts, spec)
+        sel = Selection((model,), steps, ema=ema, every=every, validate=validate)
+        curves = spec.module.train(model, ts, spec, batch, steps, lr, 0, select=sel)
+        return model, curves, sel.finish()
+
+    plain, c0, _ = run(30, 0.0)
+    avg, c1, _ = run(30, 0.9)
+    assert c0["loss"] == c1["loss"]                     # the same run ...
+    p0, p1 = (torch.cat([p.flatten() for p in m.parameters()]) for m in (plain, avg))
+    assert not torch.allclose(p0, p1)                   # ... other deployed weights
+    scores, seen = iter([0.2, 0.9, 0.1]), []
+
+    def validate(snap):
+        assert not snap[0].training                     # scored in eval mode, a copy
+        seen.append(torch.cat([p.detach().flatten() for p in snap[0].parameters()]))
+        return next(scores)
+
+    best, _, hist = run(30, 0.9, every=10, validate=validate)
+    assert hist["val_step"] == [10, 20, 30] and hist["selected_step"] == 20
+    short, _, _ = run(20, 0.9)
+    got = torch.cat([p.flatten() for p in best.parameters()])
+    torch.testing.assert_close(got, seen[1])
+    torch.testing.assert_close(got, torch.cat([p.flatten() for p in short.parameters()]))
+    assert not best.training
+
+
 def test_dt_causal_mask_keeps_step_t_from_seeing_step_t_plus_1():
     torch.manual_seed(0)
     for multigame in (False, True):

@@ -67,7 +67,8 @@ def build(cfg, ts: common.TrainSet, spec=None) -> BCZ:
                action_history_dropout=float(p.action_history_dropout))
 
 
-def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int):
+def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
+          select=None):
     desc = spec.name if spec is not None else "BC-Z"
     from onis.skills.train import fit
 
@@ -88,7 +89,7 @@ def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: flo
         out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["a"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
         return out["total"], {"reg": float(out["reg"].detach()), "bc": float(out["bc"].detach())}
 
-    curves = fit(model.parameters(), step, steps, lr, desc)
+    curves = fit(model.parameters(), step, steps, lr, desc, select=select)
     model.eval()
     return curves
 

@@ -100,7 +100,8 @@ def build(cfg, ts: common.TrainSet, spec) -> DecisionTransformer:
                                expert_kappa=float(p.expert_kappa))
 
 
-def train(model: DecisionTransformer, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int):
+def train(model: DecisionTransformer, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
+          select=None):
     """Windows of ``context_len`` steps starting at a uniformly drawn train step (right-padded
     and masked past the episode end; causal attention keeps the pads out of real steps)."""
     modality, desc = spec.train_modality, spec.name
@@ -120,7 +121,7 @@ def train(model: DecisionTransformer, ts: common.TrainSet, spec, batch: int, ste
         out = model.losses(data.window(idx, offsets), ctx[data.ep[idx]])
         return out["total"], {"bc": float(out["bc"].detach()), "ret": float(out["ret"].detach())}
 
-    curves = fit(model.parameters(), step, steps, lr, desc)
+    curves = fit(model.parameters(), step, steps, lr, desc, select=select)
     model.eval()
     return curves
 

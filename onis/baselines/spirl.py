@@ -85,7 +85,8 @@ def build(cfg, ts: common.TrainSet, spec) -> SPiRL:
                  beta=float(p.beta), recurrent=str(p.encoder))
 
 
-def train(model: SPiRL, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int):
+def train(model: SPiRL, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
+          select=None):
     """Chunks of H steps starting at a uniformly drawn train step (past the episode end: the
     last state, zero actions, i.e. the expert at rest)."""
     modality, desc = spec.train_modality, spec.name
@@ -106,7 +107,7 @@ def train(model: SPiRL, ts: common.TrainSet, spec, batch: int, steps: int, lr: f
         out = model.losses(w["s"], w["a"], ctx[data.ep[idx]], gen)
         return out["total"], {k: float(out[k].detach()) for k in ("rec", "kl", "prior", "prior_kl")}
 
-    curves = fit(model.parameters(), step, steps, lr, desc)
+    curves = fit(model.parameters(), step, steps, lr, desc, select=select)
     model.eval()
     return curves
 

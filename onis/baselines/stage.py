@@ -15,6 +15,8 @@ import time
 import numpy as np
 import torch
 
+from onis.nn.averaging import Selection
+
 from . import common
 from .registry import baseline
 
@@ -43,17 +45,54 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     batch, steps, lr = _steps(cfg, family)
     torch.manual_seed(seed)
     model = v.module.build(cfg, ts, v)
-    curves = v.module.train(model, ts, v, batch, steps, lr, seed)
+    b = cfg.baselines
+
+    def on_score(step, score, best):
+        log.info("%s: step %d, validation score %.3f (best %.3f at step %d)", name, step, score, *best)
+        rec.log_metric(f"{name}_val_score", score, step=step)
+
+    select = Selection((model,), steps, ema=float(b.ema), every=int(b.selection.every), on_score=on_score,
+                       validate=rollout_validator(cfg, v, inputs) if b.selection.every else None)
+    curves = v.module.train(model, ts, v, batch, steps, lr, seed, select=select)
+    selection = select.finish()
     common.save_checkpoint(out, v.module.KIND, model, model.arch, variant=name, train_modality=v.train_modality,
                            backbone=ts.backbone, seed=seed, params=cfg.get(f"baselines.{family}"),
-                           curves=curves, train_instructions=ts.instructions)
+                           curves=curves, selection=selection, train_instructions=ts.instructions)
     log_curves(rec, name, curves)
     k = max(1, len(curves["loss"]) // 20)
     stats = {"episodes": len(ts.states), "steps_data": int(sum(len(s) for s in ts.states)), "seed": seed,
              "seconds": time.time() - t0, "loss_first": curves["loss"][0],
-             "loss_last": float(np.mean(curves["loss"][-k:]))}
+             "loss_last": float(np.mean(curves["loss"][-k:])), "selected_step": selection.get("selected_step"),
+             "val_score": max(selection["val_score"], default=None)}
     log.info("%s: %s -> %s", name, stats, out)
     return stats
+
+
+def rollout_validator(cfg, v, inputs):
+    """``validate((model,)) -> score``: the baseline's own policy on the validation split
+    (:func:`onis.evaluate.selection.validation_specs` with ``baselines.selection``), given the
+    instruction or a validation demonstration's video (``val_demos``); the mean score over the
+    modalities it is evaluated in (BC-Z: both)."""
+    from onis.clip.text import TextEmbedder
+    from onis.evaluate.agent import eval_demo_source
+    from onis.evaluate.demos import Demonstrations
+    from onis.evaluate.harness import evaluate
+    from onis.evaluate.selection import validation_specs
+    from onis.evaluate.stage import env_kwargs
+
+    specs = validation_specs(cfg, cfg.baselines.selection)
+    demos = Demonstrations(inputs.index, (inputs.emb or {}).get("val_demos"), kind="val_demos")
+
+    text_embed = TextEmbedder(inputs.backbone)
+    def validate(snap) -> float:
+        scores = []
+        for modality in v.modalities:
+            pol = v.module.policy(snap[0], modality, eval_demo_source(demos, modality), text_embed)
+            res = evaluate(pol, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
+            scores.append(sum(r.score for r in res) / len(res))
+        return float(np.mean(scores))
+
+    return validate
 
 
 def load_baseline(name: str, path: str):

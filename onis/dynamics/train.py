@@ -27,7 +27,6 @@ zero action; their transitions are left out of loss_rec.
 """
 from __future__ import annotations
 
-import copy
 import logging
 from dataclasses import dataclass, field
 
@@ -37,6 +36,7 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from onis.nn import paired_info_nce
+from onis.nn.averaging import Selection
 from onis.params import DynamicsEncoder as DynamicsEncoderParams
 from onis.params import SkillTransfer as SkillTransferParams
 
@@ -150,16 +150,6 @@ def load_model(blob: dict) -> TransferModel:
     return TransferModel(enc, dec, pol, blob["state_mean"], blob["state_std"], cfg, blob.get("history", {}))
 
 
-def _ema_fn(decay: float):
-    """EMA update with the usual warm-up: the decay is min(decay, (1 + n) / (10 + n)) after n
-    updates, so short runs are not dominated by the initial weights."""
-    def avg(p_avg, p, n):
-        d = min(decay, (1.0 + float(n)) / (10.0 + float(n)))
-        return p_avg + (p - p_avg) * (1.0 - d)
-
-    return avg
-
-
 def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool = True,
                    on_log=None, validate=None) -> TransferModel:
     """Algorithm 1 on the given episodes; returns the trained modules and the loss history.
@@ -183,11 +173,15 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             torch.optim.Adam(pol.parameters(), lr=st.lr)]
     batcher = FlatBatcher([(e.states - mean) / std for e in episodes], [e.actions for e in episodes],
                           [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n)
-    ema = [torch.optim.swa_utils.AveragedModel(m, avg_fn=_ema_fn(st.ema)) for m in (enc, dec, pol)] \
-        if st.ema > 0 else None
-    hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used", "val_step", "val_score")}
-    every = st.selection.every if validate is not None else 0
-    best: tuple[float, int, list] | None = None
+    def on_score(step, score, best):
+        log.info("skill transfer: step %d, validation score %.3f (best %.3f at step %d)", step, score, *best)
+        if on_log:
+            on_log({"step": step - 1, "val_score": score})
+
+    select = Selection((enc, dec, pol), st.steps, ema=st.ema, every=st.selection.every, on_score=on_score,
+                       validate=None if validate is None else
+                       (lambda snap: validate(TransferModel(*snap, mean, std, cfg, {}))))
+    hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
     bar = tqdm(range(st.steps), desc="skill transfer (Alg. 1)", disable=not progress)
     for step in bar:
         b = {k: torch.from_numpy(v) for k, v in batcher.sample(st.batch_size, rng).items()}
@@ -210,20 +204,7 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
         loss.backward()
         for o in opts:
             o.step()
-        if ema is not None:
-            for avg, m in zip(ema, (enc, dec, pol)):
-                avg.update_parameters(m)
-        if every and ((step + 1) % every == 0 or step == st.steps - 1):
-            snap = _deployed(enc, dec, pol, ema)
-            score = float(validate(TransferModel(*snap, mean, std, cfg, {})))
-            hist["val_step"].append(step + 1)
-            hist["val_score"].append(score)
-            if best is None or score > best[0]:
-                best = (score, step + 1, [m.state_dict() for m in snap])
-            log.info("skill transfer: step %d, validation score %.3f (best %.3f at step %d)", step + 1, score,
-                     best[0], best[1])
-            if on_log:
-                on_log({"step": step, "val_score": score})
+        select.step(step)
         if step % cfg.log_every == 0 or step == st.steps - 1:
             used = int((enc.vq.usage(out.indices) > 0).sum()) if de.vq else 0
             rec = {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
@@ -233,26 +214,8 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             bar.set_postfix(bc=f"{rec['bc']:.4f}", con=f"{rec['con']:.3f}", rec=f"{rec['rec']:.4f}")
             if on_log:
                 on_log(rec)
-    enc, dec, pol = _deployed(enc, dec, pol, ema)
-    if best is not None:
-        for m, sd in zip((enc, dec, pol), best[2]):
-            m.load_state_dict(sd)
-        hist["selected_step"] = best[1]
+    hist.update(select.finish())
     return TransferModel(enc, dec, pol, mean, std, cfg, hist)
-
-
-def _deployed(enc, dec, pol, ema) -> tuple:
-    """Copies of the modules with the deployed weights: the EMA's parameters where there is an
-    EMA (buffers stay the trained ones), else the trained ones."""
-    out = tuple(copy.deepcopy(m) for m in (enc, dec, pol))
-    if ema is not None:
-        with torch.no_grad():
-            for avg, m in zip(ema, out):
-                for p_avg, p in zip(avg.module.parameters(), m.parameters()):
-                    p.copy_(p_avg)
-    for m in out:
-        m.eval()
-    return out
 
 
 @torch.no_grad()

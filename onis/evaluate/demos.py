@@ -36,14 +36,18 @@ def steps_until_done(subtask_ids: np.ndarray, K: int) -> int:
 
 
 class Demonstrations:
-    """Video demonstrations by eval task (from the index and the frame-embedding file)."""
+    """Video demonstrations by task (from the index and the frame-embedding file):
+    ``kind="eval_demos"`` the eval tasks' one-shot demonstrations (``emb_eval_demos.h5``; the
+    evaluation only), ``kind="val_demos"`` the VALIDATION demonstrations of the train tasks
+    (``emb_val_demos.h5``; model selection, :mod:`onis.evaluate.selection`)."""
 
-    def __init__(self, index_path: str, emb_path: str | None):
+    def __init__(self, index_path: str, emb_path: str | None, kind: str = "eval_demos"):
         from onis.data.index import DatasetIndex
 
         self.index = DatasetIndex(index_path)
+        self.kind = kind
         self.by_task: dict[int, list] = {}
-        for ep in self.index.episodes(kind="eval_demos"):
+        for ep in self.index.episodes(kind=kind):
             self.by_task.setdefault(ep.task_id, []).append(ep)
         self.emb_path = emb_path
         self._emb = None
@@ -52,7 +56,7 @@ class Demonstrations:
     def _embeddings(self):
         if self._emb is None:
             if not self.emb_path:
-                raise ValueError("video demonstrations need the frame embeddings (emb_eval_demos.h5)")
+                raise ValueError(f"video demonstrations need the frame embeddings (emb_{self.kind}.h5)")
             from onis.skills.common import Embeddings
 
             self._emb = Embeddings(self.emb_path)
@@ -61,7 +65,7 @@ class Demonstrations:
     def video(self, task_id: int, K: int, episode: int) -> VideoDemo:
         demos = self.by_task.get(task_id)
         if not demos:
-            raise KeyError(f"no demonstration of eval task {task_id} in the index")
+            raise KeyError(f"no demonstration ({self.kind}) of task {task_id} in the index")
         ref = demos[episode % len(demos)]
         key = (ref.key, K)
         if key not in self._cache:

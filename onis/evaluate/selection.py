@@ -7,7 +7,10 @@ selected for carrying out the skills it is given, which is what ``train_transfer
 
 ``skill_transfer.selection``: ``every`` steps (0: off, the final weights are deployed),
 ``episodes`` per K, the ``K`` values.  :func:`rollout_validator` returns the callable
-``train_transfer`` calls with a snapshot of the deployable model (the EMA weights).
+``train_transfer`` calls with a snapshot of the deployable model (the EMA weights).  The
+baselines are selected the same way (``baselines.selection``, :mod:`onis.baselines.stage`):
+their own policy, given one demonstration of the validation task -- the instruction, or the
+video of a validation demonstration (``val_demos``, :class:`~onis.evaluate.demos.Demonstrations`).
 """
 from __future__ import annotations
 
@@ -17,10 +20,12 @@ import math
 from onis.constants import TRAIN_TASK_IDS
 
 
-def validation_specs(cfg):
+def validation_specs(cfg, sel=None):
+    """The validation episodes; ``sel`` a ``RolloutSelection`` section (default
+    ``skill_transfer.selection``; the baselines pass ``baselines.selection``)."""
     from .harness import episode_specs
 
-    sel = cfg.skill_transfer.selection
+    sel = cfg.skill_transfer.selection if sel is None else sel
     tasks = list(TRAIN_TASK_IDS[: cfg.evaluation.tasks])
     m = cfg.dynamics.train_m
     return episode_specs(task_ids=tasks, Ks=list(sel.K), levels=["stationary"],

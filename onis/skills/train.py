@@ -14,8 +14,10 @@ log = logging.getLogger(__name__)
 
 
 def fit(params: Iterable[torch.nn.Parameter], step_fn: Callable[[int], tuple[torch.Tensor, dict]],
-        steps: int, lr: float, desc: str) -> dict[str, list[float]]:
-    """Run ``steps`` Adam steps on ``step_fn(i) -> (loss, {name: float})``.
+        steps: int, lr: float, desc: str, select=None) -> dict[str, list[float]]:
+    """Run ``steps`` Adam steps on ``step_fn(i) -> (loss, {name: float})``; ``select``
+    (an :class:`onis.nn.averaging.Selection`) is stepped after every optimiser step (the
+    caller calls its ``finish``).
 
     Returns the curves ``{"loss": [...], name: [...]}`` (one value per step)."""
     params = [p for p in params if p.requires_grad]
@@ -28,6 +30,8 @@ def fit(params: Iterable[torch.nn.Parameter], step_fn: Callable[[int], tuple[tor
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
+        if select is not None:
+            select.step(i)
         curves["loss"].append(float(loss.detach()))
         for k, v in parts.items():
             curves.setdefault(k, []).append(float(v))
