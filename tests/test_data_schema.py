@@ -132,7 +132,7 @@ def _cfg(**data):
     """The sections the generators read, typed as onis.config.Config gives them (built
     directly: 16-px frames keep these tests fast, below params.yaml's smallest render size)."""
     d = {"episodes_per_task": 1, "annotated_episodes": 3, "eval_demos_per_task": 1, "val_demos_per_task": 1,
-         "render_size": 16, "frame_stride": 3, "seed": 0, "task_ids": [0, 5], "config_ids": [0, 1, 2]}
+         "render_size": 16, "frame_stride": 3, "seed": 0, "expert_noise": 0.0, "task_ids": [0, 5], "config_ids": [0, 1, 2]}
     d.update(data)
     return types.SimpleNamespace(
         env=params.Env(subtasks=list(_DEFAULT), max_steps_per_subtask=40, w_scale=0.5, jitter=0.02, camera="scene"),
