@@ -38,8 +38,10 @@ data:
   frame_stride: 1             # keep every n-th rendered frame
   seed: 0
   config_ids: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]   # which train_m configs to build
-  expert_noise: 0.0           # ours (DART): std of Gaussian noise added to the EXECUTED arm action of the train
-                              # episodes; the recorded label stays the clean expert action (onis/data/generate.py)
+  expert_noise: 0.1           # ours (DART): std of Gaussian noise added to the EXECUTED arm action of the train
+                              # episodes; the recorded label stays the clean expert action (onis/data/generate.py).
+                              # Chosen on the VALIDATION split (scripts/probe_dart_bc.py, quick, true skills,
+                              # 2026-12-17): 0.1 -> 0.98 best / 0.95 last vs 0.0 -> 0.92 / 0.91; the paper: none
 
 # CLIP backbones and frame embeddings (onis/clip; README "CLIP backbones").
 clip:
