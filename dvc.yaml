@@ -1018,10 +1018,444 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_spirl_language.json
+  train_transfer_s_onis__pairs_fixed1:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed1.log --stage train_transfer_s_onis__pairs_fixed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__pairs_fixed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_fixed1.log --stage evaluate_s_onis_language__pairs_fixed1 --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed1/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
+  evaluate_unseen_s_onis_language__pairs_fixed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_fixed1.log --stage evaluate_unseen_s_onis_language__pairs_fixed1 --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed1/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
+  train_transfer_s_onis__pairs_fixed10:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed10.log --stage train_transfer_s_onis__pairs_fixed10 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__pairs_fixed10:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_fixed10.log --stage evaluate_s_onis_language__pairs_fixed10 --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed10/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
+  evaluate_unseen_s_onis_language__pairs_fixed10:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_fixed10.log --stage evaluate_unseen_s_onis_language__pairs_fixed10 --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed10/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
+  train_transfer_s_onis__pairs_random10:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_random10.log --stage train_transfer_s_onis__pairs_random10 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_random10/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_random10/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__pairs_random10:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_random10.log --stage evaluate_s_onis_language__pairs_random10 --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_random10/dynamics/transfer_s_onis.pt --out results/variants/pairs_random10/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/pairs_random10/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_random10/eval/onis_s_onis_language.json
+  evaluate_unseen_s_onis_language__pairs_random10:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_random10.log --stage evaluate_unseen_s_onis_language__pairs_random10 --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_random10/dynamics/transfer_s_onis.pt --out results/variants/pairs_random10/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/pairs_random10/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/pairs_random10/eval/unseen_s_onis_language.json
+  train_transfer_s_onis__no_vq:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_vq.log --stage train_transfer_s_onis__no_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.vq=false
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_vq/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__no_vq:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_vq.log --stage evaluate_s_onis_language__no_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_vq/dynamics/transfer_s_onis.pt --out results/variants/no_vq/eval/onis_s_onis_language.json --set dynamics_encoder.vq=false
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_vq/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_vq/eval/onis_s_onis_language.json
+  train_transfer_s_onis__no_contra:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra.log --stage train_transfer_s_onis__no_contra --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_contra/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__no_contra:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra.log --stage evaluate_s_onis_language__no_contra --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra/dynamics/transfer_s_onis.pt --out results/variants/no_contra/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_contra/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_contra/eval/onis_s_onis_language.json
+  train_transfer_s_onis__no_contra_no_vq:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra_no_vq.log --stage train_transfer_s_onis__no_contra_no_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=false
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__no_contra_no_vq:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra_no_vq.log --stage evaluate_s_onis_language__no_contra_no_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt --out results/variants/no_contra_no_vq/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=false
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
+  train_transfer_s_onis__no_recon:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_recon.log --stage train_transfer_s_onis__no_recon --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_recon/dynamics/transfer_s_onis.pt --set dynamics_encoder.recon=false
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_recon/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__no_recon:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_recon.log --stage evaluate_s_onis_language__no_recon --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_recon/dynamics/transfer_s_onis.pt --out results/variants/no_recon/eval/onis_s_onis_language.json --set dynamics_encoder.recon=false
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_recon/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_recon/eval/onis_s_onis_language.json
+  train_transfer_s_onis__no_h:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_h.log --stage train_transfer_s_onis__no_h --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_h/dynamics/transfer_s_onis.pt --set skill_transfer.dynamics_embedding=false
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_h/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__no_h:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_h.log --stage evaluate_s_onis_language__no_h --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_h/dynamics/transfer_s_onis.pt --out results/variants/no_h/eval/onis_s_onis_language.json --set skill_transfer.dynamics_embedding=false
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_h/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_h/eval/onis_s_onis_language.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
     - results/data/index.json
+    - results/eval/onis_s_onis_language.json
+    - results/eval/unseen_s_onis_language.json
+    - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
+    - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
+    - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
+    - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
+    - results/variants/pairs_random10/eval/onis_s_onis_language.json
+    - results/variants/pairs_random10/eval/unseen_s_onis_language.json
+    - results/variants/no_vq/eval/onis_s_onis_language.json
+    - results/variants/no_contra/eval/onis_s_onis_language.json
+    - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
+    - results/variants/no_recon/eval/onis_s_onis_language.json
+    - results/variants/no_h/eval/onis_s_onis_language.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -1676,7 +2110,7 @@ stages:
     - results/seeds/spread.json
   report:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
-      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --out results/tables.md --metrics results/metrics.json
+      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -1711,6 +2145,17 @@ stages:
     - results/baselines/mgdt_language.pt
     - results/baselines/spirl_video.pt
     - results/baselines/spirl_language.pt
+    - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
+    - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
+    - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
+    - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
+    - results/variants/pairs_random10/eval/onis_s_onis_language.json
+    - results/variants/pairs_random10/eval/unseen_s_onis_language.json
+    - results/variants/no_vq/eval/onis_s_onis_language.json
+    - results/variants/no_contra/eval/onis_s_onis_language.json
+    - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
+    - results/variants/no_recon/eval/onis_s_onis_language.json
+    - results/variants/no_h/eval/onis_s_onis_language.json
     params:
     - profile
     - data

@@ -157,6 +157,7 @@ skill_transfer:
     every: 1000               #   (train tasks, own seeds, training dynamics; pi_tr with the true skills); 0: off
     episodes: 16              #   validation episodes per K
     K: [1, 4]
+  dynamics_embedding: true    # pi_tr reads the dynamics embedding h (false: "OnIS wo/h", fig:tsne-feat-appendix)
 
 baselines:
   seed: 0                     # ours: base seed of the baseline stages (derived per stage)

@@ -257,6 +257,8 @@ def cmd_validate_data(args, cfg):
          arg("--gallery", default=None, help="rollout gallery manifest, e.g. paper_figures/gallery.json"),
          arg("--training", nargs="*", default=(), help="trained models whose curves the report shows, e.g. "
              "results/dynamics/transfer_s_onis.pt results/baselines/bcz.pt"),
+         arg("--ablations", nargs="*", default=(), help="the ablation variants' evaluation results "
+             "(results/variants/<name>/eval/*.json; onis.variants)"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
@@ -280,6 +282,8 @@ def cmd_report(args, cfg):
         kw["gallery_path"] = args.gallery
     if getattr(args, "training", None):
         kw["training_paths"] = list(args.training)
+    if getattr(args, "ablations", None):
+        kw["ablation_paths"] = list(args.ablations)
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

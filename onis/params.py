@@ -243,6 +243,7 @@ class SkillTransfer(Params):
     seed: int = param(_seed)
     ema: float = param(Float(0.0, 0.99999))   # decay of the weights' EMA (0: off); the EMA is the model
     selection: RolloutSelection
+    dynamics_embedding: bool = param(Bool())  # pi_tr reads h (false: the ablation "OnIS wo/h")
 
 
 # --------------------------------------------------------------------------- baselines

@@ -354,8 +354,12 @@ STAGES: tuple[Stage, ...] = (
     ) for name in UNSEEN_BASELINES),
     # ---------------------------------------------------------------- variants' aggregates (onis/variants.py)
     Stage(
-        name="ablations", group="ablations", command=None, local=True, inputs={"index": INDEX_JSON},
-        doc="aggregate target of the ablation studies: the results of every variant of group ablations",
+        name="ablations", group="ablations", command=None, local=True,
+        # the main model's results are the column every ablation is compared with
+        inputs={"index": INDEX_JSON, "main": (ONESHOT_JSON.format(enc="s_onis", mod="language"),
+                                              UNSEEN_JSON.format(name="s_onis"))},
+        doc="aggregate target of the ablation studies: the results of every variant of group ablations "
+            "and the main model's that they are compared with",
     ),
     Stage(
         name="seeds", group="evaluate", command=None, local=True, inputs={"index": INDEX_JSON},
@@ -371,7 +375,7 @@ STAGES: tuple[Stage, ...] = (
         name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
-                "gallery": GALLERY_JSON, "training": _TRAINED},
+                "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": ()},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
               Out(f"{FIGURES_DIR}/training_curves.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
@@ -385,6 +389,10 @@ STAGES: tuple[Stage, ...] = (
 
 
 # --------------------------------------------------------------------------- variants
+# a variant group's results also feed one stage besides its aggregate: (stage, input name)
+GROUP_READERS = {"seeds": ("seed_spread", "replicates"), "ablations": ("report", "ablations")}
+
+
 def _reads(st: Stage, key: str) -> bool:
     """Does ``st`` read params key ``key`` (one of its params is ``key``, inside it, or above it)?"""
     return any(key == p or key.startswith(p + ".") or p.startswith(key + ".") for p in st.params)
@@ -398,7 +406,8 @@ def _moved(path: str, root: str) -> str:
 def expand_variants(stages: tuple[Stage, ...], variants, profile: str | None = None) -> tuple[Stage, ...]:
     """``stages`` plus, per variant (in ``profile``), copies of the stages its overrides reach
     on the way to its targets; the variant's targets' outputs join its group's aggregate and,
-    for group ``seeds``, the ``seed_spread`` stage."""
+    for groups ``seeds`` and ``ablations``, the stage of :data:`GROUP_READERS` (``seed_spread``,
+    ``report``)."""
     by_name = {s.name: s for s in stages}
     producer = {o.path: s.name for s in stages for o in s.outs}
     extra: list[Stage] = []
@@ -444,8 +453,9 @@ def expand_variants(stages: tuple[Stage, ...], variants, profile: str | None = N
     for st in stages:
         if st.name in joins and st.is_aggregate:
             st = replace(st, inputs={**st.inputs, **{name: paths for name, paths in joins[st.name]}})
-        if st.name == "seed_spread" and "seeds" in joins:
-            st = replace(st, inputs={**st.inputs, "replicates": tuple(p for _, paths in joins["seeds"] for p in paths)})
+        for group, (reader, key) in GROUP_READERS.items():
+            if st.name == reader and group in joins:
+                st = replace(st, inputs={**st.inputs, key: tuple(p for _, paths in joins[group] for p in paths)})
         out.append(st)
     for g in joins:
         if g not in by_name or not by_name[g].is_aggregate:

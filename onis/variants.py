@@ -14,7 +14,10 @@ Adding a variant is one entry in :data:`VARIANTS` below, e.g.::
     Variant("no_vq", {"dynamics_encoder.vq": False}, targets=ONIS_EVALS, group="ablations")
 
 ``group`` is the aggregate target the variant's results join (``ablations``, ``seeds``);
-``profiles`` limits where it is expanded (e.g. not in the CI's ``tiny`` run).
+``profiles`` limits where it is expanded (e.g. not in the CI's ``tiny`` run).  An ablation
+also names its ``table`` (a key of :data:`ABLATION_TABLES`, the paper's table label) and its
+column ``label`` there; the report (:mod:`onis.report.ablations`) puts it beside the main
+model, paired episode by episode (same evaluation seeds).
 """
 from __future__ import annotations
 
@@ -38,6 +41,8 @@ class Variant:
     root: str | None = None                  # output root (default results/variants/<name>)
     profiles: tuple[str, ...] | None = None  # profiles it is expanded in (None: every profile)
     doc: str = ""
+    table: str | None = None                 # ablations: the table it is a column of (ABLATION_TABLES)
+    label: str | None = None                 # ablations: its column label there
     sets: tuple[str, ...] = field(init=False, default=())
 
     def __post_init__(self):
@@ -45,6 +50,9 @@ class Variant:
             raise ValueError(f"variant {self.name!r}: the name must be an identifier without '__'")
         if not self.overrides:
             raise ValueError(f"variant {self.name}: no overrides")
+        if (self.table is None) != (self.label is None) or (self.table is not None and self.table not in ABLATION_TABLES):
+            raise ValueError(f"variant {self.name}: an ablation names both its table (one of "
+                             f"{sorted(ABLATION_TABLES)}) and its column label")
         object.__setattr__(self, "sets", tuple(f"{k}={_yaml_value(v)}" for k, v in self.overrides.items()))
 
     @property
@@ -74,10 +82,47 @@ def seed_variant(seed: int) -> Variant:
                    doc=f"training seed {seed} of domain CLIP, skills and skill transfer")
 
 
+# the ablation tables: paper label -> the main model's column label there (the main run IS that
+# column: Random+-T pairs, contrast, VQ and reconstruction on, pi_tr reads h)
+ABLATION_TABLES: dict[str, str] = {
+    "temporal_contrastive": "Random±T",
+    "ablation_contrastive": "w/ Contra, w/ VQ",
+}
+# S-OnIS from language instructions: Tables 1/2's episodes, and table:language_stationary's
+_LANGUAGE = ("evaluate_s_onis_language",)
+_LANGUAGE_UNSEEN = _LANGUAGE + ("evaluate_unseen_s_onis_language",)
+
+
+def ablation(name: str, overrides: Mapping[str, Any], table: str, label: str, targets: tuple[str, ...],
+             doc: str) -> Variant:
+    return Variant(name, overrides, targets=targets, group="ablations", table=table, label=label, doc=doc)
+
+
+def _pairs(name: str, strategy: str, n: int, label: str) -> Variant:
+    return ablation(name, {"dynamics_encoder.pair_strategy": strategy, "dynamics_encoder.pair_n": n},
+                    "temporal_contrastive", label, _LANGUAGE_UNSEEN,
+                    f"psi_enc's positive pairs {label} (the main model: Random±T, pairs anywhere in the episode)")
+
+
 # --------------------------------------------------------------------------- the table
 VARIANTS: tuple[Variant, ...] = (
     # training-seed replicates of Tables 1/2 (the main run is seed 0); each ~48 min on quick
     # with 2 cores (measured 2026-12-16)
     seed_variant(1),
     seed_variant(2),
+    # table:temporal_contrastive -- positive-pair sampling of the dynamics encoder's contrast
+    _pairs("pairs_fixed1", "fixed", 1, "Fixed±1"),
+    _pairs("pairs_fixed10", "fixed", 10, "Fixed±10"),
+    _pairs("pairs_random10", "random", 10, "Random±10"),
+    # tbl: ablation_contrastive -- the dynamics encoder's losses, and pi_tr without h
+    ablation("no_vq", {"dynamics_encoder.vq": False}, "ablation_contrastive", "w/ Contra, wo/ VQ", _LANGUAGE,
+             "h continuous (no vector quantization)"),
+    ablation("no_contra", {"dynamics_encoder.contrastive": False}, "ablation_contrastive", "wo/ Contra, w/ VQ",
+             _LANGUAGE, "no contrastive loss (equ:L_CON) on psi_enc"),
+    ablation("no_contra_no_vq", {"dynamics_encoder.contrastive": False, "dynamics_encoder.vq": False},
+             "ablation_contrastive", "wo/ Contra, wo/ VQ", _LANGUAGE, "neither contrast nor quantization"),
+    ablation("no_recon", {"dynamics_encoder.recon": False}, "ablation_contrastive", "wo/ Recon", _LANGUAGE,
+             "no inverse-dynamics reconstruction loss (equ:L_REC)"),
+    ablation("no_h", {"skill_transfer.dynamics_embedding": False}, "ablation_contrastive", "OnIS wo/h", _LANGUAGE,
+             "pi_tr without the dynamics embedding h (fig:tsne-feat-appendix's OnIS wo/h)"),
 )

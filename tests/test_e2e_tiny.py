@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import sqlite3
 
 import pytest
@@ -65,6 +66,58 @@ def test_tiny_pipeline_outputs(tiny_run):
         assert {e["task_id"] for e in r["episodes"]} <= set(TRAIN_TASK_IDS)
     for log in ("generate_data/cfg0.log", "generate_data/cfg12.log", "index_data.log", "report.log"):
         assert "profile=tiny" in (repo / "results" / "logs" / log).read_text()
+    # the ablations (issue 13): every variant's column, rendered and in metrics.json
+    from onis.variants import VARIANTS
+
+    assert "## Ablations" in tables and "### `temporal_contrastive`" in tables and "### `ablation_contrastive`" in tables
+    metrics = json.loads((repo / "results" / "metrics.json").read_text())
+    assert {v.name for v in VARIANTS if v.group == "ablations"} | {"main"} == set(metrics["ablations"])
+    assert metrics["ablations"]["no_h"]["label"] == "OnIS wo/h"
+
+
+def _alpha_changed(repo):
+    """params.yaml with dynamics_encoder.contrastive_alpha changed; returns the original text."""
+    alt = repo / "params.yaml"
+    orig = alt.read_text()
+    raw = yaml.safe_load(orig)
+    raw["dynamics_encoder"]["contrastive_alpha"] = 0.5
+    alt.write_text(yaml.safe_dump(raw, sort_keys=False))
+    return orig
+
+
+def _rerun_after_alpha(repo) -> set:
+    """The stages a change of dynamics_encoder.contrastive_alpha must rerun for target
+    ``ablations``: the stages that read it, and their descendants, among its ancestors."""
+    from onis.pipeline import Pipeline, _reads
+
+    pipe = Pipeline.from_params(str(repo / "params.yaml"), profile="tiny")
+    producer = {o.path: s.name for s in pipe.stages for o in s.outs}
+    by = {s.name: s for s in pipe.stages}
+    up, todo = set(), ["ablations"]
+    while todo:
+        n = todo.pop()
+        if n not in up:
+            up.add(n)
+            todo += [producer[p] for p in by[n].input_paths() if p in producer]
+    hit = {s.name for s in pipe.stages if _reads(s, "dynamics_encoder.contrastive_alpha")}
+    for s in pipe.stages:   # topological order
+        if any(producer.get(p) in hit for p in s.input_paths()):
+            hit.add(s.name)
+    return hit & up
+
+
+def test_alpha_change_reruns_exactly_its_ablation_stages_snakemake(tiny_run):
+    repo, env, _ = tiny_run
+    want = _rerun_after_alpha(repo)
+    assert {"train_transfer_s_onis", "train_transfer_s_onis__no_vq", "evaluate_s_onis_language__pairs_fixed1",
+            "ablations"} <= want and not {"train_transfer_u_onis", "train_s_onis"} & want
+    orig = _alpha_changed(repo)
+    try:
+        p = run([tool("snakemake"), "-n", "ablations", "--config", "profile=tiny"], cwd=repo, env=env)
+        got = set(re.findall(r"^(?:local)?rule (\w+):", p.stdout, re.M))
+        assert got == want, (sorted(got ^ want))
+    finally:
+        (repo / "params.yaml").write_text(orig)
 
 
 def test_second_run_has_nothing_to_do(tiny_run):
@@ -116,6 +169,16 @@ def test_dvc_and_snakemake_agree_after_sync(tiny_run):
     assert "Nothing to be done" in p.stdout + p.stderr
     dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
     assert "didn't change" in dry.stdout or "up to date" in dry.stdout, dry.stdout
+    assert not re.findall(r"Running stage '([^']+)'", dry.stdout), dry.stdout
+    # a change of dynamics_encoder.contrastive_alpha: DVC reruns exactly the stages Snakemake does
+    orig = _alpha_changed(repo)
+    try:
+        dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
+        got = set(re.findall(r"Running stage '([^']+)'", dry.stdout))
+        want = _rerun_after_alpha(repo)
+        assert got == want, (sorted(got ^ want))
+    finally:
+        (repo / "params.yaml").write_text(orig)
 
 
 def test_imitate_writes_a_playable_video_and_trace(tiny_run, tmp_path):

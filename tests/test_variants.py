@@ -81,7 +81,7 @@ def test_seed_variants_are_the_headline_chain_with_every_seed_key():
         assert s.sets == ("clip.domain.seed=1", "skills.seed=1", "skill_transfer.seed=1")
     spread = pipe.stage("seed_spread")
     assert "results/seeds/seed1/eval/onis_s_onis_video.json" in spread.inputs["replicates"]
-    assert not [s for s in _pipe("tiny").stages if s.variant]          # not in the CI's tiny run
+    assert not [s for s in _pipe("tiny").stages if s.variant and s.variant.startswith("seed")]   # not in the CI's tiny run
 
 
 @pytest.mark.parametrize("bad, msg", [

@@ -78,7 +78,9 @@ class TransferConfig:
     def from_dict(cls, d: dict) -> "TransferConfig":
         if "dynamics_encoder" not in d:
             d = _legacy_config(d)
-        return cls(DynamicsEncoderParams.build(d["dynamics_encoder"]), SkillTransferParams.build(d["skill_transfer"]),
+        # checkpoints written before skill_transfer.dynamics_embedding existed: pi_tr read h
+        st = {"dynamics_embedding": True, **d["skill_transfer"]}
+        return cls(DynamicsEncoderParams.build(d["dynamics_encoder"]), SkillTransferParams.build(st),
                    seed=int(d["seed"]), log_every=int(d["log_every"]))
 
 
@@ -123,7 +125,8 @@ class TransferModel:
     def state_dict(self) -> dict:
         first = self.policy.net.net[0]
         dims = {"state": int(self.state_mean.shape[-1]), "action": int(self.policy.net.net[-1].out_features)}
-        dims["skill"] = int(first.in_features) - dims["state"] - self.config.dynamics_encoder.codebook_dim
+        h_dim = self.config.dynamics_encoder.codebook_dim if self.policy.use_h else 0
+        dims["skill"] = int(first.in_features) - dims["state"] - h_dim
         return {"encoder": self.encoder.state_dict(), "decoder": self.decoder.state_dict(),
                 "policy": self.policy.state_dict(), "state_mean": self.state_mean, "dims": dims,
                 "state_std": self.state_std, "config": self.config.to_dict(), "history": self.history}
@@ -136,7 +139,7 @@ def build_modules(cfg: TransferConfig, state_dim: int, action_dim: int, skill_di
     dec = InverseDynamicsDecoder(state_dim, action_dim, de.codebook_dim, de.decoder.hidden, de.decoder.n_layers,
                                  activation=de.decoder.activation)
     pol = SkillTransfer(state_dim, skill_dim, de.codebook_dim, action_dim, st.hidden, st.n_layers,
-                        activation=st.activation)
+                        activation=st.activation, use_h=st.dynamics_embedding)
     return enc, dec, pol
 
 

@@ -8,7 +8,15 @@
      "unseen_stationary": {METHOD: {"language": {"K1": {"stationary": percent}, ...}}},
      "intervals": {"oneshot" | "ceiling" | "unseen_stationary": the same nesting with [low, high]},
      "episodes":  {"oneshot" | "ceiling" | "unseen_stationary": {METHOD: {MODALITY: n}}},
-     "paper":     {"oneshot": the same nesting, the paper's Tables 1/2 (Multi-DT from tbl:multi_dt)}}
+     "paper":     {"oneshot": the same nesting, the paper's Tables 1/2 (Multi-DT from tbl:multi_dt)},
+     "ablations": {VARIANT: {"table": PAPER_TABLE, "label": COLUMN,
+                             "cells": {ROW: {"percent", "ci": [low, high], "episodes"} | null},
+                             "paired_difference": {"mean", "ci", "episodes", "paper_direction"} | null},
+                   "main": {PAPER_TABLE: {"label": COLUMN, "cells": {ROW: ...}}}}}
+
+VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``no_vq``, ...); ROW: a
+row of that table (``Unseen Stationary`` | ``Non-Stationary``, or ``K | LEVEL``); "ablations"
+is present once an ablation has results (``onis.report.ablations``).
 
 METHOD: the tables' column names (``S-OnIS``, ``U-OnIS``, ``BC-Z``, ``V-DT``, ``L-DT``,
 ``Multi-DT``, ``V-SPiRL``, ``L-SPiRL``); MODALITY: ``video`` | ``language`` (``true_skills``
@@ -70,10 +78,12 @@ def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
             "paper": {"oneshot": _sorted(paper)}}
 
 
-def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str]) -> dict:
+def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], ablations: dict | None = None) -> dict:
     from onis.utils.io import atomic_write_json
 
     m = collect(profile, backbone, paths)
+    if ablations:
+        m["ablations"] = ablations
     check_schema(m)   # a malformed file is never written
     atomic_write_json(path, m)
     return m
@@ -98,3 +108,12 @@ def check_schema(m: dict) -> None:
                         lo, hi = m["intervals"][sec][method][mod][k][lv]
                         if not lo <= v <= hi:
                             raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: {v} outside [{lo}, {hi}]")
+    for name, a in m.get("ablations", {}).items():
+        tables = a.values() if name == "main" else [a]
+        for t in tables:
+            for row, c in t.get("cells", {}).items():
+                if c is None:
+                    continue
+                lo, hi = c["ci"] if c["ci"] is not None else (c["percent"], c["percent"])
+                if not (0 <= c["percent"] <= 100 and lo - 1e-9 <= c["percent"] <= hi + 1e-9):
+                    raise ValueError(f"metrics.json: ablations.{name}.{row} = {c!r}")

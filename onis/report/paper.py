@@ -52,3 +52,22 @@ PAPER_LANGUAGE_STATIONARY = {K: dict(zip(("L-DT", "L-SPiRL", "BC-Z", "U-OnIS", "
     2: [33.59, 37.50, 26.57, 66.57, 77.04],
     4: [21.09, 17.96, 18.60, 47.44, 60.58],
 }.items()}
+
+# Table `table:temporal_contrastive` (Sec. 5.3, "Effect by temporal contrast"): positive-pair
+# sampling of the dynamics encoder; rows "Unseen Stationary" and "Non-Stationary".
+PAPER_TEMPORAL_CONTRASTIVE = {row: dict(zip(("Fixed±1", "Fixed±10", "Random±10", "Random±T"), vals)) for row, vals in {
+    "Unseen Stationary": [49.50, 54.25, 55.00, 63.25],
+    "Non-Stationary": [39.75, 44.50, 63.25, 62.50],
+}.items()}
+
+# Table `tbl: ablation_contrastive` (App. "Ablation Studies"): the dynamics encoder's losses,
+# per (K, level); the paper has no "OnIS wo/h" column (that model appears in fig:tsne-feat-appendix).
+PAPER_ABLATION_CONTRASTIVE = _table(
+    ("w/ Contra, w/ VQ", "w/ Contra, wo/ VQ", "wo/ Contra, w/ VQ", "wo/ Contra, wo/ VQ", "wo/ Recon"), {
+        1: [[100.0, 100.0, 100.0, 100.0, 100.0], [95.01, 93.84, 92.30, 89.42, 89.10],
+            [94.55, 92.11, 83.65, 77.24, 84.40], [88.50, 89.42, 72.62, 61.21, 81.76]],
+        2: [[100.0, 100.0, 68.75, 79.16, 95.10], [85.82, 83.75, 66.98, 76.60, 75.04],
+            [84.42, 82.37, 61.37, 58.52, 74.45], [81.14, 69.07, 49.34, 48.96, 75.04]],
+        4: [[87.50, 88.09, 46.88, 58.34, 85.50], [80.11, 74.45, 45.97, 53.50, 71.96],
+            [75.24, 75.58, 43.50, 44.31, 67.04], [66.92, 63.19, 34.39, 34.13, 65.32]],
+    })

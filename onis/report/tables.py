@@ -99,7 +99,8 @@ def dataset_table(stats: dict, index_path: str) -> str:
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
-                 metrics_path: str | None = None, gallery_path: str | None = None, training_paths=()) -> dict:
+                 metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
+                 ablation_paths=()) -> dict:
     """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
     ``{"tables": path, "figures": [...], "metrics": path | None}``."""
     from onis.utils.io import atomic_write_text
@@ -141,6 +142,13 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         from onis.report.gallery import gallery_markdown
 
         text += "\n" + gallery_markdown(gallery_path, os.path.dirname(out_path) or ".")
+    ablations: dict = {}
+    if ablation_paths:
+        from onis.report.ablations import write_ablations
+
+        t, ablations = write_ablations(oneshot_paths, ablation_paths)
+        if t:
+            text += "\n" + t
     if seed_spread_path:
         from onis.report.seeds_table import seed_spread_table
 
@@ -152,6 +160,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if metrics_path:
         from onis.report.metrics import write_metrics
 
-        write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)])
+        write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)],
+                      ablations=ablations)
     log.info("report: wrote %s%s and %d figures", out_path, f", {metrics_path}" if metrics_path else "", len(figs))
     return {"tables": out_path, "figures": figs, "metrics": metrics_path}

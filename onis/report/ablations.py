@@ -1,0 +1,208 @@
+"""The ablations part of ``results/tables.md`` and ``metrics.json``'s ``ablations`` (issue 13):
+every ablation variant of :data:`onis.variants.VARIANTS` (group ``ablations``) as a column of
+its paper table, beside the main model's column, from the evaluation artifacts only.
+
+A variant's results lie under its root (``results/variants/<name>/eval/*.json``); the main
+model's are the main run's (``results/eval/onis_s_onis_language.json`` and
+``unseen_s_onis_language.json``).  Both ran the same seeded episodes, so each difference is
+paired episode by episode (matched on task, K, level, episode index and seed).
+
+* ``table:temporal_contrastive``: two rows, "Unseen Stationary" (the episodes of
+  ``table:language_stationary``: seen tasks, m ~ U(evaluation.unseen_m), b = 0) and
+  "Non-Stationary" (the Table 2 episodes of the levels low, medium and high); each row pools
+  every K of ``evaluation.K`` with equal weight (the same number of episodes per K).
+* ``tbl: ablation_contrastive``: one row per (K, level) of Table 2, plus "OnIS wo/h".
+* Paired differences: variant minus main, per-episode score (subtasks completed in order / K),
+  mean over the table's episodes with mean +- 1.96 standard errors; the paper's direction is
+  that every ablation is below the main model.  "holds": the interval lies below 0;
+  "reversed": above 0; "unresolved": it contains 0.
+
+Pooled cells (temporal contrast) use the same normal interval on the per-episode scores; the
+(K, level) cells use the Wilson interval of Tables 1/2 (``onis.evaluate.harness.mean_ci``).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from typing import Sequence
+
+import numpy as np
+
+from onis.constants import LEVELS
+from onis.report.paper import PAPER_ABLATION_CONTRASTIVE, PAPER_TEMPORAL_CONTRASTIVE
+
+METHOD, MODALITY = "S-OnIS", "language"
+NON_STATIONARY = ("low", "medium", "high")
+ROWS_TEMPORAL = ("Unseen Stationary", "Non-Stationary")
+_KEY = ("task_id", "K", "level", "episode", "seed")
+
+
+def _load(path: str) -> dict:
+    with open(path) as f:
+        return json.load(f)
+
+
+def variant_of(path: str, variants) -> str | None:
+    """The ablation variant whose output root holds ``path`` (None: none)."""
+    return next((v.name for v in variants if path.startswith(v.out_root + "/")), None)
+
+
+def collect_runs(main_paths: Sequence[str], ablation_paths: Sequence[str], variants) -> dict:
+    """{run: {specs: results JSON}} for the main model ("main": S-OnIS, language, from
+    ``main_paths``) and every ablation variant with results."""
+    runs: dict = {}
+    for p in main_paths:
+        r = _load(p)
+        if r.get("method") == METHOD and r.get("modality") == MODALITY:
+            runs.setdefault("main", {})[r.get("specs", "oneshot")] = r
+    for p in ablation_paths:
+        name = variant_of(p, variants)
+        if name is None:
+            raise ValueError(f"ablation results {p} lie under no ablation variant's root")
+        r = _load(p)
+        runs.setdefault(name, {})[r.get("specs", "oneshot")] = r
+    return runs
+
+
+def _episodes(run: dict, specs: str, levels: Sequence[str]) -> dict:
+    r = run.get(specs)
+    if r is None:
+        return {}
+    return {tuple(e[k] for k in _KEY): float(e["score"]) for e in r["episodes"] if e["level"] in levels}
+
+
+def _normal(x: np.ndarray) -> tuple[float, float, float]:
+    m = float(x.mean())
+    se = float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
+    return m, m - 1.96 * se, m + 1.96 * se
+
+
+def _row_episodes(run: dict, table: str, row) -> dict:
+    if table == "temporal_contrastive":
+        return (_episodes(run, "unseen_stationary", ("stationary",)) if row == "Unseen Stationary"
+                else _episodes(run, "oneshot", NON_STATIONARY))
+    K, lv = row
+    return {k: v for k, v in _episodes(run, "oneshot", (lv,)).items() if k[1] == K}
+
+
+def _rows(table: str, runs: dict) -> list:
+    if table == "temporal_contrastive":
+        return list(ROWS_TEMPORAL)
+    ks = sorted({int(row["K"]) for run in runs.values() for row in run.get("oneshot", {}).get("summary", [])}
+                | {K for K, _ in PAPER_ABLATION_CONTRASTIVE})
+    return [(K, lv) for K in ks for lv in LEVELS]
+
+
+def cell(run: dict, table: str, row) -> dict | None:
+    """{"score", "ci": [lo, hi], "episodes"} of one cell (fractions), or None without results."""
+    eps = _row_episodes(run, table, row)
+    if not eps:
+        return None
+    x = np.array(list(eps.values()))
+    if table == "temporal_contrastive":
+        m, lo, hi = _normal(x)
+        lo, hi = max(lo, 0.0), min(hi, 1.0)        # a success rate's interval stays in [0, 1]
+    else:
+        from onis.evaluate.harness import mean_ci
+
+        m, lo, hi = mean_ci(x, row[0])
+    return {"score": m, "ci": [lo, hi], "episodes": len(x)}
+
+
+def paired_difference(run: dict, main: dict, table: str, rows) -> dict | None:
+    """Variant minus main over the episodes both ran (every row of the table)."""
+    d = []
+    for row in rows:
+        a, b = _row_episodes(run, table, row), _row_episodes(main, table, row)
+        d += [a[k] - b[k] for k in a.keys() & b.keys()]
+    if len(d) < 2:
+        return None
+    m, lo, hi = _normal(np.array(d))
+    verdict = "holds" if hi < 0 else "reversed" if lo > 0 else "unresolved"
+    return {"mean": m, "ci": [lo, hi], "episodes": len(d), "paper_direction": verdict}
+
+
+def _pct(c: dict | None, paper: float | None) -> str:
+    pp = f" ({'–' if paper is None else f'{paper:.1f}'})"
+    if c is None:
+        return "–" + pp
+    lo, hi = c["ci"]
+    ci = "" if math.isnan(lo) else f" [{100 * lo:.0f}, {100 * hi:.0f}]"
+    return f"{100 * c['score']:.1f}{ci}{pp}"
+
+
+def _row_label(table: str, row) -> str:
+    return row if table == "temporal_contrastive" else f"{row[0]} | {row[1]}"
+
+
+def _paper(table: str, row, label: str) -> float | None:
+    src = PAPER_TEMPORAL_CONTRASTIVE if table == "temporal_contrastive" else PAPER_ABLATION_CONTRASTIVE
+    return src.get(row, {}).get(label)
+
+
+def ablation_tables(runs: dict, variants, tables: dict) -> tuple[str, dict]:
+    """(markdown, metrics) of every ablation table with at least one variant's results."""
+    text, metrics = [], {}
+    if "main" not in runs:
+        return "", {}
+    for table, main_label in tables.items():
+        cols = [(main_label, "main")] + [(v.label, v.name) for v in variants
+                                         if v.table == table and v.name in runs]
+        if len(cols) == 1:
+            continue
+        rows = _rows(table, runs)
+        head = "| " + ("Dynamics" if table == "temporal_contrastive" else "K | non-st.") + " | " + \
+               " | ".join(c for c, _ in cols) + " |"
+        lines = [f"### `{table}`", "", head,
+                 "|---" * (1 if table == "temporal_contrastive" else 2) + "|" + "---:|" * len(cols)]
+        for row in rows:
+            cells = [_pct(cell(runs[n], table, row), _paper(table, row, lab)) for lab, n in cols]
+            lines.append(f"| {_row_label(table, row)} | " + " | ".join(cells) + " |")
+        lines += ["", "| variant | vs the main model (percentage points) [95% interval] | episodes | "
+                      "the paper's direction (below the main model) |", "|---|---:|---:|---|"]
+        for lab, n in cols[1:]:
+            d = paired_difference(runs[n], runs["main"], table, rows)
+            if d is not None:
+                lines.append(f"| {lab} | {100 * d['mean']:+.1f} [{100 * d['ci'][0]:+.1f}, {100 * d['ci'][1]:+.1f}] | "
+                             f"{d['episodes']} | {d['paper_direction']} |")
+            metrics[n] = {"table": table, "label": lab,
+                          "cells": {_row_label(table, r): _metric(cell(runs[n], table, r)) for r in rows},
+                          "paired_difference": None if d is None else
+                          {"mean": round(100 * d["mean"], 2), "ci": [round(100 * x, 2) for x in d["ci"]],
+                           "episodes": d["episodes"], "paper_direction": d["paper_direction"]}}
+        metrics.setdefault("main", {})[table] = {"label": main_label, "cells": {
+            _row_label(table, r): _metric(cell(runs["main"], table, r)) for r in rows}}
+        text.append("\n".join(lines) + "\n")
+    if not text:
+        return "", {}
+    intro = ["## Ablations", "",
+             "S-OnIS from language instructions; each column is one variant of `onis/variants.py` (a name plus "
+             "params overrides, retrained from the stages its overrides reach), evaluated on the SAME seeded episodes "
+             "as the main model, so each difference below a table is paired episode by episode. Cells: "
+             "**ours [95% interval] (paper)**, per-episode score = subtasks completed in order / K. "
+             "`temporal_contrastive` pools K = " + ", ".join(str(K) for K in _ks(runs)) + " with equal weight "
+             "(\"Unseen Stationary\": the `table:language_stationary` episodes; \"Non-Stationary\": the Table 2 "
+             "episodes of the levels low, medium and high) with a normal interval; the (K, level) cells use "
+             "Tables 1/2's Wilson interval. Differences: variant minus main, mean +- 1.96 standard errors.", ""]
+    return "\n".join(intro) + "\n" + "\n".join(text), metrics
+
+
+def _ks(runs: dict) -> list:
+    return sorted({int(row["K"]) for run in runs.values() for r in run.values() for row in r.get("summary", [])})
+
+
+def _metric(c: dict | None) -> dict | None:
+    if c is None:
+        return None
+    ci = None if any(math.isnan(x) for x in c["ci"]) else [round(100 * x, 2) for x in c["ci"]]
+    return {"percent": round(100 * c["score"], 2), "ci": ci, "episodes": c["episodes"]}
+
+
+def write_ablations(main_paths: Sequence[str], ablation_paths: Sequence[str]) -> tuple[str, dict]:
+    from onis.variants import ABLATION_TABLES, VARIANTS
+
+    variants = [v for v in VARIANTS if v.group == "ablations"]
+    runs = collect_runs([p for p in main_paths if os.path.exists(p)],
+                        [p for p in ablation_paths if os.path.exists(p)], variants)
+    return ablation_tables(runs, variants, ABLATION_TABLES)
