@@ -170,15 +170,20 @@ def test_dvc_and_snakemake_agree_after_sync(tiny_run):
     dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
     assert "didn't change" in dry.stdout or "up to date" in dry.stdout, dry.stdout
     assert not re.findall(r"Running stage '([^']+)'", dry.stdout), dry.stdout
-    # a change of dynamics_encoder.contrastive_alpha: DVC reruns exactly the stages Snakemake does
+    # a change of dynamics_encoder.contrastive_alpha: `dvc repro ablations` reruns exactly the
+    # stages Snakemake does (a real run: DVC's dry run lists only the stages that read the key);
+    # back to the original value, DVC's run cache restores the original outputs
+    want = _rerun_after_alpha(repo)
     orig = _alpha_changed(repo)
     try:
-        dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
-        got = set(re.findall(r"Running stage '([^']+)'", dry.stdout))
-        want = _rerun_after_alpha(repo)
+        rep = run([tool("dvc"), "repro", "ablations"], cwd=repo, env=env, timeout=1800)
+        got = set(re.findall(r"Running stage '([^']+)'", rep.stdout))
         assert got == want, (sorted(got ^ want))
     finally:
         (repo / "params.yaml").write_text(orig)
+    run([tool("dvc"), "repro", "ablations"], cwd=repo, env=env, timeout=1800)
+    st = run([tool("dvc"), "status"], cwd=repo, env=env)
+    assert "up to date" in st.stdout, st.stdout
 
 
 def test_imitate_writes_a_playable_video_and_trace(tiny_run, tmp_path):
