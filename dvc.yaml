@@ -1018,6 +1018,137 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_spirl_language.json
+  evaluate_robust_s_onis_language:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_s_onis_language.log --stage evaluate_robust_s_onis_language --encoder s_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/robust_s_onis_language.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - robustness
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/robust_s_onis_language.json
+  evaluate_robust_u_onis_language:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_u_onis_language.log --stage evaluate_robust_u_onis_language --encoder u_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/robust_u_onis_language.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - robustness
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/robust_u_onis_language.json
+  evaluate_robust_bcz_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_bcz_language.log --stage evaluate_robust_bcz_language --baseline bcz --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/robust_bcz_language.json
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - robustness
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/robust_bcz_language.json
+  evaluate_robust_dt_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_dt_language.log --stage evaluate_robust_dt_language --baseline dt_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/robust_dt_language.json
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - robustness
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/robust_dt_language.json
+  evaluate_robust_mgdt_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_mgdt_language.log --stage evaluate_robust_mgdt_language --baseline mgdt_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/mgdt_language.pt --out results/eval/robust_mgdt_language.json
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/mgdt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - robustness
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/robust_mgdt_language.json
+  evaluate_robust_spirl_language:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_spirl_language.log --stage evaluate_robust_spirl_language --baseline spirl_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/robust_spirl_language.json
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - robustness
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/robust_spirl_language.json
   train_transfer_s_onis__pairs_fixed1:
     cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed1.log --stage train_transfer_s_onis__pairs_fixed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
     deps:
@@ -1445,6 +1576,12 @@ stages:
     - results/data/index.json
     - results/eval/onis_s_onis_language.json
     - results/eval/unseen_s_onis_language.json
+    - results/eval/robust_s_onis_language.json
+    - results/eval/robust_u_onis_language.json
+    - results/eval/robust_bcz_language.json
+    - results/eval/robust_dt_language.json
+    - results/eval/robust_mgdt_language.json
+    - results/eval/robust_spirl_language.json
     - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
     - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
     - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
@@ -2110,7 +2247,8 @@ stages:
     - results/seeds/spread.json
   report:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
-      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json --out results/tables.md --metrics results/metrics.json
+      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json --robustness results/eval/robust_s_onis_language.json
+      results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -2156,11 +2294,18 @@ stages:
     - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
+    - results/eval/robust_s_onis_language.json
+    - results/eval/robust_u_onis_language.json
+    - results/eval/robust_bcz_language.json
+    - results/eval/robust_dt_language.json
+    - results/eval/robust_mgdt_language.json
+    - results/eval/robust_spirl_language.json
     params:
     - profile
     - data
     - dynamics
     - evaluation
+    - robustness
     - profiles.quick.data
     - profiles.quick.evaluation
     outs:

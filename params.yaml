@@ -220,6 +220,12 @@ evaluation:
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
   unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
 
+# fig:dynamics_robustness (an ablation): the eval tasks in stationary dynamics, evaluation.K x
+# evaluation.episodes_per_cell episodes per K, for S-OnIS, U-OnIS and every language baseline.
+robustness:
+  m: [-0.6, 0.6]              # m ~ U[lo, hi], b = 0 (paper: |m| up to 0.6) ...
+  bins: [0.0, 0.15, 0.3, 0.45, 0.6]   # ... binned by |m| in the report (edges; the trained range ends at 0.3)
+
 profiles:
   # CI: the whole DAG in minutes
   tiny:

@@ -259,6 +259,8 @@ def cmd_validate_data(args, cfg):
              "results/dynamics/transfer_s_onis.pt results/baselines/bcz.pt"),
          arg("--ablations", nargs="*", default=(), help="the ablation variants' evaluation results "
              "(results/variants/<name>/eval/*.json; onis.variants)"),
+         arg("--robustness", nargs="*", default=(), help="fig:dynamics_robustness results, e.g. "
+             "results/eval/robust_s_onis_language.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
@@ -284,6 +286,8 @@ def cmd_report(args, cfg):
         kw["training_paths"] = list(args.training)
     if getattr(args, "ablations", None):
         kw["ablation_paths"] = list(args.ablations)
+    if getattr(args, "robustness", None):
+        kw["robustness_paths"] = list(args.robustness)
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

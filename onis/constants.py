@@ -74,7 +74,7 @@ TRAIN_TASK_IDS: tuple[int, ...] = tuple(i for i in range(24) if i not in EVAL_TA
 PAIR_STRATEGIES: tuple[str, ...] = ("fixed", "random", "episode")
 
 # evaluation episode sets: the Tables 1/2 episodes, and table:language_stationary's
-SPEC_SETS: tuple[str, ...] = ("oneshot", "unseen_stationary")
+SPEC_SETS: tuple[str, ...] = ("oneshot", "unseen_stationary", "robustness")
 
 
 def subtask_of(obj: str) -> str:

@@ -317,6 +317,13 @@ class Evaluation(Params):
     unseen_m: list = param(interval(-5.0, 5.0))
 
 
+@section
+class Robustness(Params):
+    """fig:dynamics_robustness: stationary episodes with m ~ U(m), binned by |m| (edges)."""
+    m: list = param(interval(-5.0, 5.0))
+    bins: list = param(List(Float(0.0, 5.0), min_len=2, ascending=True))
+
+
 # --------------------------------------------------------------------------- the whole file
 @section
 class OnisParams(Params):
@@ -332,6 +339,7 @@ class OnisParams(Params):
     skill_transfer: SkillTransfer
     baselines: Baselines
     evaluation: Evaluation
+    robustness: Robustness
 
     def validate(self):
         n = len(self.dynamics.train_m)

@@ -175,6 +175,9 @@ BASELINE_EVAL_JSON = "results/eval/{name}_{mod}.json"
 UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stationary
 _BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/skills/common.py", "onis/clip")
 UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
+ROBUST_JSON = "results/eval/robust_{name}_language.json"   # fig:dynamics_robustness
+# every baseline with a language model (fig:dynamics_robustness: all methods on language instructions)
+ROBUST_BASELINES = tuple(n for n, v in BASELINES.items() if "language" in v.modalities)
 
 
 def _baseline_eval_inputs(name: str, mod: str) -> dict:
@@ -187,6 +190,7 @@ _BASELINE_EVALS = tuple(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=m) for v
 _UNSEEN = tuple(UNSEEN_JSON.format(name=n) for n in (*ENCODERS, *(BASELINES[b].eval_name for b in UNSEEN_BASELINES)))
 _ONIS_ONESHOT = tuple(ONESHOT_JSON.format(enc=e, mod=m) for e in ENCODERS for m in MODALITIES)
 _CEILING = tuple(CEILING_JSON.format(enc=e) for e in ENCODERS)
+_ROBUST = tuple(ROBUST_JSON.format(name=n) for n in (*ENCODERS, *(BASELINES[b].eval_name for b in ROBUST_BASELINES)))
 _ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN + _CEILING
 _TRAINED = tuple(TRANSFER_PT.format(enc=e) for e in ENCODERS) + tuple(BASELINE_PT.format(name=n) for n in BASELINES)
 
@@ -352,12 +356,28 @@ STAGES: tuple[Stage, ...] = (
         params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, language: unseen stationary dynamics (table:language_stationary)",
     ) for name in UNSEEN_BASELINES),
+    # ---------------------------------------------------------------- fig:dynamics_robustness (ablations)
+    *(Stage(
+        name=f"evaluate_robust_{enc}_language", group="ablations", command="evaluate",
+        args=f"--encoder {enc} --modality language --specs robustness",
+        inputs=_eval_inputs(enc, "language"), outs=(Out(ROBUST_JSON.format(name=enc)),),
+        params=_EVAL_PARAMS + ("robustness",), code=_EVAL_CODE,
+        doc=f"{enc}, language: stationary dynamics with |m| inside and beyond the trained range (fig:dynamics_robustness)",
+    ) for enc in ENCODERS),
+    *(Stage(
+        name=f"evaluate_robust_{BASELINES[name].eval_name}_language", group="ablations",
+        command="evaluate-baseline", args=f"--baseline {name} --modality language --specs robustness",
+        inputs=_baseline_eval_inputs(name, "language"),
+        outs=(Out(ROBUST_JSON.format(name=BASELINES[name].eval_name)),),
+        params=_EVAL_PARAMS[:3] + ("robustness",), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        doc=f"baseline {name}, language: |m| inside and beyond the trained range (fig:dynamics_robustness)",
+    ) for name in ROBUST_BASELINES),
     # ---------------------------------------------------------------- variants' aggregates (onis/variants.py)
     Stage(
         name="ablations", group="ablations", command=None, local=True,
         # the main model's results are the column every ablation is compared with
         inputs={"index": INDEX_JSON, "main": (ONESHOT_JSON.format(enc="s_onis", mod="language"),
-                                              UNSEEN_JSON.format(name="s_onis"))},
+                                              UNSEEN_JSON.format(name="s_onis")), "robustness": _ROBUST},
         doc="aggregate target of the ablation studies: the results of every variant of group ablations "
             "and the main model's that they are compared with",
     ),
@@ -375,13 +395,13 @@ STAGES: tuple[Stage, ...] = (
         name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
-                "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": ()},
+                "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": (), "robustness": _ROBUST},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
               Out(f"{FIGURES_DIR}/training_curves.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
               Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
               Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs
-        params=("data", "dynamics", "evaluation"), code=("onis/report",),
+        params=("data", "dynamics", "evaluation", "robustness"), code=("onis/report",),
         doc="results/tables.md, results/metrics.json (every number of the tables) and paper_figures/*.png, "
             "from artifacts only",
     ),

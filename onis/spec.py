@@ -115,6 +115,7 @@ class List(Spec):
     max_len: int | None = None
     length: int | None = None
     unique: bool = False
+    ascending: bool = False       # strictly increasing (e.g. bin edges)
 
     def check(self, value, key):
         if not isinstance(value, list):
@@ -128,6 +129,8 @@ class List(Spec):
         out = [self.item.check(v, f"{key}[{i}]") for i, v in enumerate(value)]
         if self.unique and len(set(map(json.dumps, out))) != len(out):
             _fail(key, value, "items must be unique")
+        if self.ascending and any(b <= a for a, b in zip(out, out[1:])):
+            _fail(key, value, "items must be strictly increasing")
         return out
 
     def describe(self):

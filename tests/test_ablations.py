@@ -155,3 +155,49 @@ def test_pi_tr_without_h_ignores_it_and_reloads():
     from onis.dynamics.train import TransferConfig
 
     assert TransferConfig.from_dict(blob).skill_transfer.dynamics_embedding is True
+
+
+# --------------------------------------------------------------------------- fig:dynamics_robustness
+def test_robustness_episodes_span_the_bins_at_b_zero():
+    from onis.config import load_config
+    from onis.evaluate.stage import SPEC_SETS
+
+    cfg = load_config(PARAMS, "quick")
+    specs = SPEC_SETS["robustness"](cfg)
+    m = np.array([s.m for s in specs])
+    assert {s.b for s in specs} == {0.0} and {s.level for s in specs} == {"stationary"}
+    assert m.min() >= -0.6 and m.max() <= 0.6 and (np.abs(m) > 0.45).sum() > 0.15 * len(m)
+    assert {s.seed for s in specs}.isdisjoint({s.seed for s in SPEC_SETS["oneshot"](cfg)})
+    pipe = _pipe("quick")
+    names = {s.name for s in pipe.stages if s.name.startswith("evaluate_robust_")}
+    assert names == {"evaluate_robust_s_onis_language", "evaluate_robust_u_onis_language",
+                     "evaluate_robust_bcz_language", "evaluate_robust_dt_language", "evaluate_robust_mgdt_language",
+                     "evaluate_robust_spirl_language"}
+    assert all("--specs robustness" in pipe.command(pipe.stage(n)) for n in names)
+    assert set(pipe.stage("report").inputs["robustness"]) == {o.path for n in names for o in pipe.stage(n).outs}
+
+
+def test_robustness_is_relative_to_the_trained_range(tmp_path):
+    from onis.report.robustness import write_robustness
+
+    eps = []
+    for i, m in enumerate(-0.5875 + 0.025 * np.arange(48)):     # no |m| on a bin edge
+        # inside |m| <= 0.3: 3 of 4 succeed; beyond 0.45: none; between: all
+        a = abs(m)
+        score = (1.0 if i % 4 else 0.0) if a <= 0.3 else (1.0 if a < 0.45 else 0.0)
+        eps.append({"K": 1, "level": "stationary", "m": float(m), "b": 0.0, "score": score, "episode": i,
+                    "task_id": 16, "seed": i})
+    p = tmp_path / "robust_s_onis_language.json"
+    p.write_text(json.dumps({"method": "S-OnIS", "modality": "language", "specs": "robustness", "episodes": eps,
+                             "summary": []}))
+    other = tmp_path / "onis_s_onis_language.json"
+    other.write_text(json.dumps({"method": "S-OnIS", "modality": "language", "specs": "oneshot", "episodes": eps,
+                                 "summary": []}))
+    text, figs, entry = write_robustness([str(p), str(other)], [0.0, 0.15, 0.3, 0.45, 0.6], 0.3, str(tmp_path))
+    r = entry["methods"]["S-OnIS"]
+    inside = [e["score"] for e in eps if abs(e["m"]) <= 0.3 + 1e-9]
+    assert r["trained"]["percent"] == pytest.approx(100 * np.mean(inside), abs=0.01)
+    assert r["relative"]["0.45-0.60"] == 0.0 and r["cells"]["0.45-0.60"]["percent"] == 0.0
+    assert r["relative"]["0.30-0.45"] == pytest.approx(1.0 / np.mean(inside), abs=1e-3)
+    assert list(entry["methods"]) == ["S-OnIS"]                     # the oneshot file is not read
+    assert "| S-OnIS |" in text and (tmp_path / "dynamics_robustness.png").stat().st_size > 1000

@@ -7,7 +7,7 @@ come from ``evaluation.seed`` (:func:`onis.evaluate.harness.episode_specs`), so 
 meets the same episodes.  Output JSON::
 
     {"method", "encoder", "modality", "profile", "params": {...},
-     "specs": "oneshot" | "unseen_stationary" (SPEC_SETS),
+     "specs": "oneshot" | "unseen_stationary" | "robustness" (SPEC_SETS),
      "episodes": [{task_id, K, level, episode, seed, m, b, completed, score, success, steps}, ...],
      "summary": [{K, level, episodes, score, ci_low, ci_high, full_completion, mean_steps}, ...],
      "throughput": {env_steps, seconds, env_steps_per_s}}
@@ -56,8 +56,22 @@ def unseen_stationary_specs(cfg):
                          seed=int(ev.seed) + 1, m_range=tuple(ev.unseen_m), level_b={"stationary": [0.0, 0.0]})
 
 
+def robustness_specs(cfg):
+    """The episodes of ``fig:dynamics_robustness``: the eval tasks (as Tables 1/2) in stationary
+    dynamics (b = 0) with m ~ U(``robustness.m``) (default [-0.6, 0.6]: inside and beyond the
+    trained [-0.3, 0.3]); the report bins them by |m| (``robustness.bins``); ``evaluation.K``
+    x ``episodes_per_cell`` episodes per K; seeds from ``evaluation.seed + 2``."""
+    from .harness import episode_specs
+
+    ev = cfg.evaluation
+    tasks, per_task = _tasks(cfg)
+    return episode_specs(task_ids=tasks, Ks=list(ev.K), levels=["stationary"], episodes=per_task,
+                         seed=int(ev.seed) + 2, m_range=tuple(cfg.robustness.m), level_b={"stationary": [0.0, 0.0]})
+
+
 # the evaluation episode sets: the name is written into the results JSON ("specs")
-SPEC_SETS = {"oneshot": specs_from_config, "unseen_stationary": unseen_stationary_specs}
+SPEC_SETS = {"oneshot": specs_from_config, "unseen_stationary": unseen_stationary_specs,
+             "robustness": robustness_specs}
 
 
 def env_kwargs(cfg) -> dict:

@@ -12,7 +12,10 @@
      "ablations": {VARIANT: {"table": PAPER_TABLE, "label": COLUMN,
                              "cells": {ROW: {"percent", "ci": [low, high], "episodes"} | null},
                              "paired_difference": {"mean", "ci", "episodes", "paper_direction"} | null},
-                   "main": {PAPER_TABLE: {"label": COLUMN, "cells": {ROW: ...}}}}}
+                   "main": {PAPER_TABLE: {"label": COLUMN, "cells": {ROW: ...}}},
+                   "dynamics_robustness": {"table": "fig:dynamics_robustness",
+                                           "methods": {METHOD: {"trained": CELL, "cells": {BIN: CELL},
+                                                                "relative": {BIN: ratio | null}}}}}}
 
 VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``no_vq``, ...); ROW: a
 row of that table (``Unseen Stationary`` | ``Non-Stationary``, or ``K | LEVEL``); "ablations"
@@ -109,7 +112,7 @@ def check_schema(m: dict) -> None:
                         if not lo <= v <= hi:
                             raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: {v} outside [{lo}, {hi}]")
     for name, a in m.get("ablations", {}).items():
-        tables = a.values() if name == "main" else [a]
+        tables = a.values() if name == "main" else a["methods"].values() if name == "dynamics_robustness" else [a]
         for t in tables:
             for row, c in t.get("cells", {}).items():
                 if c is None:

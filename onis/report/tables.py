@@ -100,7 +100,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
-                 ablation_paths=()) -> dict:
+                 ablation_paths=(), robustness_paths=()) -> dict:
     """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
     ``{"tables": path, "figures": [...], "metrics": path | None}``."""
     from onis.utils.io import atomic_write_text
@@ -149,6 +149,15 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         t, ablations = write_ablations(oneshot_paths, ablation_paths)
         if t:
             text += "\n" + t
+    if robustness_paths:
+        from onis.report.robustness import ENTRY, write_robustness
+
+        t, f, entry = write_robustness(robustness_paths, cfg.robustness.bins,
+                                       max(abs(float(m)) for m in cfg.dynamics.train_m), figures_dir)
+        if t:
+            text += "\n" + t
+            figs += f
+            ablations[ENTRY] = entry
     if seed_spread_path:
         from onis.report.seeds_table import seed_spread_table
 
