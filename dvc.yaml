@@ -2319,6 +2319,8 @@ stages:
         cache: false
     - paper_figures/oneshot_levels.png:
         cache: false
+    - paper_figures/dynamics_robustness.png:
+        cache: false
     metrics:
     - results/metrics.json:
         cache: false

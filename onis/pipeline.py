@@ -400,6 +400,7 @@ STAGES: tuple[Stage, ...] = (
               Out(f"{FIGURES_DIR}/training_curves.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
               Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
+              Out(f"{FIGURES_DIR}/dynamics_robustness.png", None, cache=False),
               Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs
         params=("data", "dynamics", "evaluation", "robustness"), code=("onis/report",),
         doc="results/tables.md, results/metrics.json (every number of the tables) and paper_figures/*.png, "
