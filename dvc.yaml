@@ -590,6 +590,36 @@ stages:
     outs:
     - paper_figures/gallery.json:
         cache: false
+  embedding_maps:
+    cmd: onis embedding-maps --params params.yaml --profile quick --threads 1 --log results/logs/embedding_maps.log --stage embedding_maps --index results/data/index.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --emb results/clip/emb_eval_demos.h5 results/clip/emb_annotated.h5 --backbone results/clip/backbone.json --out results/eval/embedding_maps.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    - results/clip/emb_eval_demos.h5
+    - results/clip/emb_annotated.h5
+    - results/clip/backbone.json
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - data.render_size
+    - data.frame_stride
+    - profiles.quick.evaluation
+    - profiles.quick.data.render_size
+    - profiles.quick.data.frame_stride
+    outs:
+    - results/eval/embedding_maps.json
   train_bcz:
     cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/bcz.pt
     deps:
@@ -1570,6 +1600,36 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/variants/no_h/eval/onis_s_onis_language.json
+  embedding_maps__no_h:
+    cmd: onis embedding-maps --params params.yaml --profile quick --threads 1 --log results/logs/embedding_maps__no_h.log --stage embedding_maps__no_h --index results/data/index.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_h/dynamics/transfer_s_onis.pt --emb results/clip/emb_eval_demos.h5 results/clip/emb_annotated.h5 --backbone results/clip/backbone.json --out results/variants/no_h/eval/embedding_maps.json --set skill_transfer.dynamics_embedding=false
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_h/dynamics/transfer_s_onis.pt
+    - results/clip/emb_eval_demos.h5
+    - results/clip/emb_annotated.h5
+    - results/clip/backbone.json
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - data.render_size
+    - data.frame_stride
+    - profiles.quick.evaluation
+    - profiles.quick.data.render_size
+    - profiles.quick.data.frame_stride
+    outs:
+    - results/variants/no_h/eval/embedding_maps.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
@@ -1582,6 +1642,7 @@ stages:
     - results/eval/robust_dt_language.json
     - results/eval/robust_mgdt_language.json
     - results/eval/robust_spirl_language.json
+    - results/eval/embedding_maps.json
     - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
     - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
     - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
@@ -1593,6 +1654,7 @@ stages:
     - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
+    - results/variants/no_h/eval/embedding_maps.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -2247,8 +2309,8 @@ stages:
     - results/seeds/spread.json
   report:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
-      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json --robustness results/eval/robust_s_onis_language.json
-      results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --out results/tables.md --metrics results/metrics.json
+      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
+      --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -2294,12 +2356,14 @@ stages:
     - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
+    - results/variants/no_h/eval/embedding_maps.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json
     - results/eval/robust_dt_language.json
     - results/eval/robust_mgdt_language.json
     - results/eval/robust_spirl_language.json
+    - results/eval/embedding_maps.json
     params:
     - profile
     - data
@@ -2320,6 +2384,8 @@ stages:
     - paper_figures/oneshot_levels.png:
         cache: false
     - paper_figures/dynamics_robustness.png:
+        cache: false
+    - paper_figures/tsne_maps.png:
         cache: false
     metrics:
     - results/metrics.json:

@@ -261,6 +261,7 @@ def cmd_validate_data(args, cfg):
              "(results/variants/<name>/eval/*.json; onis.variants)"),
          arg("--robustness", nargs="*", default=(), help="fig:dynamics_robustness results, e.g. "
              "results/eval/robust_s_onis_language.json"),
+         arg("--maps", default=None, help="the semantic-space maps' points, e.g. results/eval/embedding_maps.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
@@ -288,6 +289,8 @@ def cmd_report(args, cfg):
         kw["ablation_paths"] = list(args.ablations)
     if getattr(args, "robustness", None):
         kw["robustness_paths"] = list(args.robustness)
+    if getattr(args, "maps", None):
+        kw["maps_path"] = args.maps
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

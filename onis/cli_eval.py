@@ -79,6 +79,16 @@ def cmd_rollout_gallery(args, cfg):
     return _stage(args, cfg, gallery.run_stage, args.results)
 
 
+@command("embedding-maps", "points of the semantic-space maps (fig:an1, fig:tsne-feat-appendix): video "
+         "demonstrations, the S-OnIS rollouts imitating them, the dataset's skills",
+         *inputs("index", "emb", "backbone", "s_onis", "decoder_s_onis", "transfer_s_onis"),
+         arg("--out", required=True, help="the maps' points JSON, e.g. results/eval/embedding_maps.json"))
+def cmd_embedding_maps(args, cfg):
+    from onis.evaluate import embedding_maps
+
+    return _stage(args, cfg, embedding_maps.run_stage)
+
+
 @command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",
          arg("--instruction", default=None, help='e.g. "slide the puck, then open the door"'),
          arg("--video", default=None, help="demonstration video (.mp4, .gif, or .npy/.npz frames (N,H,W,3))"),

@@ -176,6 +176,7 @@ UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stat
 _BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/skills/common.py", "onis/clip")
 UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
 ROBUST_JSON = "results/eval/robust_{name}_language.json"   # fig:dynamics_robustness
+EMBEDDING_MAPS_JSON = "results/eval/embedding_maps.json"   # fig:an1, fig:tsne-feat-appendix
 # every baseline with a language model (fig:dynamics_robustness: all methods on language instructions)
 ROBUST_BASELINES = tuple(n for n, v in BASELINES.items() if "language" in v.modalities)
 
@@ -330,6 +331,15 @@ STAGES: tuple[Stage, ...] = (
         outs=(Out(GALLERY_JSON, cache=False),), params=_EVAL_PARAMS, code=_EVAL_CODE,
         doc="GIFs of S-OnIS rollouts (video): the first success and failure of each K of Table 1's run, replayed",
     ),
+    Stage(
+        name="embedding_maps", group="ablations", command="embedding-maps",
+        inputs={**{k: v for k, v in _eval_inputs("s_onis", "video").items() if k != "emb"},
+                "emb": (EMB_EVAL_DEMOS_H5, EMB_ANNOTATED_H5), "backbone": BACKBONE_JSON},
+        outs=(Out(EMBEDDING_MAPS_JSON),),
+        params=_EVAL_PARAMS + ("data.render_size", "data.frame_stride"), code=_EVAL_CODE + ("onis/clip",),
+        doc="fig:an1 / fig:tsne-feat-appendix: semantic-space points of video demonstrations, the S-OnIS rollouts "
+            "imitating them (the variant no_h: OnIS wo/h) and the dataset's skills; 6 eval tasks",
+    ),
     # ---------------------------------------------------------------- baselines (Sec. 4.2, App. B.2)
     *(Stage(
         name=f"train_{name}", group="baselines", command="train-baseline", args=f"--baseline {name}",
@@ -377,7 +387,8 @@ STAGES: tuple[Stage, ...] = (
         name="ablations", group="ablations", command=None, local=True,
         # the main model's results are the column every ablation is compared with
         inputs={"index": INDEX_JSON, "main": (ONESHOT_JSON.format(enc="s_onis", mod="language"),
-                                              UNSEEN_JSON.format(name="s_onis")), "robustness": _ROBUST},
+                                              UNSEEN_JSON.format(name="s_onis")), "robustness": _ROBUST,
+                "maps": EMBEDDING_MAPS_JSON},
         doc="aggregate target of the ablation studies: the results of every variant of group ablations "
             "and the main model's that they are compared with",
     ),
@@ -395,12 +406,14 @@ STAGES: tuple[Stage, ...] = (
         name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
-                "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": (), "robustness": _ROBUST},
+                "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": (), "robustness": _ROBUST,
+                "maps": EMBEDDING_MAPS_JSON},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
               Out(f"{FIGURES_DIR}/training_curves.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),
               Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
               Out(f"{FIGURES_DIR}/dynamics_robustness.png", None, cache=False),
+              Out(f"{FIGURES_DIR}/tsne_maps.png", None, cache=False),
               Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs
         params=("data", "dynamics", "evaluation", "robustness"), code=("onis/report",),
         doc="results/tables.md, results/metrics.json (every number of the tables) and paper_figures/*.png, "

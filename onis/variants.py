@@ -123,6 +123,7 @@ VARIANTS: tuple[Variant, ...] = (
              "ablation_contrastive", "wo/ Contra, wo/ VQ", _LANGUAGE, "neither contrast nor quantization"),
     ablation("no_recon", {"dynamics_encoder.recon": False}, "ablation_contrastive", "wo/ Recon", _LANGUAGE,
              "no inverse-dynamics reconstruction loss (equ:L_REC)"),
-    ablation("no_h", {"skill_transfer.dynamics_embedding": False}, "ablation_contrastive", "OnIS wo/h", _LANGUAGE,
+    ablation("no_h", {"skill_transfer.dynamics_embedding": False}, "ablation_contrastive", "OnIS wo/h",
+             _LANGUAGE + ("embedding_maps",),
              "pi_tr without the dynamics embedding h (fig:tsne-feat-appendix's OnIS wo/h)"),
 )

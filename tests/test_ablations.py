@@ -201,3 +201,38 @@ def test_robustness_is_relative_to_the_trained_range(tmp_path):
     assert r["relative"]["0.30-0.45"] == pytest.approx(1.0 / np.mean(inside), abs=1e-3)
     assert list(entry["methods"]) == ["S-OnIS"]                     # the oneshot file is not read
     assert "| S-OnIS |" in text and (tmp_path / "dynamics_robustness.png").stat().st_size > 1000
+
+
+# --------------------------------------------------------------------------- fig:an1 / fig:tsne-feat-appendix
+def _maps(path, shift):
+    rng = np.random.default_rng(0)
+    centres = {n: rng.normal(size=8) * 3 for n in ("slide puck", "close drawer")}
+    skills = [(centres[n] + rng.normal(size=8) * 0.1).tolist() for n in centres for _ in range(10)]
+    path_pts = lambda: [(centres["slide puck"] * (1 - a) + centres["close drawer"] * a + shift).tolist()  # noqa: E731
+                        for a in np.linspace(0, 1, 12)]
+    task = {"task_id": 16, "subtasks": ["slide puck", "close drawer"], "seed": 1, "m": 0.1, "b": 1.5,
+            "demo": path_pts(), "rollout": {"points": path_pts(), "completed": 2 - int(shift != 0), "success": shift == 0}}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"kind": "embedding_maps", "tasks": [task],
+                                "skills": {"points": skills, "subtask": [n for n in centres for _ in range(10)]}}))
+    return str(path)
+
+
+def test_maps_project_main_and_wo_h_together(tmp_path, monkeypatch):
+    from onis.report.ablations import write_ablations
+    from onis.report.maps import write_maps
+
+    monkeypatch.chdir(tmp_path)
+    main = _maps(tmp_path / "results/eval/embedding_maps.json", 0.0)
+    wo_h = _maps(tmp_path / "results/variants/no_h/eval/embedding_maps.json", 0.5)
+    rel = lambda p: p.replace(str(tmp_path) + "/", "")  # noqa: E731
+    text, figs = write_maps(rel(main), [rel(wo_h)], str(tmp_path))
+    assert "| 16 | slide puck -> close drawer | 2/2 | 1/2 |" in text
+    assert (tmp_path / "tsne_maps.png").stat().st_size > 1000 and figs
+    text, _ = write_maps(rel(main), [], str(tmp_path))                  # without the variant: OnIS only
+    assert "| 2/2 | – |" in text
+    assert write_maps(None, [rel(wo_h)], str(tmp_path)) == ("", [])
+    # the maps file of an ablation variant is no evaluation result for the ablation tables
+    res = _results(tmp_path / "results/eval/onis_s_onis_language.json", "oneshot", lambda K, lv, i: 1.0)
+    _, m = write_ablations([rel(res)], [rel(wo_h)])
+    assert "no_h" not in m

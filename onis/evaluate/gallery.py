@@ -26,10 +26,11 @@ GALLERY_KS = (1, 4)
 
 
 class FilmedEnv:
-    """An environment that keeps a frame every ``stride`` steps (and the first and last)."""
+    """An environment that keeps a frame every ``stride`` steps (and the first and last), and
+    the step of each frame (``steps``)."""
 
     def __init__(self, env, stride: int):
-        self.env, self.stride, self.frames = env, int(stride), []
+        self.env, self.stride, self.frames, self.steps = env, int(stride), [], []
 
     @property
     def subtasks(self):
@@ -41,13 +42,14 @@ class FilmedEnv:
 
     def reset(self, **kw):
         out = self.env.reset(**kw)
-        self.frames = [self.env.render()]
+        self.frames, self.steps = [self.env.render()], [0]
         return out
 
     def step(self, action):
         out = self.env.step(action)
         if self.env.t % self.stride == 0 or out[2] or out[3]:
             self.frames.append(self.env.render())
+            self.steps.append(int(self.env.t))
         return out
 
 

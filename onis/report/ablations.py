@@ -61,6 +61,8 @@ def collect_runs(main_paths: Sequence[str], ablation_paths: Sequence[str], varia
         if name is None:
             raise ValueError(f"ablation results {p} lie under no ablation variant's root")
         r = _load(p)
+        if r.get("kind") == "embedding_maps":        # onis.report.maps draws those
+            continue
         runs.setdefault(name, {})[r.get("specs", "oneshot")] = r
     return runs
 

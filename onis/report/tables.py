@@ -100,7 +100,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
-                 ablation_paths=(), robustness_paths=()) -> dict:
+                 ablation_paths=(), robustness_paths=(), maps_path: str | None = None) -> dict:
     """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
     ``{"tables": path, "figures": [...], "metrics": path | None}``."""
     from onis.utils.io import atomic_write_text
@@ -158,6 +158,13 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
             text += "\n" + t
             figs += f
             ablations[ENTRY] = entry
+    if maps_path:
+        from onis.report.maps import write_maps
+
+        t, f = write_maps(maps_path, ablation_paths, figures_dir)
+        if t:
+            text += "\n" + t
+            figs += f
     if seed_spread_path:
         from onis.report.seeds_table import seed_spread_table
 
