@@ -286,7 +286,9 @@ def cmd_report(args, cfg):
     if getattr(args, "training", None):
         kw["training_paths"] = list(args.training)
     if getattr(args, "ablations", None):
-        kw["ablation_paths"] = list(args.ablations)
+        from onis.variants import ABLATION_TABLES, VARIANTS
+
+        kw.update(ablation_paths=list(args.ablations), variants=VARIANTS, ablation_tables=ABLATION_TABLES)
     if getattr(args, "robustness", None):
         kw["robustness_paths"] = list(args.robustness)
     if getattr(args, "maps", None):

@@ -97,7 +97,7 @@ def test_the_renderer_puts_each_artifact_in_its_cell(tmp_path, monkeypatch):
            _results(tmp_path / "results/variants/no_vq/eval/onis_s_onis_language.json", "oneshot",
                     lambda K, lv, i: 0.0 if (K, lv) == (2, "medium") else 1.0)]
     text, m = write_ablations([f.replace(str(tmp_path) + "/", "") for f in main],
-                              [f.replace(str(tmp_path) + "/", "") for f in abl])
+                              [f.replace(str(tmp_path) + "/", "") for f in abl], VARIANTS, ABLATION_TABLES)
     tc = m["pairs_fixed1"]
     assert tc["label"] == "Fixed±1" and tc["cells"]["Non-Stationary"]["percent"] == 50.0
     assert tc["cells"]["Unseen Stationary"]["percent"] == 100.0
@@ -128,7 +128,7 @@ def test_results_outside_every_variant_root_are_refused(tmp_path, monkeypatch):
     main = _results(tmp_path / "results/eval/onis_s_onis_language.json", "oneshot", lambda K, lv, i: 1.0)
     stray = _results(tmp_path / "results/elsewhere/onis_s_onis_language.json", "oneshot", lambda K, lv, i: 1.0)
     with pytest.raises(ValueError, match="no ablation variant"):
-        write_ablations([main], [stray])
+        write_ablations([main], [stray], VARIANTS, ABLATION_TABLES)
 
 
 # --------------------------------------------------------------------------- OnIS wo/h
@@ -234,5 +234,5 @@ def test_maps_project_main_and_wo_h_together(tmp_path, monkeypatch):
     assert write_maps(None, [rel(wo_h)], str(tmp_path)) == ("", [])
     # the maps file of an ablation variant is no evaluation result for the ablation tables
     res = _results(tmp_path / "results/eval/onis_s_onis_language.json", "oneshot", lambda K, lv, i: 1.0)
-    _, m = write_ablations([rel(res)], [rel(wo_h)])
+    _, m = write_ablations([rel(res)], [rel(wo_h)], VARIANTS, ABLATION_TABLES)
     assert "no_h" not in m

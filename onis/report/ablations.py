@@ -201,10 +201,11 @@ def _metric(c: dict | None) -> dict | None:
     return {"percent": round(100 * c["score"], 2), "ci": ci, "episodes": c["episodes"]}
 
 
-def write_ablations(main_paths: Sequence[str], ablation_paths: Sequence[str]) -> tuple[str, dict]:
-    from onis.variants import ABLATION_TABLES, VARIANTS
-
-    variants = [v for v in VARIANTS if v.group == "ablations"]
+def write_ablations(main_paths: Sequence[str], ablation_paths: Sequence[str], variants, tables: dict) -> tuple[str, dict]:
+    """``variants``: the ablation variants (``onis.variants.VARIANTS`` of group ``ablations``),
+    ``tables``: paper table -> the main model's column label (``onis.variants.ABLATION_TABLES``);
+    given by the caller (the CLI), since the report sits below the variant table's layer."""
+    variants = [v for v in variants if v.group == "ablations"]
     runs = collect_runs([p for p in main_paths if os.path.exists(p)],
                         [p for p in ablation_paths if os.path.exists(p)], variants)
-    return ablation_tables(runs, variants, ABLATION_TABLES)
+    return ablation_tables(runs, variants, tables)

@@ -93,13 +93,13 @@ def maps_figure(maps: list[dict], out_path: str) -> str:
     return _save(fig, out_path)
 
 
-def write_maps(main_path: str | None, ablation_paths: Sequence[str], figures_dir: str) -> tuple[str, list]:
-    """(markdown, figures): empty without the main run's maps."""
-    from onis.variants import VARIANTS
-
+def write_maps(main_path: str | None, ablation_paths: Sequence[str], figures_dir: str,
+               wo_h_root: str = "results/variants/no_h") -> tuple[str, list]:
+    """(markdown, figures): empty without the main run's maps.  ``wo_h_root``: the output root
+    of the variant without h (``onis.variants``, given by the caller)."""
     if not main_path or not os.path.exists(main_path):
         return "", []
-    root = next(v.out_root for v in VARIANTS if v.name == "no_h") + "/"
+    root = wo_h_root.rstrip("/") + "/"
     wo_h = next((p for p in ablation_paths if p.startswith(root) and os.path.exists(p) and is_maps(p)), None)
     maps = project(_load(main_path), _load(wo_h) if wo_h else None)
     if not maps:

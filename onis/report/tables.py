@@ -100,7 +100,8 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
-                 ablation_paths=(), robustness_paths=(), maps_path: str | None = None) -> dict:
+                 ablation_paths=(), robustness_paths=(), maps_path: str | None = None,
+                 variants=(), ablation_tables: dict | None = None) -> dict:
     """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
     ``{"tables": path, "figures": [...], "metrics": path | None}``."""
     from onis.utils.io import atomic_write_text
@@ -146,7 +147,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if ablation_paths:
         from onis.report.ablations import write_ablations
 
-        t, ablations = write_ablations(oneshot_paths, ablation_paths)
+        t, ablations = write_ablations(oneshot_paths, ablation_paths, variants, ablation_tables or {})
         if t:
             text += "\n" + t
     if robustness_paths:
@@ -161,7 +162,8 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if maps_path:
         from onis.report.maps import write_maps
 
-        t, f = write_maps(maps_path, ablation_paths, figures_dir)
+        wo_h = next((v.out_root for v in variants if v.name == "no_h"), "results/variants/no_h")
+        t, f = write_maps(maps_path, ablation_paths, figures_dir, wo_h)
         if t:
             text += "\n" + t
             figs += f
