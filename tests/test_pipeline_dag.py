@@ -140,5 +140,6 @@ def test_changing_params_reruns_only_dependent_rules(tmp_path):
     p.write_text(yaml.safe_dump(raw))
     pipe3 = Pipeline.from_params(str(p), profile="tiny")
     changed = {st.name for st in STAGES if not st.is_aggregate and pipe3.params_hash(st) != a[st.name]}
+    # embedding_maps renders its rollouts every data.frame_stride steps
     assert changed == {"generate_data", "generate_annotated", "generate_eval_demos", "generate_val_demos",
-                       "index_data", "report"}
+                       "index_data", "report", "embedding_maps"}
