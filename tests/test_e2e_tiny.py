@@ -71,8 +71,15 @@ def test_tiny_pipeline_outputs(tiny_run):
 
     assert "## Ablations" in tables and "### `temporal_contrastive`" in tables and "### `ablation_contrastive`" in tables
     metrics = json.loads((repo / "results" / "metrics.json").read_text())
-    assert {v.name for v in VARIANTS if v.group == "ablations"} | {"main"} == set(metrics["ablations"])
+    assert {v.name for v in VARIANTS if v.group == "ablations"} | {"main", "dynamics_robustness"} == \
+        set(metrics["ablations"])
     assert metrics["ablations"]["no_h"]["label"] == "OnIS wo/h"
+    assert set(metrics["ablations"]["dynamics_robustness"]["methods"]) >= {"S-OnIS", "U-OnIS", "BC-Z"}
+    assert "## `fig:dynamics_robustness`" in tables and "## `fig:an1` / `fig:tsne-feat-appendix`" in tables
+    for f in ("dynamics_robustness.png", "tsne_maps.png"):
+        assert (repo / "paper_figures" / f).stat().st_size > 1000
+    maps = json.loads((repo / "results" / "variants" / "no_h" / "eval" / "embedding_maps.json").read_text())
+    assert maps["kind"] == "embedding_maps" and maps["tasks"] and maps["skills"]["points"]
 
 
 def _alpha_changed(repo):
