@@ -117,7 +117,7 @@ def test_alpha_change_reruns_exactly_its_ablation_stages_snakemake(tiny_run):
     repo, env, _ = tiny_run
     want = _rerun_after_alpha(repo)
     assert {"train_transfer_s_onis", "train_transfer_s_onis__no_vq", "evaluate_s_onis_language__pairs_fixed1",
-            "ablations"} <= want and not {"train_transfer_u_onis", "train_s_onis"} & want
+            "ablations"} <= want and not {"train_s_onis", "train_u_onis", "generate_data"} & want
     orig = _alpha_changed(repo)
     try:
         p = run([tool("snakemake"), "-n", "ablations", "--config", "profile=tiny"], cwd=repo, env=env)
