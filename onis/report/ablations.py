@@ -125,13 +125,13 @@ def paired_difference(run: dict, main: dict, table: str, rows) -> dict | None:
     return {"mean": m, "ci": [lo, hi], "episodes": len(d), "paper_direction": verdict}
 
 
-def _pct(c: dict | None, paper: float | None) -> str:
-    pp = f" ({'–' if paper is None else f'{paper:.1f}'})"
-    if c is None:
-        return "–" + pp
-    lo, hi = c["ci"]
-    ci = "" if math.isnan(lo) else f" [{100 * lo:.0f}, {100 * hi:.0f}]"
-    return f"{100 * c['score']:.1f}{ci}{pp}"
+def cell_text(c: dict | None, paper: float | None = None, show_paper: bool = True) -> str:
+    """``ours [interval] (paper)`` of a cell ``{"score", "ci": [lo, hi]}`` -- Tables 1/2's format
+    (:func:`onis.report.oneshot._cell`)."""
+    from onis.report.oneshot import _cell
+
+    row = None if c is None else {"score": c["score"], "ci_low": c["ci"][0], "ci_high": c["ci"][1]}
+    return _cell(row, paper, show_paper)
 
 
 def _row_label(table: str, row) -> str:
@@ -159,7 +159,7 @@ def ablation_tables(runs: dict, variants, tables: dict) -> tuple[str, dict]:
         lines = [f"### `{table}`", "", head,
                  "|---" * (1 if table == "temporal_contrastive" else 2) + "|" + "---:|" * len(cols)]
         for row in rows:
-            cells = [_pct(cell(runs[n], table, row), _paper(table, row, lab)) for lab, n in cols]
+            cells = [cell_text(cell(runs[n], table, row), _paper(table, row, lab)) for lab, n in cols]
             lines.append(f"| {_row_label(table, row)} | " + " | ".join(cells) + " |")
         lines += ["", "| variant | vs the main model (percentage points) [95% interval] | episodes | "
                       "the paper's direction (below the main model) |", "|---|---:|---:|---|"]
@@ -169,12 +169,12 @@ def ablation_tables(runs: dict, variants, tables: dict) -> tuple[str, dict]:
                 lines.append(f"| {lab} | {100 * d['mean']:+.1f} [{100 * d['ci'][0]:+.1f}, {100 * d['ci'][1]:+.1f}] | "
                              f"{d['episodes']} | {d['paper_direction']} |")
             metrics[n] = {"table": table, "label": lab,
-                          "cells": {_row_label(table, r): _metric(cell(runs[n], table, r)) for r in rows},
+                          "cells": {_row_label(table, r): cell_metric(cell(runs[n], table, r)) for r in rows},
                           "paired_difference": None if d is None else
                           {"mean": round(100 * d["mean"], 2), "ci": [round(100 * x, 2) for x in d["ci"]],
                            "episodes": d["episodes"], "paper_direction": d["paper_direction"]}}
         metrics.setdefault("main", {})[table] = {"label": main_label, "cells": {
-            _row_label(table, r): _metric(cell(runs["main"], table, r)) for r in rows}}
+            _row_label(table, r): cell_metric(cell(runs["main"], table, r)) for r in rows}}
         text.append("\n".join(lines) + "\n")
     if not text:
         return "", {}
@@ -194,7 +194,8 @@ def _ks(runs: dict) -> list:
     return sorted({int(row["K"]) for run in runs.values() for r in run.values() for row in r.get("summary", [])})
 
 
-def _metric(c: dict | None) -> dict | None:
+def cell_metric(c: dict | None) -> dict | None:
+    """A cell for metrics.json: percent, interval (None where undefined), episodes."""
     if c is None:
         return None
     ci = None if any(math.isnan(x) for x in c["ci"]) else [round(100 * x, 2) for x in c["ci"]]

@@ -16,6 +16,9 @@ from typing import Sequence
 
 import numpy as np
 
+from onis.report.ablations import cell_metric
+from onis.report.ablations import cell_text
+
 ENTRY = "dynamics_robustness"
 
 
@@ -64,12 +67,6 @@ def robustness(results: dict, bins: Sequence[float], m_train: float) -> dict:
     return out
 
 
-def _pct(c: dict | None) -> str:
-    if c is None:
-        return "–"
-    return f"{100 * c['score']:.1f} [{100 * c['ci'][0]:.0f}, {100 * c['ci'][1]:.0f}]"
-
-
 def robustness_table(rob: dict, m_train: float) -> str:
     if not rob:
         return ""
@@ -83,9 +80,9 @@ def robustness_table(rob: dict, m_train: float) -> str:
              "| method | trained range | " + " | ".join(f"\\|m\\| {b}" for b in labels) + " |",
              "|---|---:|" + "---:|" * len(labels)]
     for method, r in rob.items():
-        cells = [_pct(r["bins"][b]) + ("" if r["relative"][b] is None else f" x{r['relative'][b]:.2f}")
-                 for b in labels]
-        lines.append(f"| {method} | {_pct(r['trained'])} | " + " | ".join(cells) + " |")
+        cells = [cell_text(r["bins"][b], show_paper=False)
+                 + ("" if r["relative"][b] is None else f" x{r['relative'][b]:.2f}") for b in labels]
+        lines.append(f"| {method} | {cell_text(r['trained'], show_paper=False)} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -109,14 +106,9 @@ def robustness_figure(rob: dict, bins: Sequence[float], m_train: float, out_path
     return _save(fig, out_path)
 
 
-def _metric(c: dict | None) -> dict | None:
-    return None if c is None else {"percent": round(100 * c["score"], 2), "ci": [round(100 * x, 2) for x in c["ci"]],
-                                   "episodes": c["episodes"]}
-
-
 def metrics_entry(rob: dict) -> dict:
     return {"table": "fig:dynamics_robustness", "methods": {
-        m: {"trained": _metric(r["trained"]), "cells": {b: _metric(c) for b, c in r["bins"].items()},
+        m: {"trained": cell_metric(r["trained"]), "cells": {b: cell_metric(c) for b, c in r["bins"].items()},
             "relative": {b: None if v is None else round(v, 4) for b, v in r["relative"].items()}}
         for m, r in rob.items()}}
 
