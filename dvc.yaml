@@ -369,7 +369,7 @@ stages:
     outs:
     - results/dynamics/transfer_s_onis.pt
   train_transfer_u_onis:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --stage train_transfer_u_onis --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --out results/dynamics/transfer_u_onis.pt
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --stage train_transfer_u_onis --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --u-onis results/skills/u_onis.pt --backbone results/clip/backbone.json --out results/dynamics/transfer_u_onis.pt
     deps:
     - onis/dynamics
     - onis/nn
@@ -377,6 +377,8 @@ stages:
     - onis/envs
     - results/data/index.json
     - results/skills/labels_u_onis.h5
+    - results/skills/u_onis.pt
+    - results/clip/backbone.json
     params:
     - profile
     - dynamics_encoder
@@ -1901,7 +1903,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/labels_u_onis.h5
   train_transfer_u_onis__seed1:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --u-onis results/seeds/seed1/skills/u_onis.pt --backbone results/seeds/seed1/clip/backbone.json --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/dynamics
     - onis/nn
@@ -1909,6 +1911,8 @@ stages:
     - onis/envs
     - results/data/index.json
     - results/seeds/seed1/skills/labels_u_onis.h5
+    - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/clip/backbone.json
     params:
     - profile
     - dynamics_encoder
@@ -2212,7 +2216,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/labels_u_onis.h5
   train_transfer_u_onis__seed2:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --u-onis results/seeds/seed2/skills/u_onis.pt --backbone results/seeds/seed2/clip/backbone.json --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/dynamics
     - onis/nn
@@ -2220,6 +2224,8 @@ stages:
     - onis/envs
     - results/data/index.json
     - results/seeds/seed2/skills/labels_u_onis.h5
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/clip/backbone.json
     params:
     - profile
     - dynamics_encoder

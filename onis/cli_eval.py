@@ -18,7 +18,7 @@ _SPECS = arg("--specs", default="oneshot", choices=SPEC_SETS,
 
 
 @command("train-transfer", "Algorithm 1: psi_enc + q, psi_dec and pi_tr on the skill-labelled train data",
-         _ENC, *inputs("index", "labels_s_onis", "labels_u_onis"),
+         _ENC, *inputs("index", "labels_s_onis", "labels_u_onis", "u_onis", "backbone"),
          arg("--out", required=True, help="checkpoint, e.g. results/dynamics/transfer_s_onis.pt"))
 def cmd_train_transfer(args, cfg):
     from onis.dynamics import stage
@@ -32,7 +32,8 @@ def cmd_train_transfer(args, cfg):
     if cfg.skill_transfer.selection.every:
         from onis.evaluate.selection import rollout_validator
 
-        validate = rollout_validator(cfg, args.encoder, inp.labels[args.encoder], inp.index)
+        validate = rollout_validator(cfg, args.encoder, inp.labels[args.encoder], inp.index,
+                                     u_onis=inp.u_onis, backbone=inp.backbone)
     with _tracked(name, cfg, args, {"out": args.out}) as rec:
         stats = stage.run_stage(cfg, args.encoder, inp.index, inp.labels[args.encoder], args.out, args.threads, rec,
                                 validate)

@@ -296,7 +296,10 @@ STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- dynamics (Algorithm 1)
     *(Stage(
         name=f"train_transfer_{enc}", group="dynamics", command="train-transfer", args=f"--encoder {enc}",
-        inputs={"index": INDEX_JSON, f"labels_{enc}": SKILL_LABELS_H5.format(enc=enc)},
+        # U-OnIS's model selection runs its own language path (its encoder's codes of the validation
+        # task's instruction): it reads the model and the text tower
+        inputs={"index": INDEX_JSON, f"labels_{enc}": SKILL_LABELS_H5.format(enc=enc),
+                **({"u_onis": U_ONIS_PT, "backbone": BACKBONE_JSON} if enc == "u_onis" else {})},
         outs=(Out(TRANSFER_PT.format(enc=enc)),),
         # the validation rollouts of the model selection read the env, the training dynamics and evaluation.*
         params=("dynamics_encoder", "skill_transfer", "env", "dynamics", "evaluation"),

@@ -142,3 +142,41 @@ def test_trained_vs_unseen_dynamics_split_by_abs_m(tmp_path):
     row = next(line for line in text.splitlines() if line.startswith("| S-OnIS true skills | 50.0"))
     assert "| 50.0 [" in row and "(2) | 0.0 [0, " in row   # |m| <= 0.3: 1 of 2; beyond: 0 of 2
     assert "## Trained vs unseen dynamics" not in ceiling.write_ceiling([str(p)])   # no range given: no split
+
+
+def test_u_onis_is_selected_by_its_language_path(tmp_path):
+    """U-OnIS's pi_tr is trained on theta_l's per-window codes: its validation rollouts run
+    its language path on the validation task's own instruction, not a fixed code per subtask."""
+    from conftest import ROOT
+    from onis.config import load_config
+    from onis.data.instructions import episode_instruction
+    from onis.evaluate.onis_policy import UOnISPolicy
+    from onis.evaluate.selection import validation_policy, validation_specs
+    from onis.skills.u_onis import UOnISModel
+
+    torch.manual_seed(0)
+    model = UOnISModel(text_dim=5, video_dim=8, state_dim=140, action_dim=4, H=5, n_video_tokens=4, d_model=16,
+                       n_heads=4, n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2).eval()
+    cfg = load_config(ROOT / "params.yaml", "quick")
+    specs = validation_specs(cfg)
+    instr = sorted({episode_instruction(sp.subtasks) for sp in specs})
+    g = np.random.default_rng(0)
+    texts = {s: g.normal(size=5).astype(np.float32) for s in instr}
+    arch = dict(text_dim=5, video_dim=8, state_dim=140, action_dim=4, H=5, n_video_tokens=4, d_model=16, n_heads=4,
+                n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2)
+    path = tmp_path / "u_onis.pt"
+    torch.save({"kind": "u_onis", "arch": arch, "state_dict": model.state_dict(), "train_instructions": instr,
+                "train_texts": np.stack([texts[s] for s in instr]), "instructions": [], "texts": np.zeros((0, 5))},
+               path)
+    make = validation_policy(cfg, "u_onis", "unused.h5", "unused.json", u_onis=str(path))
+    pol = make(_transfer(skill_dim=10))
+    assert isinstance(pol, UOnISPolicy)
+    sp = specs[0]
+    pol.reset([_Env(sp.subtasks)], [sp])
+    obs = g.normal(size=(1, 140)).astype(np.float32)
+    pol.act(obs, [{"stage": 0}], np.array([True]))
+    window = model.norm_states(torch.as_tensor(np.repeat(obs, 5, 0)[None]))
+    want = model.z_l(torch.as_tensor(texts[episode_instruction(sp.subtasks)])[None], window).indices.item()
+    assert pol.trace[0][-1]["skill"] == want
+    with pytest.raises(Exception, match="U-OnIS encoder"):
+        validation_policy(cfg, "u_onis", "unused.h5", "unused.json", u_onis=None)

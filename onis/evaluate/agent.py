@@ -70,9 +70,7 @@ class OnISAgent:
 
             self.model, self.ck = umod.load(need(u_onis, "U-OnIS encoder"))
             self.H = self.model.H
-            known = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
-            known.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
-            self.text_embedding = TextEmbedder(backbone, known)
+            self.text_embedding = TextEmbedder(backbone, umod.instruction_texts(self.ck))
             self._candidates = None
 
     @classmethod

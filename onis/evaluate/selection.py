@@ -4,6 +4,11 @@ tasks (the first ``evaluation.tasks`` of ``TRAIN_TASK_IDS``), their own seeds
 ``dynamics.train_m``) -- never the eval tasks or the eval dynamics.  The rollouts run pi_tr
 with the true skills (:class:`~onis.evaluate.onis_policy.TrueSkillPolicy`): the controller is
 selected for carrying out the skills it is given, which is what ``train_transfer`` trains.
+S-OnIS's true skill is the current subtask's z_L.  U-OnIS's skills are codes of (instruction,
+last H states), so its true skills are what labelled its training data: the codes its
+language encoder theta_l gives at every step for the validation task's own instruction
+(:class:`~onis.evaluate.onis_policy.UOnISPolicy` on the language path; the instruction texts of
+the U-OnIS checkpoint).  A fixed code per subtask is not what its pi_tr was trained on.
 
 ``skill_transfer.selection``: ``every`` steps (0: off, the final weights are deployed),
 ``episodes`` per K, the ``K`` values.  :func:`rollout_validator` returns the callable
@@ -47,18 +52,40 @@ def true_skills(cfg, encoder: str, labels_path: str, index_path: str):
     return skill_set, subtask_codes(cfg, labels_path, DatasetIndex(index_path), 1)
 
 
-def rollout_validator(cfg, encoder: str, labels_path: str, index_path: str):
+def validation_policy(cfg, encoder: str, labels_path: str, index_path: str, u_onis: str | None = None,
+                      backbone: str | None = None):
+    """``make(transfer_model) -> BatchPolicy`` with the encoder's true skills (module docstring);
+    U-OnIS needs its model and, for instructions its checkpoint does not hold, the backbone."""
+    from .onis_policy import TrueSkillPolicy, UOnISPolicy
+
+    if encoder == "u_onis":
+        from onis.clip.text import TextEmbedder
+        from onis.data.instructions import episode_instruction
+        from onis.skills import u_onis as umod
+        from onis.utils.errors import need
+
+        model, ck = umod.load(need(u_onis, "U-OnIS encoder (its language path selects U-OnIS's pi_tr)"))
+        text = TextEmbedder(backbone, umod.instruction_texts(ck))
+
+        def context(sp):
+            return "language", text(episode_instruction(sp.subtasks))
+
+        return lambda tr: UOnISPolicy(tr, model, context)
+    skill_set, skill_of = true_skills(cfg, encoder, labels_path, index_path)
+    return lambda tr: TrueSkillPolicy(tr, skill_set, skill_of)
+
+
+def rollout_validator(cfg, encoder: str, labels_path: str, index_path: str, u_onis: str | None = None,
+                      backbone: str | None = None):
     """``validate(model) -> mean score`` (subtasks completed in order / K) on the validation specs."""
     from .harness import evaluate
-    from .onis_policy import TrueSkillPolicy
     from .stage import env_kwargs
 
-    skill_set, skill_of = true_skills(cfg, encoder, labels_path, index_path)
+    make = validation_policy(cfg, encoder, labels_path, index_path, u_onis, backbone)
     specs = validation_specs(cfg)
 
     def validate(model) -> float:
-        res = evaluate(TrueSkillPolicy(model, skill_set, skill_of), specs, env_kwargs(cfg),
-                       batch=cfg.evaluation.batch, progress=False)
+        res = evaluate(make(model), specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
         return float(sum(r.score for r in res) / len(res))
 
     return validate

@@ -34,7 +34,8 @@ def ceiling_table(runs: dict) -> str:
            "Success rate in % [95% Wilson interval], as in Tables 1/2 and on the same episodes. *true skills*: the "
            "encoder's pi_tr given the true current subtask's skill at every step, switched when the environment "
            "reports the subtask done (S-OnIS: the subtask's z_L; U-OnIS: the code its steps carry most often in "
-           "the train labels); no demonstration, skill encoder or skill decoder. *video / language demo*: the same "
+           "the train labels -- a diagnostic of whether its codes are subtask skills: its pi_tr is trained on "
+           "per-window codes, so its model selection runs its language path instead); no demonstration, skill encoder or skill decoder. *video / language demo*: the same "
            "pi_tr driven by the skill encoder from the demonstration (Tables 1/2). Not in the paper. Episodes: "
            + ", ".join(f"{m} {k}" for m, k in n.items()) + ".", "",
            "| K | non-st. | " + " | ".join(c[2] for c in cols) + " |", "|---|---|" + "---:|" * len(cols)]

@@ -247,6 +247,14 @@ def load(path: str):
     return model, ck
 
 
+def instruction_texts(ck: dict) -> dict:
+    """{instruction: Phi_L(instruction)} stored in a checkpoint: the scene's instruction set and
+    the train instructions (so that the language path needs no CLIP backbone for them)."""
+    known = {s: ck["texts"][i] for i, s in enumerate(ck["instructions"])}
+    known.update({s: ck["train_texts"][i] for i, s in enumerate(ck["train_instructions"])})
+    return known
+
+
 def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
     """The ``train_u_onis`` stage: train episodes of every config, episode-level
     instructions only (never subtask labels)."""
