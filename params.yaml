@@ -42,6 +42,7 @@ data:
                               # episodes; the recorded label stays the clean expert action (onis/data/generate.py).
                               # Chosen on the VALIDATION split (scripts/probe_dart_bc.py, quick, true skills,
                               # 2026-12-17): 0.1 -> 0.98 best / 0.95 last vs 0.0 -> 0.92 / 0.91; the paper: none
+  expert_noise_rho: 0.0       # ours: AR(1) coefficient of that noise per step (0: white; near 1: a drifting bias)
 
 # CLIP backbones and frame embeddings (onis/clip; README "CLIP backbones").
 clip:

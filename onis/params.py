@@ -81,6 +81,7 @@ class Data(Params):
     seed: int = param(_seed)
     config_ids: list = param(List(Int(0, 63), min_len=1, unique=True))
     expert_noise: float = param(Float(0.0, 1.0))   # DART: std of the noise on the executed arm action (train data)
+    expert_noise_rho: float = param(Float(0.0, 0.99))  # AR(1) coefficient of that noise per step (0: white)
     # optional: restrict the train tasks (ids into onis.envs.TASKS, subset of TRAIN_TASK_IDS)
     task_ids: list | None = param(Opt(List(Int(0, 23), min_len=1, unique=True)))
 

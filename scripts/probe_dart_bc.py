@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 
-def episodes(cfg, sigma: float, z_L: np.ndarray, names: list):
+def episodes(cfg, sigma: float, z_L: np.ndarray, names: list, rho: float = 0.0):
     import onis.envs as api
     from onis.data import generate
     from onis.dynamics.train import Episode
@@ -27,10 +27,11 @@ def episodes(cfg, sigma: float, z_L: np.ndarray, names: list):
             for e in range(cfg.data.episodes_per_task):
                 seed = generate.derive_seed(cfg.data.seed, "train", c, tid, e)
                 env = generate.make_env(api, cfg, tasks[tid], dyn[c], seed)
-                rec = generate.run_episode(env, api.Expert, seed, 1, render=False, noise=sigma)
+                rec = generate.run_episode(env, api.Expert, seed, 1, render=False, noise=sigma, noise_rho=rho)
                 env.close()
                 g = np.array([names.index(s) for s in tasks[tid]])[rec.subtask_ids.astype(np.int64)]
-                out.append(Episode(rec.states.astype(np.float32), rec.actions.astype(np.float32), z_L[g]))
+                out.append(Episode(rec.states.astype(np.float32), rec.actions.astype(np.float32), z_L[g],
+                                   rec.executed.astype(np.float32)))
     return out
 
 

@@ -37,6 +37,23 @@ def test_flat_batches_equal_the_reference(strategy, n):
     np.testing.assert_allclose(freq, fb.p, atol=0.006)
 
 
+def test_tau_and_reconstruction_read_the_executed_actions():
+    """DART data: psi_enc's tau and psi_dec's targets hold the EXECUTED actions (what moved the
+    arm), pi_tr's label ``a`` the recorded expert action."""
+    S, A, Z = _episodes()
+    X = [a + 0.5 for a in A]
+    fb = FlatBatcher(S, A, Z, encoder_dims=4, h0=3, executed=X)
+    d = fb.draw(256, np.random.default_rng(3))
+    got, want = fb.batch(d), reference_batch(S, A, Z, 4, 3, d, executed=X)
+    for k in want:
+        np.testing.assert_array_equal(got[k], want[k], err_msg=k)
+    clean = reference_batch(S, A, Z, 4, 3, d)
+    np.testing.assert_array_equal(got["a"], clean["a"])
+    assert not np.array_equal(got["tau"], clean["tau"]) and not np.array_equal(got["rec_a"], clean["rec_a"])
+    inside = clean["rec_mask"]
+    np.testing.assert_allclose(got["rec_a"][inside], clean["rec_a"][inside] + 0.5, atol=1e-6)
+
+
 def test_same_seed_same_batch_and_the_check_bites():
     S, A, Z = _episodes()
     fb = FlatBatcher(S, A, Z, encoder_dims=4, h0=3)

@@ -132,7 +132,7 @@ def _cfg(**data):
     """The sections the generators read, typed as onis.config.Config gives them (built
     directly: 16-px frames keep these tests fast, below params.yaml's smallest render size)."""
     d = {"episodes_per_task": 1, "annotated_episodes": 3, "eval_demos_per_task": 1, "val_demos_per_task": 1,
-         "render_size": 16, "frame_stride": 3, "seed": 0, "expert_noise": 0.0, "task_ids": [0, 5], "config_ids": [0, 1, 2]}
+         "render_size": 16, "frame_stride": 3, "seed": 0, "expert_noise": 0.0, "expert_noise_rho": 0.0, "task_ids": [0, 5], "config_ids": [0, 1, 2]}
     d.update(data)
     return types.SimpleNamespace(
         env=params.Env(subtasks=list(_DEFAULT), max_steps_per_subtask=40, w_scale=0.5, jitter=0.02, camera="scene"),
@@ -241,6 +241,30 @@ def test_dart_noise_moves_the_executed_action_not_the_label():
     again, ex2 = run(0.3)                       # seeded
     np.testing.assert_array_equal(ex1, ex2)
     np.testing.assert_array_equal(noisy.actions, again.actions)
+    np.testing.assert_array_equal(noisy.executed, ex1)   # the record keeps what was executed
+
+
+def test_correlated_dart_noise_is_an_ar1_process():
+    """data.expert_noise_rho: n_t = rho n_{t-1} + sqrt(1 - rho^2) e_t -- same std, lag-1
+    autocorrelation rho; rho = 0 draws exactly the white noise."""
+    from onis.data.generate import run_episode
+
+    class Long(FakeEnv):
+        def step(self, a):
+            obs, r, term, trunc, info = super().step(a)
+            return obs, 0.0, False, self.t >= 4000, info
+
+    def noise(rho, sigma=0.05):
+        env = Long(_DEFAULT, FakeDynamics(0.0), render_size=16)
+        rec = run_episode(env, FakeExpert, 11, 4000, pool=None, render=False, noise=sigma, noise_rho=rho)
+        return rec.executed[:, :3] - rec.actions[:, :3]
+
+    white, again, red = noise(0.0), noise(0.0), noise(0.9)
+    np.testing.assert_array_equal(white, again)
+    for n, rho in ((white, 0.0), (red, 0.9)):
+        assert abs(n.std() - 0.05) < 0.01
+        lag1 = np.mean([np.corrcoef(n[:-1, k], n[1:, k])[0, 1] for k in range(3)])
+        assert abs(lag1 - rho) < 0.06, (rho, lag1)
 
 
 def test_determinism_byte_identical(tmp_path, monkeypatch):

@@ -26,8 +26,10 @@ Frames are deflated in one worker thread while the env steps (``ONIS_COMPRESS_TH
 turns that off; the bytes are the same either way).  ``ONIS_NO_PROGRESS=1`` hides tqdm.
 
 ``data.expert_noise`` > 0 (DART, train data only; :func:`run_episode`): the executed action is the
-expert's plus Gaussian noise, the recorded action the clean one.  Annotated episodes, validation
-and eval demonstrations are always clean.
+expert's plus Gaussian noise (an AR(1) process with coefficient ``data.expert_noise_rho`` per
+step: 0 white, near 1 a slowly drifting bias), the recorded action (``actions``) the clean one;
+the executed action is kept too (``executed_actions``).  Annotated episodes, validation and eval
+demonstrations are always clean.
 
 Episodes the expert fails are kept (``success=False``); ``onis.data.stats`` reports the
 expert's success.  Optional key ``data.task_ids`` restricts the train tasks (a subset of
@@ -223,6 +225,7 @@ class EpisodeRecord:
     n_completed: int
     success: bool
     K: int
+    executed: Optional[np.ndarray] = None   # (T, 4) the action sent to the env (DART: with the noise)
     extra: Dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -239,8 +242,8 @@ def _n_completed(info: Mapping, fallback: int) -> int:
 
 
 def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
-                pool: Optional[ThreadPoolExecutor] = None, render: bool = True, noise: float = 0.0
-                ) -> EpisodeRecord:
+                pool: Optional[ThreadPoolExecutor] = None, render: bool = True, noise: float = 0.0,
+                noise_rho: float = 0.0) -> EpisodeRecord:
     """Roll the expert out until terminated or truncated; render every ``frame_stride``
     steps (the pre-action observation, step 0 included) and deflate frames (in ``pool``
     when given, overlapping with stepping).
@@ -248,8 +251,17 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
     ``noise`` (``data.expert_noise``, DART, Laskey et al. 2017): the EXECUTED arm action is
     ``clip(a + N(0, noise^2 I_3), -1, 1)`` (gripper untouched), the RECORDED action the clean
     expert action ``a``: the data visit states off the expert's path, labelled with how the
-    expert recovers from them.  The noise is drawn from ``seed`` (same params, same data)."""
+    expert recovers from them.  The noise is drawn from ``seed`` (same params, same data).
+
+    ``noise_rho`` (``data.expert_noise_rho``): the noise is the AR(1) process
+    ``n_t = rho n_{t-1} + sqrt(1 - rho^2) e_t``, ``e_t ~ N(0, noise^2 I_3)`` (stationary std
+    ``noise``; ``rho = 0`` gives white noise, the same draws as before the option existed).  The
+    arm low-pass filters white noise (the hand follows the mocap target over several steps), so
+    white noise barely moves it; a correlated one drifts it like a misjudged w_t would.  The
+    record keeps the executed action (``executed_actions``): what the dynamics encoder sees."""
     rng = np.random.default_rng([int(seed), 0xDA27]) if noise > 0 else None
+    rho = float(noise_rho)
+    n_t = np.zeros(3)
     obs, info = env.reset(seed=int(seed))
     expert = expert_cls(env)
     if hasattr(expert, "reset"):
@@ -258,7 +270,7 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
         except TypeError:  # pragma: no cover
             pass
     K = int(getattr(env, "K", len(env.subtasks)))
-    states, actions, sids, ws, fidx, chunks, bounds = [], [], [], [], [], [], []
+    states, actions, executed_all, sids, ws, fidx, chunks, bounds = [], [], [], [], [], [], [], []
     nc = _n_completed(info, 0)
     size = 0
     t = 0
@@ -280,8 +292,10 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
         w_next = info.get("w", 0.0)
         executed = a
         if rng is not None:
+            n_t = rho * n_t + np.sqrt(1.0 - rho * rho) * rng.normal(0.0, noise, 3) if rho else rng.normal(0.0, noise, 3)
             executed = a.copy()
-            executed[:3] = np.clip(a[:3] + rng.normal(0.0, noise, 3), -1.0, 1.0)
+            executed[:3] = np.clip(a[:3] + n_t, -1.0, 1.0)
+        executed_all.append(executed)
         obs, reward, terminated, truncated, info = env.step(executed)
         ws.append(float(info.get("w_applied", w_next)))
         nc_new = _n_completed(info, nc + int(reward))
@@ -295,7 +309,7 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
         chunks = [c.result() for c in chunks]
     success = bool(info.get("success", nc >= K))
     return EpisodeRecord(
-        states=np.stack(states), actions=np.stack(actions),
+        states=np.stack(states), actions=np.stack(actions), executed=np.stack(executed_all).astype(np.float32),
         subtask_ids=np.asarray(sids, np.int8), skill_boundaries=np.asarray(bounds, np.int32),
         w=np.asarray(ws, np.float32), frame_index=np.asarray(fidx, np.int32),
         frame_chunks=chunks, frame_size=size, n_completed=int(nc), success=success, K=K)
@@ -367,7 +381,8 @@ def _write(cfg: Any, api: Any, out_path: str, kind: str, specs: Sequence[_Spec],
                     env = make_env(api, cfg, sp.subtasks, sp.dynamics, sp.env_seed)
                     env_key = sp.key
                 rec = run_episode(env, api.Expert, sp.seed, stride, pool,
-                                  noise=float(cfg.data.expert_noise) if kind == "train" else 0.0)
+                                  noise=float(cfg.data.expert_noise) if kind == "train" else 0.0,
+                                  noise_rho=float(cfg.data.expert_noise_rho))
                 if rec.frame_size != render_size:
                     raise ValueError(f"env rendered {rec.frame_size}px frames, "
                                      f"data.render_size={render_size}")
@@ -377,6 +392,8 @@ def _write(cfg: Any, api: Any, out_path: str, kind: str, specs: Sequence[_Spec],
                     data, i, task_id=sp.task_id, subtasks=subs,
                     instruction=episode_instruction(subs), seed=sp.seed,
                     m=dd["m"], b=dd["b"], l=dd["l"], states=rec.states, actions=rec.actions,
+                    executed_actions=(rec.executed if rec.executed is not None
+                                      and not np.array_equal(rec.executed, rec.actions) else None),
                     subtask_ids=rec.subtask_ids, skill_boundaries=rec.skill_boundaries,
                     w=rec.w, frame_index=rec.frame_index, frame_chunks=rec.frame_chunks,
                     frame_size=rec.frame_size, n_completed=rec.n_completed,

@@ -109,7 +109,8 @@ def write_episode(data: h5py.Group, index: int, *, task_id: int, subtasks: Seque
                   frames: Optional[np.ndarray] = None,
                   frame_chunks: Optional[Sequence[bytes]] = None, frame_size: int = 0,
                   n_completed: int, success: bool,
-                  subtask_instructions: Optional[Sequence[str]] = None) -> h5py.Group:
+                  subtask_instructions: Optional[Sequence[str]] = None,
+                  executed_actions: Optional[np.ndarray] = None) -> h5py.Group:
     """Write one episode group ``demo_<index>``.
 
     Frames come either as an array ``frames`` (F, S, S, 3) or as precompressed chunks
@@ -131,6 +132,9 @@ def write_episode(data: h5py.Group, index: int, *, task_id: int, subtasks: Seque
     g.create_dataset("states", data=np.asarray(states, np.float32).reshape(T, STATE_DIM), **kw)
     g.create_dataset("actions", data=np.asarray(actions, np.float32).reshape(T, ACTION_DIM),
                      **kw)
+    if executed_actions is not None:   # DART train episodes: the action sent to the env
+        g.create_dataset("executed_actions", data=np.asarray(executed_actions, np.float32).reshape(T, ACTION_DIM),
+                         **kw)
     g.create_dataset("subtask_ids", data=np.asarray(subtask_ids, np.int8).reshape(T), **kw)
     g.create_dataset("skill_boundaries", data=np.asarray(skill_boundaries, np.int32).reshape(-1),
                      **kw)
@@ -180,7 +184,9 @@ def read_episode(g: h5py.Group, fields: Optional[Sequence[str]] = None) -> Dict[
         default.append("subtask_instructions")
     out: Dict[str, Any] = {}
     for k in (fields if fields is not None else default):
-        if k == "frames":
+        if k == "executed_actions" and k not in g:   # clean episodes: executed = recorded
+            out[k] = g["actions"][()]
+        elif k == "frames":
             out[k] = g["obs/frames"][()]
         elif k == "subtask_instructions":
             out[k] = [x.decode("utf-8") if isinstance(x, bytes) else str(x)
@@ -299,7 +305,10 @@ def _validate_episode(path: str, g: h5py.Group, where: str, kind: str, S: int,
     if "obs" not in g or not isinstance(g["obs"], h5py.Group):
         _fail(path, where, "missing group 'obs'")
     frames = _dset(path, g["obs"], where + "/obs", "frames", np.uint8, (None, S, S, 3))
-    for name, d in (("states", states), ("actions", actions), ("subtask_ids", sid), ("w", w)):
+    lengths = [("states", states), ("actions", actions), ("subtask_ids", sid), ("w", w)]
+    if "executed_actions" in g:
+        lengths.append(("executed_actions", _dset(path, g, where, "executed_actions", np.float32, (None, ACTION_DIM))))
+    for name, d in lengths:
         if d.shape[0] != T:
             _fail(path, where, f"lengths disagree: {name} has {d.shape[0]} rows, "
                                f"num_samples={T}")

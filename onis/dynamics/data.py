@@ -25,12 +25,14 @@ def load_episodes(index_path: str, labels_path: str, config_ids=None, max_episod
             if config_ids is not None and ref.config_id not in config_ids:
                 continue
             g = lab[f"data/cfg{ref.config_id}/{ref.key}"]
-            d = ref.load(["states", "actions"])
+            d = ref.load(["states", "actions", "executed_actions"])
             z = g["skill_emb"][()].astype(np.float32)
             if len(z) != len(d["states"]):
                 raise ValueError(f"{labels_path}: cfg{ref.config_id}/{ref.key}: {len(z)} skill labels "
                                  f"for {len(d['states'])} steps")
-            episodes.append(Episode(d["states"].astype(np.float32), d["actions"].astype(np.float32), z))
+            executed = d["executed_actions"].astype(np.float32)
+            episodes.append(Episode(d["states"].astype(np.float32), d["actions"].astype(np.float32), z,
+                                    None if np.array_equal(executed, d["actions"]) else executed))
             meta.append({"config_id": ref.config_id, "m": ref.m, "task_id": ref.task_id, "key": ref.key})
             if max_episodes and len(episodes) >= max_episodes:
                 break

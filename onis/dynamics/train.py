@@ -51,8 +51,10 @@ log = logging.getLogger(__name__)
 @dataclass
 class Episode:
     states: np.ndarray     # (T, S) float32
-    actions: np.ndarray    # (T, A) float32
+    actions: np.ndarray    # (T, A) float32: the recorded (clean expert) action, pi_tr's label
     skills: np.ndarray     # (T, Dz) float32: the semantic skill z_t of every step
+    executed: np.ndarray | None = None   # (T, A) the action sent to the env (DART: with its noise);
+    #                                      psi_enc's tau and psi_dec's target read it (None: = actions)
 
 
 @dataclass(frozen=True)
@@ -175,7 +177,8 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             torch.optim.Adam(dec.parameters(), lr=de.decoder.lr),
             torch.optim.Adam(pol.parameters(), lr=st.lr)]
     batcher = FlatBatcher([(e.states - mean) / std for e in episodes], [e.actions for e in episodes],
-                          [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n)
+                          [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n,
+                          executed=[e.actions if e.executed is None else e.executed for e in episodes])
     def on_score(step, score, best):
         log.info("skill transfer: step %d, validation score %.3f (best %.3f at step %d)", step, score, *best)
         if on_log:
@@ -232,7 +235,8 @@ def dynamics_codes(model: TransferModel, episodes: list[Episode], max_per_episod
         t = np.sort(rng.choice(len(S), size=min(max_per_episode, len(S)), replace=False))
         de = model.config.dynamics_encoder
         P = S[:, :de.input_dims]
-        tau = torch.as_tensor(subtrajectories(P, e.actions.astype(np.float32), t, de.subtraj_len))
+        A = e.actions if e.executed is None else e.executed
+        tau = torch.as_tensor(subtrajectories(P, A.astype(np.float32), t, de.subtraj_len))
         o = model.encoder(tau)
         out.append(o.indices.numpy() if de.vq else o.z_q.numpy())
     return out
