@@ -248,3 +248,19 @@ def test_each_family_reads_its_own_section_of_the_real_params():
     for spec in BASELINES.values():
         sec = getattr(cfg.baselines, spec.family)
         assert _steps(cfg, spec.family) == (sec.batch_size, sec.steps, sec.lr)
+
+
+def test_action_histories_read_the_executed_actions_labels_the_recorded():
+    """DART data: BC-Z's history and DT's action tokens hold the actions sent to the env (as at
+    deployment, where they are the policy's own), the regression targets the expert's labels."""
+    import dataclasses
+
+    ts = _trainset()
+    X = [a + 0.25 for a in ts.actions]
+    noisy = dataclasses.replace(ts, executed=X)
+    mean, std = ts.state_stats()
+    w = common.Steps(noisy, 3, mean, std).window(torch.arange(20), torch.arange(-3, 1))
+    clean = common.Steps(ts, 3, mean, std).window(torch.arange(20), torch.arange(-3, 1))
+    assert torch.equal(w["a"], clean["a"]) and torch.equal(clean["x"], clean["a"])
+    real = w["valid"]
+    torch.testing.assert_close(w["x"][real], w["a"][real] + 0.25)

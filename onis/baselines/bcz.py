@@ -86,7 +86,7 @@ def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: flo
         idx = draw()
         w = data.window(idx, offsets)
         e = data.ep[idx]
-        out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["a"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
+        out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["x"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
         return out["total"], {"reg": float(out["reg"].detach()), "bc": float(out["bc"].detach())}
 
     curves = fit(model.parameters(), step, steps, lr, desc, select=select)

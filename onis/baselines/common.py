@@ -57,6 +57,8 @@ class TrainSet:
     instructions: list      # distinct train instructions (sorted)
     texts: np.ndarray       # (M, Dt) Phi_L of each
     backbone: str = ""
+    executed: list | None = None   # [(T, A)] the actions sent to the env (DART; None: = actions): the
+    #                                action HISTORIES read them, as at deployment; the labels stay `actions`
 
     def context(self, modality: str) -> np.ndarray:
         """(E, D) the CLIP conditioning of each episode in ``modality``."""
@@ -79,7 +81,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
 
     idx = DatasetIndex(index_path)
     embs: dict = {}
-    S, A, R, names, V = [], [], [], [], []
+    S, A, X, R, names, V = [], [], [], [], [], []
     try:
         for ep in idx:  # TRAIN episodes only
             key = common.emb_key(ep.kind, ep.config_id)
@@ -87,10 +89,11 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
                 if key not in emb_paths:
                     raise ValueError(f"no embedding file for {key} among the inputs")
                 embs[key] = common.Embeddings(emb_paths[key])
-            d = ep.load(["states", "actions", "subtask_ids"])
+            d = ep.load(["states", "actions", "executed_actions", "subtask_ids"])
             fe, _ = embs[key].frames(ep.key)
             S.append(d["states"].astype(np.float32))
             A.append(d["actions"].astype(np.float32))
+            X.append(d["executed_actions"].astype(np.float32))
             R.append(returns_to_go(d["subtask_ids"], ep.n_completed, ep.K))
             names.append(ep.instruction)
             V.append(video_embedding(fe))
@@ -106,7 +109,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
     with torch.no_grad():
         texts = backbone.encode_text(instructions).float().numpy().astype(np.float32)
     return TrainSet(S, A, R, np.array([instructions.index(n) for n in names]), np.stack(V), instructions, texts,
-                    common.backbone_name(backbone))
+                    common.backbone_name(backbone), X)
 
 
 class Steps:
@@ -114,19 +117,22 @@ class Steps:
 
     Each episode is stored as ``pad`` copies of its first state (zero actions) + its steps
     + ``pad`` copies of its last state (zero actions); ``valid`` marks real steps.  Row i
-    of the step table is (episode, t); :meth:`window` gathers steps t+o for offsets o.
+    of the step table is (episode, t); :meth:`window` gathers steps t+o for offsets o:
+    ``a`` the recorded (label) actions, ``x`` the executed ones (action histories).
     """
 
     def __init__(self, ts: TrainSet, pad: int, mean: np.ndarray, std: np.ndarray):
         self.pad = pad
-        s_blocks, a_blocks, r_blocks, v_blocks, t_blocks, rows, eps = [], [], [], [], [], [], []
+        s_blocks, a_blocks, x_blocks, r_blocks, v_blocks, t_blocks, rows, eps = [], [], [], [], [], [], [], []
         off = 0
-        for e, (s, a, r) in enumerate(zip(ts.states, ts.actions, ts.rtg)):
+        executed = ts.executed if ts.executed is not None else ts.actions
+        for e, (s, a, x, r) in enumerate(zip(ts.states, ts.actions, executed, ts.rtg)):
             T = len(s)
             s = (s - mean) / std
             s_blocks.append(np.concatenate([np.repeat(s[:1], pad, 0), s, np.repeat(s[-1:], pad, 0)]))
-            a_blocks.append(np.concatenate([np.zeros((pad, a.shape[1]), np.float32), a,
-                                            np.zeros((pad, a.shape[1]), np.float32)]))
+            zeros = np.zeros((pad, a.shape[1]), np.float32)
+            a_blocks.append(np.concatenate([zeros, a, zeros]))
+            x_blocks.append(np.concatenate([zeros, x, zeros]))
             r_blocks.append(np.concatenate([np.full(pad, r[0]), r, np.zeros(pad)]).astype(np.float32))
             v_blocks.append(np.concatenate([np.zeros(pad), np.ones(T), np.zeros(pad)]).astype(bool))
             t_blocks.append(np.concatenate([np.zeros(pad), np.arange(T), np.full(pad, T - 1)]).astype(np.int64))
@@ -135,6 +141,7 @@ class Steps:
             off += T + 2 * pad
         self.s = torch.from_numpy(np.concatenate(s_blocks).astype(np.float32))
         self.a = torch.from_numpy(np.concatenate(a_blocks))
+        self.x = torch.from_numpy(np.concatenate(x_blocks).astype(np.float32))
         self.rtg = torch.from_numpy(np.concatenate(r_blocks))
         self.valid = torch.from_numpy(np.concatenate(v_blocks))
         self.t = torch.from_numpy(np.concatenate(t_blocks))
@@ -145,11 +152,11 @@ class Steps:
         return int(self.row.shape[0])
 
     def window(self, idx: torch.Tensor, offsets: torch.Tensor) -> dict:
-        """Steps t+o of rows ``idx`` for offsets in [-pad, pad]: s, a, rtg, valid, t (B, L, ...)."""
+        """Steps t+o of rows ``idx`` for offsets in [-pad, pad]: s, a, x, rtg, valid, t (B, L, ...)."""
         if int(offsets.abs().max()) > self.pad:
             raise ValueError(f"offset beyond the padding ({self.pad})")
         p = self.row[idx][:, None] + offsets[None]
-        return {"s": self.s[p], "a": self.a[p], "rtg": self.rtg[p], "valid": self.valid[p], "t": self.t[p]}
+        return {"s": self.s[p], "a": self.a[p], "x": self.x[p], "rtg": self.rtg[p], "valid": self.valid[p], "t": self.t[p]}
 
     def sampler(self, batch: int, seed: int) -> Callable[[], torch.Tensor]:
         gen = torch.Generator().manual_seed(seed)

@@ -74,7 +74,7 @@ class DecisionTransformer(common.StateNorm):
         return {"action": self.head_a(h[:, :, 1]), "return_logits": None}
 
     def losses(self, w: dict, ctx: torch.Tensor) -> dict:
-        out = self(w["s"], ctx, w["a"], w["rtg"], w["t"])
+        out = self(w["s"], ctx, w["x"] if "x" in w else w["a"], w["rtg"], w["t"])   # tokens: executed; labels: a
         m = w["valid"].float()
         n = m.sum().clamp_min(1.0)
         bc = (((out["action"] - w["a"]) ** 2).mean(-1) * m).sum() / n
