@@ -38,11 +38,14 @@ data:
   frame_stride: 1             # keep every n-th rendered frame
   seed: 0
   config_ids: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]   # which train_m configs to build
-  expert_noise: 0.1           # ours (DART): std of Gaussian noise added to the EXECUTED arm action of the train
-                              # episodes; the recorded label stays the clean expert action (onis/data/generate.py).
-                              # Chosen on the VALIDATION split (scripts/probe_dart_bc.py, quick, true skills,
-                              # 2026-12-17): 0.1 -> 0.98 best / 0.95 last vs 0.0 -> 0.92 / 0.91; the paper: none
-  expert_noise_rho: 0.0       # ours: AR(1) coefficient of that noise per step (0: white; near 1: a drifting bias)
+  expert_noise: 0.2           # ours (DART): std of the noise added to the EXECUTED arm action of the train
+                              # episodes; the recorded label stays the clean expert action (onis/data/generate.py);
+                              # the paper: none.
+  expert_noise_rho: 0.95      # ours: AR(1) coefficient of that noise per step (0: white; near 1: a drifting bias).
+                              # Chosen without the eval dynamics (scripts/probe_extrapolation.py, 2026-12-17, README
+                              # "Collection noise"): trained on |m| <= 0.2, pi_tr with true skills at the held-out
+                              # |m| = 0.3 completes K1 / K4 1.00 / 0.94 with (0.2, 0.95) vs 0.81 / 0.76 with
+                              # (0.1, 0.9) and 0.63 / 0.23 with white noise 0.1 (the arm filters white noise out).
 
 # CLIP backbones and frame embeddings (onis/clip; README "CLIP backbones").
 clip:
