@@ -154,16 +154,15 @@ def test_u_onis_is_selected_by_its_language_path(tmp_path):
     from onis.evaluate.selection import validation_policy, validation_specs
     from onis.skills.u_onis import UOnISModel
 
+    arch = dict(text_dim=5, video_dim=8, state_dim=140, action_dim=4, H=5, n_video_tokens=4, d_model=16, n_heads=4,
+                n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2)
     torch.manual_seed(0)
-    model = UOnISModel(text_dim=5, video_dim=8, state_dim=140, action_dim=4, H=5, n_video_tokens=4, d_model=16,
-                       n_heads=4, n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2).eval()
+    model = UOnISModel(**arch).eval()
     cfg = load_config(ROOT / "params.yaml", "quick")
     specs = validation_specs(cfg)
     instr = sorted({episode_instruction(sp.subtasks) for sp in specs})
     g = np.random.default_rng(0)
     texts = {s: g.normal(size=5).astype(np.float32) for s in instr}
-    arch = dict(text_dim=5, video_dim=8, state_dim=140, action_dim=4, H=5, n_video_tokens=4, d_model=16, n_heads=4,
-                n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2)
     path = tmp_path / "u_onis.pt"
     torch.save({"kind": "u_onis", "arch": arch, "state_dict": model.state_dict(), "train_instructions": instr,
                 "train_texts": np.stack([texts[s] for s in instr]), "instructions": [], "texts": np.zeros((0, 5))},
