@@ -220,7 +220,11 @@ evaluation:
   # not in the paper (ours):
   tasks: 8                    # the first n of the 8 eval tasks (onis.envs.EVAL_TASK_IDS)
   batch: 48                   # environments stepped in lockstep (batched policy inference; one K, mixed tasks)
-  decoder_threshold: 0.5      # Phi_dec output above which a skill is done (Alg. 2)
+  decoder_threshold: 0.3      # Phi_dec output above which a skill is done (Alg. 2) ...
+  decoder_hold: 12            # ... for this many consecutive steps (1 = the rising edge, Alg. 2 literally; ours:
+                              # Phi_dec rises ~10 steps before the subtask is done, its labels being +-5 steps
+                              # wide and the skill labels jittered; chosen on the VALIDATION split,
+                              # scripts/probe_skill_switching.py: K = 4 score 0.51 at (0.5, 1) -> 0.77 at (0.3, 12))
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
   unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
 

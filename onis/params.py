@@ -314,6 +314,7 @@ class Evaluation(Params):
     tasks: int = param(Int(1, 8))
     batch: int = param(Int(1, 4096))
     decoder_threshold: float = param(Float(0.0, 1.0, min_exclusive=True))
+    decoder_hold: int = param(Int(1, 1_000))
     min_skill_steps: int = param(Int(0, 10_000))
     unseen_m: list = param(interval(-5.0, 5.0))
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from onis.envs import EVAL_TASK_IDS
@@ -142,3 +143,22 @@ def test_onis_policy_follows_algorithm2_switching_and_acts():
     assert skills[:5] == [0] * 5 and skills[5] == 1        # one switch on the rising edge ...
     assert skills[6:20] == [1] * 14                          # ... not again while it stays on
     assert skills[20] == 0 and skills[-1] == 0               # next edge: the last skill, kept
+
+
+def test_onis_policy_switches_after_the_decoder_holds():
+    """evaluation.decoder_hold: a switch once Phi_dec has been above the threshold for `hold`
+    consecutive steps; a shorter run switches nothing."""
+    from onis.evaluate.onis_policy import OnISPolicy
+    from onis.evaluate.harness import run_cell
+
+    model = tiny_transfer()
+    skill_set = np.eye(2, dtype=np.float32)
+    pol = OnISPolicy(model, _StepDecoder(list(range(5, 9)) + [20, 21]), skill_set,
+                     demo_skills=lambda sp: [0, 1, 0], min_steps=3, hold=3)
+    specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(2,), levels=("low",), episodes=1)
+    run_cell(pol, specs, env_kwargs={"max_steps": 30})
+    skills = [t["skill"] for t in pol.trace[0]]
+    assert skills[:7] == [0] * 7 and skills[7:] == [1] * 23   # third step on: the switch; 20-21 too short
+    assert [t["k"] for t in pol.trace[0]][7] == 1
+    with pytest.raises(ValueError, match="hold"):
+        OnISPolicy(model, _StepDecoder([]), skill_set, demo_skills=lambda sp: [0], hold=0)

@@ -34,7 +34,7 @@ def _agent():
         return np.stack([z_L[names.index(parse_instruction(c)[0])] for c in clauses])
 
     agent._s_text = text_tower
-    agent.threshold, agent.min_steps = 0.5, 3
+    agent.threshold, agent.min_steps, agent.hold = 0.5, 3, 1
     agent.H = 4
     return agent, names
 

@@ -42,7 +42,7 @@ class DemoContext:
 
 class OnISAgent:
     """An OnIS agent from its trained files; ``evaluation`` and ``skills`` are the typed params
-    sections it reads (``evaluation.decoder_threshold``, ``.min_skill_steps``;
+    sections it reads (``evaluation.decoder_threshold``, ``.decoder_hold``, ``.min_skill_steps``;
     ``skills.s_onis.sequence``, ``.switch_penalty``)."""
 
     def __init__(self, encoder: str, transfer: str, *, evaluation: "params.Evaluation", skills: "params.Skills",
@@ -57,6 +57,7 @@ class OnISAgent:
                                               weights_only=False))
         self.text_embedding = TextEmbedder(backbone)
         self.threshold, self.min_steps = evaluation.decoder_threshold, evaluation.min_skill_steps
+        self.hold = evaluation.decoder_hold
         self.sequence, self.switch_penalty = skills.s_onis.sequence, skills.s_onis.switch_penalty
         if encoder == "s_onis":
             from onis.skills import decoder as decmod
@@ -130,7 +131,8 @@ class OnISAgent:
                     cache[key] = self.skill_sequence(d)
                 return cache[key]
 
-            return OnISPolicy(self.transfer, self.dec, self.enc.z_L, demo_skills, self.threshold, self.min_steps)
+            return OnISPolicy(self.transfer, self.dec, self.enc.z_L, demo_skills, self.threshold, self.min_steps,
+                              self.hold)
         return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)))
 
     def ceiling_policy(self, subtask_codes: dict[str, int] | None = None) -> TrueSkillPolicy:

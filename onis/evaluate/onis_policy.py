@@ -11,9 +11,11 @@ S-OnIS (:class:`OnISPolicy`):
    language instruction);
 2. at every step t, the semantic skill decoder Phi_dec(s_start, s_t, z_t) decides whether
    the current skill is done; if so the next skill of the sequence starts and
-   s_start <- s_t.  Switching fires on the decoder's rising edge (its training labels are 1
-   on the +-w steps around a change, so it stays on for several steps) and only after
-   ``min_steps`` in the current skill; the last skill is kept to the end.
+   s_start <- s_t.  Phi_dec's training labels are 1 on the +-w steps around a change, so its
+   output rises over several steps before the subtask is done: a switch fires when it has
+   stayed above ``threshold`` for ``hold`` consecutive steps (once per such run; ``hold`` = 1
+   is the rising edge, the literal Algorithm 2) and only after ``min_steps`` in the current
+   skill; the last skill is kept to the end.
 
 U-OnIS (:class:`UOnISPolicy`): its encoder reads the demonstration *and the recent states*
 (``theta_l(Phi_L(l), s_{t-H:t})`` for language, the argmax over the instruction set of
@@ -125,13 +127,15 @@ class OnISPolicy(TransferActor):
 
     def __init__(self, transfer: TransferModel, decoder, skill_set: np.ndarray,
                  demo_skills: Callable[[EpisodeSpec], Sequence[int]], threshold: float = 0.5,
-                 min_steps: int = 10):
+                 min_steps: int = 10, hold: int = 1):
         super().__init__(transfer)
         self.dec = decoder
         if hasattr(decoder, "eval"):
             decoder.eval()
         self.skill_set = torch.as_tensor(np.asarray(skill_set, np.float32))
-        self.demo_skills, self.threshold, self.min_steps = demo_skills, threshold, min_steps
+        if int(hold) < 1:
+            raise ValueError(f"hold must be >= 1 (got {hold})")
+        self.demo_skills, self.threshold, self.min_steps, self.hold = demo_skills, threshold, min_steps, int(hold)
 
     def reset(self, envs, specs):
         self.seq = [list(self.demo_skills(sp)) for sp in specs]
@@ -141,7 +145,7 @@ class OnISPolicy(TransferActor):
         self.k = np.zeros(n, dtype=np.int64)            # index into each skill sequence
         self.s_start: list = [None] * n
         self.in_skill = np.zeros(n, dtype=np.int64)
-        self.fired = np.zeros(n, dtype=bool)
+        self.above = np.zeros(n, dtype=np.int64)        # consecutive steps with Phi_dec above the threshold
         self._reset_history(n)
 
     def current_skills(self) -> np.ndarray:
@@ -156,16 +160,16 @@ class OnISPolicy(TransferActor):
         p = self.dec.prob(torch.as_tensor(np.stack([self.s_start[r] for r in rows])),
                           torch.as_tensor(s[rows]), z).numpy()
         for j, r in enumerate(rows):
-            fire = p[j] > self.threshold
-            if fire and not self.fired[r] and self.in_skill[r] >= self.min_steps \
+            self.above[r] = self.above[r] + 1 if p[j] > self.threshold else 0
+            if self.above[r] == self.hold and self.in_skill[r] >= self.min_steps \
                     and self.k[r] < len(self.seq[r]) - 1:
                 self.k[r] += 1
                 self.s_start[r] = s[r].copy()
                 self.in_skill[r] = 0
-            self.fired[r] = fire
             self.in_skill[r] += 1
         skills = self.current_skills()[rows]
-        return self.skill_set[skills], skills, [{"decoder_p": float(x)} for x in p]
+        return self.skill_set[skills], skills, [{"decoder_p": float(x), "k": int(self.k[r])}
+                                                for x, r in zip(p, rows)]
 
 
 class UOnISPolicy(TransferActor):
