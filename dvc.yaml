@@ -362,10 +362,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/dynamics/transfer_s_onis.pt
   train_transfer_u_onis:
@@ -385,10 +386,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/dynamics/transfer_u_onis.pt
   evaluate_s_onis_video:
@@ -655,9 +657,10 @@ stages:
     - baselines.bcz
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.baselines.bcz
-    - profiles.quick.evaluation
     outs:
     - results/baselines/bcz.pt
   train_dt_video:
@@ -693,9 +696,10 @@ stages:
     - baselines.dt
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.baselines.dt
-    - profiles.quick.evaluation
     outs:
     - results/baselines/dt_video.pt
   train_dt_language:
@@ -731,9 +735,10 @@ stages:
     - baselines.dt
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.baselines.dt
-    - profiles.quick.evaluation
     outs:
     - results/baselines/dt_language.pt
   train_mgdt_language:
@@ -769,9 +774,10 @@ stages:
     - baselines.dt
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.baselines.dt
-    - profiles.quick.evaluation
     outs:
     - results/baselines/mgdt_language.pt
   train_spirl_video:
@@ -807,9 +813,10 @@ stages:
     - baselines.spirl
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.baselines.spirl
-    - profiles.quick.evaluation
     outs:
     - results/baselines/spirl_video.pt
   train_spirl_language:
@@ -845,9 +852,10 @@ stages:
     - baselines.spirl
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.baselines.spirl
-    - profiles.quick.evaluation
     outs:
     - results/baselines/spirl_language.pt
   evaluate_bcz_video:
@@ -1196,10 +1204,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__pairs_fixed1:
@@ -1263,10 +1272,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__pairs_fixed10:
@@ -1330,10 +1340,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/pairs_random10/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__pairs_random10:
@@ -1397,10 +1408,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/no_vq/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_vq:
@@ -1441,10 +1453,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/no_contra/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_contra:
@@ -1485,10 +1498,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_contra_no_vq:
@@ -1529,10 +1543,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/no_recon/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_recon:
@@ -1573,10 +1588,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/variants/no_h/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_h:
@@ -1807,10 +1823,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed1:
@@ -1919,10 +1936,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed1:
@@ -2120,10 +2138,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/seeds/seed2/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed2:
@@ -2232,10 +2251,11 @@ stages:
     - skill_transfer
     - env
     - dynamics
-    - evaluation
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
-    - profiles.quick.evaluation
     outs:
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed2:

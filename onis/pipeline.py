@@ -145,6 +145,9 @@ GALLERY_JSON = "paper_figures/gallery.json"
 SEED_SPREAD_JSON = "results/seeds/spread.json"
 _EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn")
 _EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
+# what the model selection's validation rollouts read of evaluation.* (onis.evaluate.selection): the
+# train tasks' count, the seed and the lockstep batch -- not how S-OnIS switches skills at deployment
+_SELECTION_PARAMS = ("env", "dynamics", "evaluation.seed", "evaluation.tasks", "evaluation.batch")
 _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
 
 
@@ -301,8 +304,7 @@ STAGES: tuple[Stage, ...] = (
         inputs={"index": INDEX_JSON, f"labels_{enc}": SKILL_LABELS_H5.format(enc=enc),
                 **({"u_onis": U_ONIS_PT, "backbone": BACKBONE_JSON} if enc == "u_onis" else {})},
         outs=(Out(TRANSFER_PT.format(enc=enc)),),
-        # the validation rollouts of the model selection read the env, the training dynamics and evaluation.*
-        params=("dynamics_encoder", "skill_transfer", "env", "dynamics", "evaluation"),
+        params=("dynamics_encoder", "skill_transfer") + _SELECTION_PARAMS,
         code=("onis/dynamics", "onis/nn", "onis/evaluate", "onis/envs"),
         doc=f"{enc}: psi_enc + q, psi_dec, pi_tr jointly (Algorithm 1) on the {enc}-labelled train data",
     ) for enc in ENCODERS),
@@ -348,9 +350,7 @@ STAGES: tuple[Stage, ...] = (
         name=f"train_{name}", group="baselines", command="train-baseline", args=f"--baseline {name}",
         inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": (EMB_CFG_H5, EMB_VAL_DEMOS_H5)},
         outs=(Out(BASELINE_PT.format(name=name)),),
-        # the validation rollouts of the model selection read the env, the training dynamics and evaluation.*
-        params=("baselines.seed", "baselines.ema", "baselines.selection", f"baselines.{v.family}", "env", "dynamics",
-                "evaluation"),
+        params=("baselines.seed", "baselines.ema", "baselines.selection", f"baselines.{v.family}") + _SELECTION_PARAMS,
         code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}: trained on every train episode with its instruction / video CLIP embedding; "
             "EMA + rollout selection on the validation split",
