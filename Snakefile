@@ -11,6 +11,8 @@ import sys
 os.environ["PATH"] = os.path.dirname(sys.executable) + os.pathsep + os.environ.get("PATH", "")
 os.environ.setdefault("MLFLOW_DISABLE_TELEMETRY", "true")
 os.environ.setdefault("MUJOCO_GL", "egl")
+# Jobs spool their MLflow runs; one flush logs them all when the workflow ends (onis/tracking.py)
+os.environ.setdefault("ONIS_MLFLOW_FLUSH", "defer")
 
 configfile: "params.yaml"
 
@@ -29,3 +31,10 @@ rule all:
     localrule: True
     input:
         PIPE.all_targets(),
+
+
+onsuccess:
+    shell("onis track-flush")
+
+onerror:
+    shell("onis track-flush")

@@ -465,6 +465,19 @@ def cmd_sync(args, cfg):
     return 0
 
 
+@command("track-flush", "log the spooled MLflow runs of finished stages now (Snakemake's onsuccess / onerror "
+         "run it; `dvc repro` stages start a background flush)",
+         arg("--root", default=".", help="the directory holding mlruns/ (default: .)"), config=False)
+def cmd_track_flush(args, cfg):
+    from onis import tracking
+
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    n = tracking.flush(args.root)
+    left = tracking.pending(args.root)
+    print(f"onis track-flush: {n} run(s) logged to MLflow" + (f", {len(left)} left in the spool" if left else ""))
+    return 1 if left else 0
+
+
 # --------------------------------------------------------------------------- main
 def build_parser() -> argparse.ArgumentParser:
     from onis import __version__

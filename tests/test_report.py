@@ -93,6 +93,7 @@ def test_tracking_records_a_run(tmp_path, monkeypatch):
     from onis import tracking
 
     monkeypatch.setenv("ONIS_MLFLOW", "1")
+    monkeypatch.setenv("ONIS_MLFLOW_FLUSH", "sync")
     monkeypatch.setenv("MLFLOW_TRACKING_URI", f"sqlite:///{tmp_path / 'mlflow.db'}")
     (tmp_path / "params.yaml").write_text((ROOT / "params.yaml").read_text())
     cfg = load_config(tmp_path / "params.yaml", profile="tiny")
@@ -111,6 +112,90 @@ def test_tracking_records_a_run(tmp_path, monkeypatch):
     assert run.data.metrics == {"episodes": 16.0}
     assert run.info.status == "FINISHED"
     assert [a.path for a in client.list_artifacts(run.info.run_id)] == ["a.txt"]
+
+
+def _runs(db):
+    import sqlite3
+
+    if not db.exists():
+        return []
+    con = sqlite3.connect(db)
+    try:
+        return con.execute("select r.status, t.value from runs r join tags t on t.run_uuid = r.run_uuid "
+                           "where t.key = 'stage'").fetchall()
+    except sqlite3.OperationalError:   # the schema is being created
+        return []
+    finally:
+        con.close()
+
+
+def test_tracking_spools_and_one_flush_logs_every_run(tmp_path, monkeypatch):
+    """ONIS_MLFLOW_FLUSH=defer: a stage only spools its run (artifacts frozen at the stage's end);
+    `onis track-flush` logs all of them, and a record it cannot log stays for the next flush."""
+    from onis import tracking
+    from onis.cli import main
+
+    monkeypatch.setenv("ONIS_MLFLOW", "1")
+    monkeypatch.setenv("ONIS_MLFLOW_FLUSH", "defer")
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    monkeypatch.chdir(tmp_path)
+    art = tmp_path / "stage.log"
+    for i in range(3):
+        art.write_text(f"log {i}")
+        with tracking.run(f"stage_{i}") as rec:
+            rec.log_metric("i", i)
+            rec.log_curve("loss", [0, 1, 2], [1.0, 0.5, 0.25])
+            rec.log_artifact(str(art))
+    art.write_text("changed after the stages")
+    assert not (tmp_path / "mlflow.db").exists() and len(tracking.pending(tmp_path)) == 3
+    bad = tracking.spool_dir(tmp_path) / "0000000000000-1-bad.json"
+    bad.write_text("{not json")
+    assert main(["track-flush"]) == 1                      # one record could not be logged: it stays
+    assert tracking.pending(tmp_path) == [bad]
+    assert sorted(v for _, v in _runs(tmp_path / "mlflow.db")) == ["stage_0", "stage_1", "stage_2"]
+    from mlflow.tracking import MlflowClient
+
+    client = MlflowClient(tracking_uri=f"sqlite:///{tmp_path / 'mlflow.db'}")
+    runs = client.search_runs([client.get_experiment_by_name("onis").experiment_id], order_by=["tags.stage ASC"])
+    r0 = runs[0]
+    assert r0.data.metrics["i"] == 0.0 and r0.info.status == "FINISHED"
+    assert [m.value for m in client.get_metric_history(r0.info.run_id, "loss")] == [1.0, 0.5, 0.25]
+    local = client.download_artifacts(r0.info.run_id, "stage.log", str(tmp_path / "dl"))
+    assert open(local).read() == "log 0"                     # the artifact as the stage left it
+    bad.unlink()
+    assert main(["track-flush"]) == 0 and not list(tracking.spool_dir(tmp_path).glob("*/"))
+
+
+def test_tracking_background_flush(tmp_path, monkeypatch):
+    """ONIS_MLFLOW_FLUSH=detach (the default): the stage returns before its run is logged and a
+    background flusher logs it; a flusher finding another one queued leaves the work to it."""
+    import fcntl
+    import time
+
+    from onis import tracking
+
+    monkeypatch.setenv("ONIS_MLFLOW", "1")
+    monkeypatch.delenv("ONIS_MLFLOW_FLUSH", raising=False)
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
+    monkeypatch.chdir(tmp_path)
+    d = tracking.spool_dir(tmp_path)
+    d.mkdir(parents=True)
+    with open(d / ".queue.lock", "a") as q:        # another flusher is queued: this one returns at once
+        fcntl.flock(q, fcntl.LOCK_EX)
+        monkeypatch.setenv("ONIS_MLFLOW_FLUSH", "defer")
+        with tracking.run("queued"):
+            pass
+        assert tracking.flush(tmp_path, wait=False) == 0 and len(tracking.pending(tmp_path)) == 1
+    monkeypatch.setenv("ONIS_MLFLOW_FLUSH", "detach")
+    with tracking.run("background"):
+        pass
+    deadline = time.time() + 180
+    while time.time() < deadline and len(_runs(tmp_path / "mlflow.db")) < 2:
+        time.sleep(0.5)
+    assert sorted(v for _, v in _runs(tmp_path / "mlflow.db")) == ["background", "queued"]
+    while time.time() < deadline and tracking.pending(tmp_path):
+        time.sleep(0.2)
+    assert not tracking.pending(tmp_path)
 
 
 def test_tracking_disabled(tmp_path, monkeypatch):
