@@ -82,19 +82,26 @@ def test_tiny_pipeline_outputs(tiny_run):
     assert maps["kind"] == "embedding_maps" and maps["tasks"] and maps["skills"]["points"]
 
 
-def _alpha_changed(repo):
-    """params.yaml with dynamics_encoder.contrastive_alpha changed; returns the original text."""
+ALPHA = ("dynamics_encoder", "contrastive_alpha", 0.5)
+# read by the robustness evaluations only, whose output the ablation report reads: a real
+# `dvc repro ablations` after it reruns 7 stages (the alpha change: 28, ~10-18 min on 2 cores)
+ROBUSTNESS_M = ("robustness", "m", [-0.5, 0.5])
+
+
+def _param_changed(repo, change=ALPHA):
+    """params.yaml with ``section.key`` set to ``value``; returns the original text."""
+    section, key, value = change
     alt = repo / "params.yaml"
     orig = alt.read_text()
     raw = yaml.safe_load(orig)
-    raw["dynamics_encoder"]["contrastive_alpha"] = 0.5
+    raw[section][key] = value
     alt.write_text(yaml.safe_dump(raw, sort_keys=False))
     return orig
 
 
-def _rerun_after_alpha(repo) -> set:
-    """The stages a change of dynamics_encoder.contrastive_alpha must rerun for target
-    ``ablations``: the stages that read it, and their descendants, among its ancestors."""
+def _rerun_after(repo, change=ALPHA) -> set:
+    """The stages a change of ``section.key`` must rerun for target ``ablations``: the stages
+    that read it, and their descendants, among its ancestors."""
     from onis.pipeline import Pipeline, _reads
 
     pipe = Pipeline.from_params(str(repo / "params.yaml"), profile="tiny")
@@ -106,7 +113,7 @@ def _rerun_after_alpha(repo) -> set:
         if n not in up:
             up.add(n)
             todo += [producer[p] for p in by[n].input_paths() if p in producer]
-    hit = {s.name for s in pipe.stages if _reads(s, "dynamics_encoder.contrastive_alpha")}
+    hit = {s.name for s in pipe.stages if _reads(s, f"{change[0]}.{change[1]}")}
     for s in pipe.stages:   # topological order
         if any(producer.get(p) in hit for p in s.input_paths()):
             hit.add(s.name)
@@ -115,10 +122,10 @@ def _rerun_after_alpha(repo) -> set:
 
 def test_alpha_change_reruns_exactly_its_ablation_stages_snakemake(tiny_run):
     repo, env, _ = tiny_run
-    want = _rerun_after_alpha(repo)
+    want = _rerun_after(repo)
     assert {"train_transfer_s_onis", "train_transfer_s_onis__no_vq", "evaluate_s_onis_language__pairs_fixed1",
             "ablations"} <= want and not {"train_s_onis", "train_u_onis", "generate_data"} & want
-    orig = _alpha_changed(repo)
+    orig = _param_changed(repo)
     try:
         p = run([tool("snakemake"), "-n", "ablations", "--config", "profile=tiny"], cwd=repo, env=env)
         got = set(re.findall(r"^(?:local)?rule (\w+):", p.stdout, re.M))
@@ -177,12 +184,17 @@ def test_dvc_and_snakemake_agree_after_sync(tiny_run):
     dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
     assert "didn't change" in dry.stdout or "up to date" in dry.stdout, dry.stdout
     assert not re.findall(r"Running stage '([^']+)'", dry.stdout), dry.stdout
-    # a change of dynamics_encoder.contrastive_alpha: `dvc repro ablations` reruns exactly the
-    # stages Snakemake does (a real run: DVC's dry run lists only the stages that read the key);
-    # back to the original value, DVC's run cache restores the original outputs
-    want = _rerun_after_alpha(repo)
-    orig = _alpha_changed(repo)
+    # a change of an ablation's key: `dvc repro ablations` reruns exactly the stages Snakemake
+    # does (test_alpha_change_... above: the same set for contrastive_alpha). A real run: DVC's
+    # dry run lists only the stages that read the key, not their descendants; robustness.m
+    # (7 stages, a descendant among them) keeps it short. Back to the original value, DVC's run
+    # cache restores the original outputs
+    want = _rerun_after(repo, ROBUSTNESS_M)
+    assert "ablations" in want and "evaluate_robust_s_onis_language" in want and len(want) < 10
+    orig = _param_changed(repo, ROBUSTNESS_M)
     try:
+        p = run([tool("snakemake"), "-n", "ablations", "--config", "profile=tiny"], cwd=repo, env=env)
+        assert set(re.findall(r"^(?:local)?rule (\w+):", p.stdout, re.M)) == want
         rep = run([tool("dvc"), "repro", "ablations"], cwd=repo, env=env, timeout=1800)
         got = set(re.findall(r"Running stage '([^']+)'", rep.stdout))
         assert got == want, (sorted(got ^ want))
