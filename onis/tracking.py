@@ -138,7 +138,7 @@ def _locked(lock_path: Path) -> Iterator[None]:
             fcntl.flock(fh, fcntl.LOCK_UN)
 
 
-def _spool(stage: str, cfg, rec: Recorder, status: str, start_ms: int, root: Path) -> Path:
+def _spool(stage: str, rec: Recorder, status: str, start_ms: int, root: Path) -> Path:
     """Write the run to the spool: a JSON record and frozen copies of its artifacts."""
     from onis.utils.io import atomic_write_json
 
@@ -267,7 +267,7 @@ def run(stage: str, cfg=None, tags: Mapping[str, Any] | None = None) -> Iterator
             t0 = time.time()
             try:
                 mode = flush_mode()
-                rec_path = _spool(stage, cfg, rec, status, start_ms, root)
+                rec_path = _spool(stage, rec, status, start_ms, root)
                 if mode == "sync":
                     flush(root)
                 elif mode == "detach":
