@@ -180,7 +180,7 @@ stages:
     outs:
     - results/clip/emb_annotated.h5
   embed_eval_demos:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
     deps:
     - onis/clip
     - results/clip/backbone.json
@@ -189,6 +189,7 @@ stages:
     - profile
     - clip.precision
     - clip.embed_batch
+    - video_noise
     outs:
     - results/clip/emb_eval_demos.h5
   embed_val_demos:
@@ -1648,6 +1649,438 @@ stages:
     - profiles.quick.data.frame_stride
     outs:
     - results/variants/no_h/eval/embedding_maps.json
+  embed_eval_demos__noisy_color_jitter:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_color_jitter.log --stage embed_eval_demos__noisy_color_jitter --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    deps:
+    - onis/clip
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    outs:
+    - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
+  evaluate_spirl_video__noisy_color_jitter:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_color_jitter.log --stage evaluate_spirl_video__noisy_color_jitter --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_color_jitter/eval/spirl_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
+    - results/baselines/spirl_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_color_jitter/eval/spirl_video.json
+  evaluate_bcz_video__noisy_color_jitter:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_color_jitter.log --stage evaluate_bcz_video__noisy_color_jitter --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_color_jitter/eval/bcz_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_color_jitter/eval/bcz_video.json
+  evaluate_u_onis_video__noisy_color_jitter:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_color_jitter.log --stage evaluate_u_onis_video__noisy_color_jitter --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_color_jitter/eval/onis_u_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_color_jitter/eval/onis_u_onis_video.json
+  evaluate_s_onis_video__noisy_color_jitter:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_color_jitter.log --stage evaluate_s_onis_video__noisy_color_jitter --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_color_jitter/eval/onis_s_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
+  embed_eval_demos__noisy_gaussian_noise:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_gaussian_noise.log --stage embed_eval_demos__noisy_gaussian_noise --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    deps:
+    - onis/clip
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    outs:
+    - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
+  evaluate_spirl_video__noisy_gaussian_noise:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_gaussian_noise.log --stage evaluate_spirl_video__noisy_gaussian_noise --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_gaussian_noise/eval/spirl_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
+    - results/baselines/spirl_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_gaussian_noise/eval/spirl_video.json
+  evaluate_bcz_video__noisy_gaussian_noise:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_gaussian_noise.log --stage evaluate_bcz_video__noisy_gaussian_noise --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_gaussian_noise/eval/bcz_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_gaussian_noise/eval/bcz_video.json
+  evaluate_u_onis_video__noisy_gaussian_noise:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_gaussian_noise.log --stage evaluate_u_onis_video__noisy_gaussian_noise --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json
+  evaluate_s_onis_video__noisy_gaussian_noise:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_gaussian_noise.log --stage evaluate_s_onis_video__noisy_gaussian_noise --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json
+  embed_eval_demos__noisy_cutout:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_cutout.log --stage embed_eval_demos__noisy_cutout --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_cutout/clip/emb_eval_demos.h5 --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    deps:
+    - onis/clip
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    outs:
+    - results/variants/noisy_cutout/clip/emb_eval_demos.h5
+  evaluate_spirl_video__noisy_cutout:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_cutout.log --stage evaluate_spirl_video__noisy_cutout --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_cutout/eval/spirl_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/noisy_cutout/clip/emb_eval_demos.h5
+    - results/baselines/spirl_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_cutout/eval/spirl_video.json
+  evaluate_bcz_video__noisy_cutout:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_cutout.log --stage evaluate_bcz_video__noisy_cutout --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_cutout/eval/bcz_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/skills/common.py
+    - onis/clip
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/noisy_cutout/clip/emb_eval_demos.h5
+    - results/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_cutout/eval/bcz_video.json
+  evaluate_u_onis_video__noisy_cutout:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_cutout.log --stage evaluate_u_onis_video__noisy_cutout --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_cutout/eval/onis_u_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/noisy_cutout/clip/emb_eval_demos.h5
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_cutout/eval/onis_u_onis_video.json
+  evaluate_s_onis_video__noisy_cutout:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_cutout.log --stage evaluate_s_onis_video__noisy_cutout --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_cutout/eval/onis_s_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/noisy_cutout/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/noisy_cutout/eval/onis_s_onis_video.json
+  evaluate_u_onis_language__instr_verb_replacement:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement.log --stage evaluate_u_onis_language__instr_verb_replacement --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verb_replacement/eval/onis_u_onis_language.json
+  evaluate_s_onis_language__instr_verb_replacement:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verb_replacement.log --stage evaluate_s_onis_language__instr_verb_replacement --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verb_replacement/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verb_replacement
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
+  evaluate_u_onis_language__instr_modifier_extension:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension.log --stage evaluate_u_onis_language__instr_modifier_extension --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_modifier_extension/eval/onis_u_onis_language.json
+  evaluate_s_onis_language__instr_modifier_extension:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_modifier_extension.log --stage evaluate_s_onis_language__instr_modifier_extension --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_modifier_extension/eval/onis_s_onis_language.json --set evaluation.instruction_variant=modifier_extension
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
+  evaluate_u_onis_language__instr_verbose_instruction:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction.log --stage evaluate_u_onis_language__instr_verbose_instruction --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
+  evaluate_s_onis_language__instr_verbose_instruction:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verbose_instruction.log --stage evaluate_s_onis_language__instr_verbose_instruction --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verbose_instruction
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
@@ -1673,6 +2106,24 @@ stages:
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/embedding_maps.json
+    - results/variants/noisy_color_jitter/eval/spirl_video.json
+    - results/variants/noisy_color_jitter/eval/bcz_video.json
+    - results/variants/noisy_color_jitter/eval/onis_u_onis_video.json
+    - results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
+    - results/variants/noisy_gaussian_noise/eval/spirl_video.json
+    - results/variants/noisy_gaussian_noise/eval/bcz_video.json
+    - results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json
+    - results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json
+    - results/variants/noisy_cutout/eval/spirl_video.json
+    - results/variants/noisy_cutout/eval/bcz_video.json
+    - results/variants/noisy_cutout/eval/onis_u_onis_video.json
+    - results/variants/noisy_cutout/eval/onis_s_onis_video.json
+    - results/variants/instr_verb_replacement/eval/onis_u_onis_language.json
+    - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
+    - results/variants/instr_modifier_extension/eval/onis_u_onis_language.json
+    - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
+    - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
+    - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -1698,7 +2149,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/backbone.json
   embed_eval_demos__seed1:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --demo-noise --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/clip
     - results/seeds/seed1/clip/backbone.json
@@ -1707,6 +2158,7 @@ stages:
     - profile
     - clip.precision
     - clip.embed_batch
+    - video_noise
     outs:
     - results/seeds/seed1/clip/emb_eval_demos.h5
   embed_annotated__seed1:
@@ -2013,7 +2465,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/backbone.json
   embed_eval_demos__seed2:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --demo-noise --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/clip
     - results/seeds/seed2/clip/backbone.json
@@ -2022,6 +2474,7 @@ stages:
     - profile
     - clip.precision
     - clip.embed_batch
+    - video_noise
     outs:
     - results/seeds/seed2/clip/emb_eval_demos.h5
   embed_annotated__seed2:
@@ -2336,7 +2789,8 @@ stages:
   report:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
       --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
-      --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
+      results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
+      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -2383,6 +2837,24 @@ stages:
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/embedding_maps.json
+    - results/variants/noisy_color_jitter/eval/spirl_video.json
+    - results/variants/noisy_color_jitter/eval/bcz_video.json
+    - results/variants/noisy_color_jitter/eval/onis_u_onis_video.json
+    - results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
+    - results/variants/noisy_gaussian_noise/eval/spirl_video.json
+    - results/variants/noisy_gaussian_noise/eval/bcz_video.json
+    - results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json
+    - results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json
+    - results/variants/noisy_cutout/eval/spirl_video.json
+    - results/variants/noisy_cutout/eval/bcz_video.json
+    - results/variants/noisy_cutout/eval/onis_u_onis_video.json
+    - results/variants/noisy_cutout/eval/onis_s_onis_video.json
+    - results/variants/instr_verb_replacement/eval/onis_u_onis_language.json
+    - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
+    - results/variants/instr_modifier_extension/eval/onis_u_onis_language.json
+    - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
+    - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
+    - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json

@@ -227,12 +227,31 @@ evaluation:
                               # scripts/probe_skill_switching.py: K = 4 score 0.51 at (0.5, 1) -> 0.77 at (0.3, 12))
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
   unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
+  # table:novellanguage: the eval instructions rephrased by a held-out variant (onis.data.instructions;
+  # none | verb_replacement | modifier_extension | verbose_instruction); the main run uses none
+  instruction_variant: none
 
 # fig:dynamics_robustness (an ablation): the eval tasks in stationary dynamics, evaluation.K x
 # evaluation.episodes_per_cell episodes per K, for S-OnIS, U-OnIS and every language baseline.
 robustness:
   m: [-0.6, 0.6]              # m ~ U[lo, hi], b = 0 (paper: |m| up to 0.6) ...
   bins: [0.0, 0.15, 0.3, 0.45, 0.6]   # ... binned by |m| in the report (edges; the trained range ends at 0.3)
+
+# noisyvisual (Appendix "Use Case Experiment Details"): the eval video demonstrations' frames
+# corrupted before CLIP sees them (onis.clip.noise, torchvision transforms v2); every frame
+# draws its own noise.  The main run uses none; the noisy_* variants (onis/variants.py) set kind.
+video_noise:
+  kind: none                  # none | color_jitter | gaussian_noise | cutout
+  seed: 77
+  brightness: 0.1             # color jitter: factors ~ U[1 - x, 1 + x] ...
+  contrast: 0.1
+  saturation: 0.1
+  hue: 0.025                  # ... and a hue shift ~ U[-x, x]
+  gaussian_mean: 1.0          # Gaussian noise on 0-255 pixels: mean 1, variance ~ U[1, 10] per frame
+  gaussian_variance: [1.0, 10.0]
+  cutout_squares: 16          # cutout: 16 squares of 4 x 4 px at a 224 px frame (the side scales
+  cutout_size: 4              # with the render size, at least 1 px), set to 0
+  cutout_at: 224
 
 profiles:
   # CI: the whole DAG in minutes

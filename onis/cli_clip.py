@@ -69,7 +69,9 @@ def cmd_resolve_backbone(args, cfg):
 @command("embed-frames", "embed every frame of a dataset file with the resolved CLIP backbone",
          arg("--backbone", required=True, help="results/clip/backbone.json"),
          arg("--data", required=True, help="dataset HDF5, e.g. results/data/cfg0.h5"),
-         arg("--out", required=True, help="output HDF5, e.g. results/clip/emb_cfg0.h5"))
+         arg("--out", required=True, help="output HDF5, e.g. results/clip/emb_cfg0.h5"),
+         arg("--demo-noise", action="store_true",
+             help="corrupt the frames first as params video_noise says (the eval demonstrations' stage)"))
 def cmd_embed_frames(args, cfg):
     from onis.clip.backbone import load_backbone
     from onis.clip.embed import embed_dataset
@@ -79,7 +81,9 @@ def cmd_embed_frames(args, cfg):
         bb = load_backbone(args.backbone, precision=cfg.get("clip.precision"))
         rec.set_tag("backbone", bb.name)
         rec.set_tag("weights_sha256", bb.weights_sha256)
-        stats = embed_dataset(bb, args.data, args.out, batch=int(cfg.get("clip.embed_batch")))
+        noise = cfg.video_noise if args.demo_noise and cfg.video_noise.kind != "none" else None
+        rec.set_tag("video_noise", "none" if noise is None else noise.kind)
+        stats = embed_dataset(bb, args.data, args.out, batch=int(cfg.get("clip.embed_batch")), noise=noise)
         stats["seconds_total"] = time.time() - t0
         log.info("embed-frames: %s -> %s with %s: %s", args.data, args.out, bb.label(), _short(stats))
         _finish(rec, stats, args)

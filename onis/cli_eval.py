@@ -7,7 +7,7 @@ import logging
 import sys
 
 from onis.cli import _finish, _short, _stage, _tracked, arg, command, inputs
-from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS
+from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS, VIDEO_NOISE_KINDS
 
 log = logging.getLogger("onis")
 
@@ -102,6 +102,8 @@ def cmd_embedding_maps(args, cfg):
          arg("--models", default="results", help="artifact root (default results/: results/dynamics, skills, clip)"),
          arg("--video-stride", type=int, default=None, help="env steps per video frame (default data.frame_stride)"),
          arg("--size", type=int, default=224, help="rendered frame size"),
+         arg("--noise", default="none", choices=VIDEO_NOISE_KINDS,
+             help="corrupt the video demonstration first (noisyvisual; settings: params video_noise)"),
          arg("--out", required=True, help="output .mp4"),
          arg("--trace", default=None, help="per-step trace (JSON lines; default <out>.trace.jsonl)"),
          stage=None)
@@ -125,7 +127,7 @@ def cmd_imitate(args, cfg):
                           backbone=paths["backbone"])
         res = imitate(cfg, agent, instruction=args.instruction, video=args.video, task=args.task, level=args.level,
                       m=args.m, seed=args.seed, out=args.out, trace_path=args.trace, video_stride=args.video_stride,
-                      render_size=args.size)
+                      render_size=args.size, noise=args.noise)
     except (ModelNotTrained, BadInput, UnknownInstructionError) as e:
         print(f"onis imitate: {e}", file=sys.stderr)
         return 2

@@ -35,6 +35,12 @@ MODALITIES: tuple[str, ...] = ("video", "language")
 # the "modality" of the ceiling runs (evaluate_ceiling_<enc>): no demonstration, the true skill at every step
 CEILING_MODALITY = "true_skills"
 
+# corruptions of the eval video demonstrations (paper: noisyvisual; onis.clip.noise), "none" first
+VIDEO_NOISE_KINDS: tuple[str, ...] = ("none", "color_jitter", "gaussian_noise", "cutout")
+
+# the held-out instruction rephrasings (table:novellanguage; phrases in onis.data.instructions.VARIANTS)
+INSTRUCTION_VARIANTS: tuple[str, ...] = ("verb_replacement", "modifier_extension", "verbose_instruction")
+
 # rendering cameras of the environment
 CAMERAS: tuple[str, ...] = ("scene", "top", "front")
 

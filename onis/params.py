@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from onis.constants import CAMERAS, LEVELS, PAIR_STRATEGIES, SUBTASKS
+from onis.constants import CAMERAS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS, VIDEO_NOISE_KINDS
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
 RENDER_SIZES = (64, 96, 112, 128, 224)
@@ -317,6 +317,7 @@ class Evaluation(Params):
     decoder_hold: int = param(Int(1, 1_000))
     min_skill_steps: int = param(Int(0, 10_000))
     unseen_m: list = param(interval(-5.0, 5.0))
+    instruction_variant: str = param(Str(("none",) + INSTRUCTION_VARIANTS))
 
 
 @section
@@ -324,6 +325,25 @@ class Robustness(Params):
     """fig:dynamics_robustness: stationary episodes with m ~ U(m), binned by |m| (edges)."""
     m: list = param(interval(-5.0, 5.0))
     bins: list = param(List(Float(0.0, 5.0), min_len=2, ascending=True))
+
+
+@section
+class VideoNoise(Params):
+    """noisyvisual: corruptions of the eval video demonstrations' frames (onis.clip.noise)."""
+    kind: str = param(Str(VIDEO_NOISE_KINDS))
+    seed: int = param(_seed)
+    brightness: float = param(Float(0.0, 1.0))
+    contrast: float = param(Float(0.0, 1.0))
+    saturation: float = param(Float(0.0, 1.0))
+    hue: float = param(Float(0.0, 0.5))
+    gaussian_mean: float = param(Float(-255.0, 255.0))
+    gaussian_variance: list = param(interval(0.0, 65025.0))   # on 0-255 pixels, [low, high]
+    cutout_squares: int = param(Int(0, 10_000))
+    cutout_size: int = param(Int(1, 4096))
+    cutout_at: int = param(Int(1, 4096))
+
+    def validate(self):
+        ordered_interval(self.gaussian_variance, "gaussian_variance")
 
 
 # --------------------------------------------------------------------------- the whole file
@@ -342,6 +362,7 @@ class OnisParams(Params):
     baselines: Baselines
     evaluation: Evaluation
     robustness: Robustness
+    video_noise: VideoNoise
 
     def validate(self):
         n = len(self.dynamics.train_m)

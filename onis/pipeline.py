@@ -249,13 +249,15 @@ STAGES: tuple[Stage, ...] = (
     ),
     *(Stage(
         name=name, group="clip", command="embed-frames", wildcard=data == CFG_H5,
-        inputs={"backbone": BACKBONE_JSON, "data": data}, outs=(Out(out),), params=_EMBED_PARAMS,
-        code=_CLIP_CODE, doc=doc,
-    ) for name, data, out, doc in (
-        ("embed_frames", CFG_H5, EMB_CFG_H5, "CLIP embedding of every frame of one dynamics config's dataset"),
-        ("embed_annotated", ANNOTATED_H5, EMB_ANNOTATED_H5, "CLIP embedding of the annotated subset's frames"),
-        ("embed_eval_demos", EVAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, "CLIP embedding of the eval demonstrations' frames"),
-        ("embed_val_demos", VAL_DEMOS_H5, EMB_VAL_DEMOS_H5, "CLIP embedding of the validation demonstrations' frames"),
+        inputs={"backbone": BACKBONE_JSON, "data": data}, outs=(Out(out),), params=_EMBED_PARAMS + noise,
+        args="--demo-noise" if noise else "", code=_CLIP_CODE, doc=doc,
+    ) for name, data, out, noise, doc in (
+        ("embed_frames", CFG_H5, EMB_CFG_H5, (), "CLIP embedding of every frame of one dynamics config's dataset"),
+        ("embed_annotated", ANNOTATED_H5, EMB_ANNOTATED_H5, (), "CLIP embedding of the annotated subset's frames"),
+        # the only stage that reads video_noise (noisyvisual: its variants corrupt the eval demos)
+        ("embed_eval_demos", EVAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, ("video_noise",),
+         "CLIP embedding of the eval demonstrations' frames (corrupted first where video_noise.kind says)"),
+        ("embed_val_demos", VAL_DEMOS_H5, EMB_VAL_DEMOS_H5, (), "CLIP embedding of the validation demonstrations' frames"),
     )),
     # ---------------------------------------------------------------- skills (S-OnIS, U-OnIS, Phi_dec)
     Stage(

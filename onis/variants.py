@@ -87,6 +87,9 @@ def seed_variant(seed: int) -> Variant:
 ABLATION_TABLES: dict[str, str] = {
     "temporal_contrastive": "Random±T",
     "ablation_contrastive": "w/ Contra, w/ VQ",
+    # rows are the variants here, columns the methods (onis.report.use_cases)
+    "noisyvisual": "No noise",
+    "novellanguage": "Seen instruction",
 }
 # S-OnIS from language instructions: Tables 1/2's episodes, and table:language_stationary's
 _LANGUAGE = ("evaluate_s_onis_language",)
@@ -102,6 +105,27 @@ def _pairs(name: str, strategy: str, n: int, label: str) -> Variant:
     return ablation(name, {"dynamics_encoder.pair_strategy": strategy, "dynamics_encoder.pair_n": n},
                     "temporal_contrastive", label, _LANGUAGE_UNSEEN,
                     f"psi_enc's positive pairs {label} (the main model: Random±T, pairs anywhere in the episode)")
+
+
+# noisyvisual: the video methods of Table 1 at K = 4 (the paper's "4-stage tasks")
+NOISY_VIDEO_EVALS: tuple[str, ...] = ("evaluate_spirl_video", "evaluate_bcz_video", "evaluate_u_onis_video",
+                                      "evaluate_s_onis_video")
+
+
+def _noisy(kind: str, label: str) -> Variant:
+    return ablation(f"noisy_{kind}", {"video_noise.kind": kind, "evaluation.K": [4]}, "noisyvisual", label,
+                    NOISY_VIDEO_EVALS, f"the eval video demonstrations corrupted by {label.lower()} "
+                    "(onis.clip.noise); Table 1's K = 4 episodes, every video method")
+
+
+# table:novellanguage: U-OnIS and S-OnIS from rephrased instructions (Table 2's episodes)
+NOVEL_LANGUAGE_EVALS: tuple[str, ...] = ("evaluate_u_onis_language", "evaluate_s_onis_language")
+
+
+def _rephrased(variant: str, label: str) -> Variant:
+    return ablation(f"instr_{variant}", {"evaluation.instruction_variant": variant}, "novellanguage", label,
+                    NOVEL_LANGUAGE_EVALS, f"the eval instructions rephrased: {label.lower()} "
+                    "(onis.data.instructions.VARIANTS, never in training)")
 
 
 # --------------------------------------------------------------------------- the table
@@ -126,4 +150,12 @@ VARIANTS: tuple[Variant, ...] = (
     ablation("no_h", {"skill_transfer.dynamics_embedding": False}, "ablation_contrastive", "OnIS wo/h",
              _LANGUAGE + ("embedding_maps",),
              "pi_tr without the dynamics embedding h (fig:tsne-feat-appendix's OnIS wo/h)"),
+    # noisyvisual -- corrupted video demonstrations (Appendix "Use Case Experiment Details")
+    _noisy("color_jitter", "Color jitter"),
+    _noisy("gaussian_noise", "Gaussian noise"),
+    _noisy("cutout", "Cutout"),
+    # table:novellanguage -- instruction variations (App. "Instruction variation")
+    _rephrased("verb_replacement", "Verb replacement"),
+    _rephrased("modifier_extension", "Modifier extension"),
+    _rephrased("verbose_instruction", "Verbose instruction"),
 )

@@ -14,7 +14,10 @@ from onis.pipeline import Pipeline
 from onis.variants import ABLATION_TABLES, VARIANTS, Variant
 
 PARAMS = str(ROOT / "params.yaml")
-ABLATIONS = [v for v in VARIANTS if v.group == "ablations"]
+from onis.report.ablations import LANGUAGE_TABLES
+
+# the S-OnIS-language ablations (pi_tr retrained); the use cases (noisyvisual) are tests/test_use_cases.py's
+ABLATIONS = [v for v in VARIANTS if v.group == "ablations" and v.table in LANGUAGE_TABLES]
 
 
 def _pipe(profile="tiny"):
@@ -22,10 +25,11 @@ def _pipe(profile="tiny"):
 
 
 def test_every_paper_column_is_a_variant():
-    cols = {t: [v.label for v in ABLATIONS if v.table == t] for t in ABLATION_TABLES}
+    cols = {t: [v.label for v in VARIANTS if v.table == t] for t in ABLATION_TABLES}
     assert cols["temporal_contrastive"] == ["Fixed±1", "Fixed±10", "Random±10"]
     assert cols["ablation_contrastive"] == ["w/ Contra, wo/ VQ", "wo/ Contra, w/ VQ", "wo/ Contra, wo/ VQ",
                                             "wo/ Recon", "OnIS wo/h"]
+    assert cols["noisyvisual"] == ["Color jitter", "Gaussian noise", "Cutout"]
     with pytest.raises(ValueError, match="names both its table"):
         Variant("half", {"dynamics_encoder.vq": False}, table="ablation_contrastive")
 

@@ -127,7 +127,7 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
             raise SystemExit(f"evaluate {name} language: needs backbone.json among the inputs")
         text_embed = TextEmbedder(inputs.backbone)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
-    pol = v.module.policy(model, modality, eval_demo_source(demos, modality), text_embed)
+    pol = v.module.policy(model, modality, eval_demo_source(demos, modality, cfg.evaluation.instruction_variant), text_embed)
     results, thr = evaluate_policy(cfg, pol, specs=specs)
     demos.close()
     summary = write_results(out, cfg, v.method(modality), modality, results, thr,

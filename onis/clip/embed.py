@@ -5,7 +5,8 @@ Stage ``embed_frames`` (one job per dataset file) writes ``results/clip/emb_<nam
     /                   attrs: schema ("onis-clip-emb/1"), backbone, backbone_model,
                                weights_sha256, embed_dim, image_size, source (dataset path),
                                source_sha256, kind (train | annotated | eval_demos),
-                               config_id, n_episodes
+                               config_id, n_episodes, video_noise (the corruption of the
+                               frames before embedding: none | color_jitter | ... ; onis.clip.noise)
     /data/demo_<i>      attrs: num_samples (T), backbone, weights_sha256
       frame_emb         float16 (F, D)  L2-normalised image embedding of obs/frames[j]
       frame_index       int32   (F,)    copied from the dataset: step of frame j
@@ -70,8 +71,12 @@ def clip_embeddings_all(frame_emb: np.ndarray, frame_index: np.ndarray, T: int, 
 
 
 # --------------------------------------------------------------------------- files
-def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, progress: bool = True) -> dict:
-    """Embed every frame of dataset ``data_path`` into ``out_path`` (atomic)."""
+def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, progress: bool = True,
+                  noise=None) -> dict:
+    """Embed every frame of dataset ``data_path`` into ``out_path`` (atomic); ``noise``: a
+    ``video_noise`` section (``onis.clip.noise``) that corrupts each episode's frames first."""
+    from onis.clip.noise import corrupt_frames
+
     import h5py
 
     from onis.clip.backbone import sha256_file
@@ -95,10 +100,13 @@ def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, pro
             f.attrs["kind"] = str(ra.get("kind", ""))
             f.attrs["config_id"] = int(ra.get("config_id", -1))
             f.attrs["n_episodes"] = len(keys)
+            f.attrs["video_noise"] = "none" if noise is None else str(noise.kind)
             g = f.create_group("data")
             for k in keys:
                 ep = src["data"][k]
                 frames = ep["obs/frames"][()]
+                if noise is not None:
+                    frames = corrupt_frames(frames, noise, k)
                 fi = ep["frame_index"][()].astype(np.int32)
                 emb = backbone.encode_images(frames, batch=batch) if len(frames) else \
                     np.zeros((0, backbone.embed_dim), np.float32)

@@ -30,6 +30,8 @@ from __future__ import annotations
 import re
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
+from onis.constants import INSTRUCTION_VARIANTS
+
 __all__ = [
     "BASE_SUBTASK_INSTRUCTIONS",
     "VARIANTS",
@@ -97,6 +99,7 @@ VARIANTS: Dict[str, Dict[str, str]] = {
     },
 }
 VARIANT_NAMES: Tuple[str, ...] = tuple(VARIANTS)
+assert VARIANT_NAMES == INSTRUCTION_VARIANTS, "onis.constants.INSTRUCTION_VARIANTS names the sets of VARIANTS"
 
 _STOPWORDS = frozenset({"the", "a", "an"})
 _SEPARATORS = frozenset({"then", "and", "after", "that", "finally", "next", ",", ".", ";"})

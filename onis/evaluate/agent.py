@@ -151,13 +151,14 @@ class OnISAgent:
         return f"code {int(idx)}"
 
 
-def eval_demo_source(demos, modality: str) -> Callable[[EpisodeSpec], DemoContext]:
-    """The demonstration of each evaluation episode (onis.evaluate.demos)."""
+def eval_demo_source(demos, modality: str, instruction_variant: str = "none") -> Callable[[EpisodeSpec], DemoContext]:
+    """The demonstration of each evaluation episode (onis.evaluate.demos); language:
+    the episode's instruction, rephrased by ``instruction_variant`` (table:novellanguage)."""
     from .demos import instruction
 
     def of(sp: EpisodeSpec) -> DemoContext:
         if modality == "language":
-            return DemoContext("language", instruction=instruction(sp.subtasks))
+            return DemoContext("language", instruction=instruction(sp.subtasks, instruction_variant))
         v = demos.video(sp.task_id, sp.K, sp.episode)
         return DemoContext("video", frame_emb=v.frame_emb, frame_index=v.frame_index, steps=v.steps,
                            key=(v.key, v.K))

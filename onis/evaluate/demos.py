@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from onis.data.instructions import episode_instruction
+from onis.data.instructions import episode_instruction, variant_instruction
 
 
 @dataclass
@@ -81,5 +81,7 @@ class Demonstrations:
         self.index.close()
 
 
-def instruction(subtasks) -> str:
-    return episode_instruction(list(subtasks))
+def instruction(subtasks, variant: str = "none") -> str:
+    """The episode-level instruction of ``subtasks``; ``variant``: a held-out rephrasing
+    (``onis.data.instructions.VARIANTS``, table:novellanguage) instead of the seen phrases."""
+    return episode_instruction(list(subtasks)) if variant == "none" else variant_instruction(list(subtasks), variant)

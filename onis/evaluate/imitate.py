@@ -81,7 +81,7 @@ class ImitateResult:
 def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = None, task: str | None = None,
             level: str = "stationary", m: float | None = None, seed: int = 0, out: str = "rollout.mp4",
             trace_path: str | None = None, video_stride: int | None = None, render_size: int = 224,
-            camera: str | None = None) -> ImitateResult:
+            camera: str | None = None, noise: str = "none") -> ImitateResult:
     from onis.data.instructions import parse_instruction
     from onis.envs import DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
@@ -98,6 +98,13 @@ def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = N
         demo = DemoContext("language", instruction=instruction)
     else:
         frames = read_video(video)
+        if noise != "none":   # noisyvisual: the video's frames corrupted as params video_noise says
+            from onis.clip.noise import corrupt_frames, video_noise_from_cfg
+
+            try:
+                frames = corrupt_frames(frames, video_noise_from_cfg(cfg, noise), os.path.basename(video))
+            except ValueError as e:
+                raise BadInput(str(e)) from e
         stride = int(video_stride or cfg.data.frame_stride)
         import torch
 

@@ -116,7 +116,7 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
     setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", encoder, modality))
     agent = OnISAgent.from_inputs(cfg, encoder, inputs)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
-    policy = agent.policy(eval_demo_source(demos, modality))
+    policy = agent.policy(eval_demo_source(demos, modality, cfg.evaluation.instruction_variant))
     results, thr = evaluate_policy(cfg, policy, specs=specs)
     demos.close()
     summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder}, specs)

@@ -35,6 +35,8 @@ from onis.report.paper import PAPER_ABLATION_CONTRASTIVE, PAPER_TEMPORAL_CONTRAS
 METHOD, MODALITY = "S-OnIS", "language"
 NON_STATIONARY = ("low", "medium", "high")
 ROWS_TEMPORAL = ("Unseen Stationary", "Non-Stationary")
+# the tables of S-OnIS-language variants drawn here (the main model is one of their columns)
+LANGUAGE_TABLES = ("temporal_contrastive", "ablation_contrastive")
 _KEY = ("task_id", "K", "level", "episode", "seed")
 
 
@@ -207,6 +209,9 @@ def write_ablations(main_paths: Sequence[str], ablation_paths: Sequence[str], va
     ``tables``: paper table -> the main model's column label (``onis.variants.ABLATION_TABLES``);
     given by the caller (the CLI), since the report sits below the variant table's layer."""
     variants = [v for v in variants if v.group == "ablations"]
+    # tables with their own layout (methods as columns) are drawn by onis.report.use_cases
+    others = [v for v in variants if v.table not in LANGUAGE_TABLES]
+    variants = [v for v in variants if v.table in LANGUAGE_TABLES]
     runs = collect_runs([p for p in main_paths if os.path.exists(p)],
-                        [p for p in ablation_paths if os.path.exists(p)], variants)
-    return ablation_tables(runs, variants, tables)
+                        [p for p in ablation_paths if os.path.exists(p) and variant_of(p, others) is None], variants)
+    return ablation_tables(runs, variants, {t: c for t, c in tables.items() if t in LANGUAGE_TABLES})

@@ -71,3 +71,21 @@ PAPER_ABLATION_CONTRASTIVE = _table(
         4: [[87.50, 88.09, 46.88, 58.34, 85.50], [80.11, 74.45, 45.97, 53.50, 71.96],
             [75.24, 75.58, 43.50, 44.31, 67.04], [66.92, 63.19, 34.39, 34.13, 65.32]],
     })
+
+# Table `noisyvisual` (Sec. 5.4 "Use Cases"): 4-stage tasks from corrupted video demonstrations.
+# The "No noise" row is ours: Table 1's K = 4 cells averaged over the four levels.
+PAPER_NOISYVISUAL = {row: dict(zip(("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS"), vals)) for row, vals in {
+    "Color jitter": [0.00, 2.78, 35.19, 68.05],
+    "Gaussian noise": [0.00, 0.00, 25.42, 20.83],
+    "Cutout": [0.00, 0.00, 27.78, 8.33],
+}.items()}
+PAPER_NOISYVISUAL["No noise"] = {m: round(sum(PAPER_VIDEO[(4, lv)][m] for lv in LEVELS) / len(LEVELS), 2)
+                                 for m in ("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS")}
+
+# Table `table:novellanguage` (Sec. 5.4, "Instruction variation"): unseen rephrasings of the instructions.
+PAPER_NOVELLANGUAGE = {row: dict(zip(("U-OnIS", "S-OnIS"), vals)) for row, vals in {
+    "Seen instruction": [70.01, 93.50],
+    "Verb replacement": [70.01, 93.50],
+    "Modifier extension": [70.01, 93.50],
+    "Verbose instruction": [40.74, 54.25],
+}.items()}

@@ -147,9 +147,17 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if ablation_paths:
         from onis.report.ablations import write_ablations
 
+        from onis.report.use_cases import write_use_cases
+
         t, ablations = write_ablations(oneshot_paths, ablation_paths, variants, ablation_tables or {})
         if t:
             text += "\n" + t
+        t, cases, f = write_use_cases(oneshot_paths, ablation_paths, variants, figures_dir)
+        if t:
+            text += "\n## Use cases\n\n" + t
+            figs += f
+            ablations.update({k: v for k, v in cases.items() if k != "main"})
+            ablations.setdefault("main", {}).update(cases.get("main", {}))
     if robustness_paths:
         from onis.report.robustness import ENTRY, write_robustness
 

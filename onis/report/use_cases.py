@@ -1,0 +1,173 @@
+"""The use-case tables of issue 14 whose rows are variants and whose columns are methods,
+from the evaluation artifacts only:
+
+* ``noisyvisual`` (the paper's "Noisy video demonstration"): the video methods of Table 1 on
+  the 4-stage tasks with the eval video demonstrations corrupted (color jitter, Gaussian
+  noise, cutout; ``onis.clip.noise``); a cell pools every level of the K = 4 episodes.
+* ``novellanguage`` ("Instruction variation"): U-OnIS and S-OnIS on Table 2's episodes with
+  the eval instructions rephrased (verb replacement, modifier extension, verbose
+  instructions; ``onis.data.instructions.VARIANTS``); a cell pools every K and level.
+
+Rows: the main run's (clean / seen) results and one row per variant of
+:data:`onis.variants.VARIANTS` naming the table (its label is the row).  Cells use the Wilson
+interval of Tables 1/2 on the subtasks completed in order.  Every variant ran the main run's
+seeded episodes (same tasks, dynamics, seeds; only the demonstration differs), so "variant
+minus clean" is paired episode by episode (mean +- 1.96 standard errors).
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from onis.report.ablations import _KEY, _normal, cell_metric, cell_text, variant_of
+from onis.report.paper import PAPER_NOISYVISUAL, PAPER_NOVELLANGUAGE
+
+@dataclass(frozen=True)
+class UseCaseTable:
+    """A table whose rows are variants (plus the clean main run) and whose columns are methods."""
+    name: str                       # the paper's label (a key of onis.variants.ABLATION_TABLES)
+    title: str
+    methods: tuple[str, ...]
+    modality: str
+    clean: str                      # the main run's row
+    paper: dict                     # {row: {method: percent}}
+    Ks: tuple[int, ...] | None      # the K whose episodes a cell pools (None: every K)
+    intro: str
+
+
+NOISYVISUAL = UseCaseTable(
+    "noisyvisual", "corrupted video demonstrations", ("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS"), "video", "No noise",
+    PAPER_NOISYVISUAL, (4,),
+    "The eval video demonstrations' frames corrupted before CLIP (`onis.clip.noise`, torchvision transforms v2; "
+    "params `video_noise`), Table 1's K = 4 episodes (every level pooled). The paper's \"No noise\" number is its "
+    "Table 1 K = 4 cells averaged over the levels.")
+NOVELLANGUAGE = UseCaseTable(
+    "novellanguage", "language instruction variations", ("U-OnIS", "S-OnIS"), "language", "Seen instruction",
+    PAPER_NOVELLANGUAGE, None,
+    "Table 2's episodes (every K and level pooled, each episode weighted by its K in the interval) with the eval "
+    "instructions rephrased by the held-out variants of `onis.data.instructions` (the paper's "
+    "`table:example_instruction_variation` verbatim for the four main subtasks; ours for the rest; never in any "
+    "training text or the domain CLIP corpus); params `evaluation.instruction_variant`.")
+TABLES: tuple[UseCaseTable, ...] = (NOISYVISUAL, NOVELLANGUAGE)
+
+
+def _episodes(r: dict, Ks) -> dict:
+    return {tuple(e[k] for k in _KEY): (float(e["score"]), int(e["K"])) for e in r["episodes"]
+            if Ks is None or int(e["K"]) in Ks}
+
+
+def collect(tb: UseCaseTable, main_paths: Sequence[str], ablation_paths: Sequence[str], variants) -> dict:
+    """{row: {method: {episode key: (score, K)}}}: the clean row from the main run's results,
+    one row per variant of the table (its label) from its results."""
+    rows: dict = {}
+    label = {v.name: v.label for v in variants}
+    for p in main_paths:
+        if not os.path.exists(p):
+            continue
+        with open(p) as f:
+            r = json.load(f)
+        if r.get("modality") == tb.modality and r.get("specs", "oneshot") == "oneshot" and r.get("method") in tb.methods:
+            rows.setdefault(tb.clean, {})[r["method"]] = _episodes(r, tb.Ks)
+    for p in ablation_paths:
+        name = variant_of(p, variants)
+        if name is None or not os.path.exists(p):
+            continue
+        with open(p) as f:
+            r = json.load(f)
+        if r.get("method") in tb.methods and r.get("modality") == tb.modality:
+            rows.setdefault(label[name], {})[r["method"]] = _episodes(r, tb.Ks)
+    return rows
+
+
+def _cell(eps: dict | None) -> dict | None:
+    if not eps:
+        return None
+    from onis.evaluate.harness import mean_ci
+
+    x, k = (np.array(v) for v in zip(*eps.values()))
+    m, lo, hi = mean_ci(x, k)
+    return {"score": m, "ci": [lo, hi], "episodes": len(eps)}
+
+
+def _paired(noisy: dict | None, clean: dict | None) -> dict | None:
+    if not noisy or not clean:
+        return None
+    d = [noisy[k][0] - clean[k][0] for k in noisy.keys() & clean.keys()]
+    if len(d) < 2:
+        return None
+    m, lo, hi = _normal(np.array(d))
+    return {"mean": round(100 * m, 2), "ci": [round(100 * lo, 2), round(100 * hi, 2)], "episodes": len(d)}
+
+
+def use_case_table(tb: UseCaseTable, rows: dict, variants) -> tuple[str, dict]:
+    """(markdown, metrics) of one table; empty without a variant's results."""
+    order = [v.label for v in variants if v.label in rows]
+    if not order:
+        return "", {}
+    clean = rows.get(tb.clean, {})
+    lines = [f"### `{tb.name}` ({tb.title})", "",
+             tb.intro + " Every row ran the SAME seeded episodes as the main run, so each difference is paired "
+             "episode by episode. Cells: **ours [95% interval] (paper)**, subtasks completed in order / K.", "",
+             "| | " + " | ".join(tb.methods) + " |", "|---|" + "---:|" * len(tb.methods)]
+    for row in [tb.clean] + order:
+        cells = [cell_text(_cell(rows.get(row, {}).get(m)), tb.paper.get(row, {}).get(m)) for m in tb.methods]
+        lines.append(f"| {row} | " + " | ".join(cells) + " |")
+    lines += ["", f"| | " + " | ".join(f"{m}: minus {tb.clean.lower()} (points)" for m in tb.methods) + " |",
+              "|---|" + "---:|" * len(tb.methods)]
+    metrics: dict = {}
+    for v in variants:
+        if v.label not in rows:
+            continue
+        diffs = {m: _paired(rows[v.label].get(m), clean.get(m)) for m in tb.methods}
+        lines.append(f"| {v.label} | " + " | ".join(
+            "–" if d is None else f"{d['mean']:+.1f} [{d['ci'][0]:+.1f}, {d['ci'][1]:+.1f}] ({d['episodes']})"
+            for d in diffs.values()) + " |")
+        metrics[v.name] = {"table": tb.name, "label": v.label,
+                           "cells": {m: cell_metric(_cell(rows[v.label].get(m))) for m in tb.methods},
+                           "paired_difference": diffs}
+    metrics.setdefault("main", {})[tb.name] = {"label": tb.clean, "cells": {m: cell_metric(_cell(clean.get(m)))
+                                                                              for m in tb.methods}}
+    return "\n".join(lines) + "\n", metrics
+
+
+def use_case_figure(tb: UseCaseTable, rows: dict, variants, out_path: str) -> str:
+    """Grouped bars: success per method, one bar per row (the clean run and each variant)."""
+    from onis.report.figures import _plt, _save
+
+    plt = _plt()
+    labels = [tb.clean] + [v.label for v in variants if v.label in rows]
+    fig, ax = plt.subplots(figsize=(7.0, 3.2))
+    w = 0.8 / len(labels)
+    for j, lab in enumerate(labels):
+        vals = [(_cell(rows.get(lab, {}).get(m)) or {"score": np.nan})["score"] * 100 for m in tb.methods]
+        ax.bar(np.arange(len(tb.methods)) + (j - (len(labels) - 1) / 2) * w, vals, w, label=lab)
+    ax.set_xticks(np.arange(len(tb.methods)), tb.methods)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.set_title(f"{tb.name}: {tb.title} (ours)")
+    ax.legend(fontsize=7, ncol=len(labels))
+    return _save(fig, out_path)
+
+
+def write_use_cases(main_paths: Sequence[str], ablation_paths: Sequence[str], variants,
+                    figures_dir: str | None = None) -> tuple[str, dict, list]:
+    """Every use-case table with results: (markdown, metrics, figures).  ``variants``: every
+    ablation variant; those naming a table of :data:`TABLES` are its rows."""
+    text, metrics, figs = [], {}, []
+    for tb in TABLES:
+        vs = [v for v in variants if v.table == tb.name]
+        rows = collect(tb, main_paths, ablation_paths, vs)
+        t, m = use_case_table(tb, rows, vs)
+        if not t:
+            continue
+        text.append(t)
+        main = m.pop("main")
+        metrics.update(m)
+        metrics.setdefault("main", {}).update(main)
+        if figures_dir:
+            figs.append(use_case_figure(tb, rows, vs, os.path.join(figures_dir, f"{tb.name}.png")))
+    return "\n".join(text), metrics, figs
