@@ -2081,6 +2081,321 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
+  train_s_onis__annot4:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot4.log --stage train_s_onis__annot4 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot4/skills/s_onis.pt --set skills.s_onis.annotations=4
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/variants/annot4/skills/s_onis.pt
+  label_skills_s_onis__annot4:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot4.log --stage label_skills_s_onis__annot4 --encoder s_onis --index results/data/index.json --s-onis results/variants/annot4/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot4/skills/labels_s_onis.h5 --set skills.s_onis.annotations=4
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/variants/annot4/skills/s_onis.pt
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/variants/annot4/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__annot4:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot4.log --stage train_skill_decoder_s_onis__annot4 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot4/skills/labels_s_onis.h5 --out results/variants/annot4/skills/decoder_s_onis.pt --set skills.s_onis.annotations=4
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/variants/annot4/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/variants/annot4/skills/decoder_s_onis.pt
+  train_transfer_s_onis__annot4:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot4.log --stage train_transfer_s_onis__annot4 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot4/skills/labels_s_onis.h5 --out results/variants/annot4/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=4
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/annot4/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/variants/annot4/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__annot4:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot4.log --stage evaluate_s_onis_video__annot4 --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot4/skills/s_onis.pt --decoder-s-onis results/variants/annot4/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot4/dynamics/transfer_s_onis.pt --out results/variants/annot4/eval/onis_s_onis_video.json --set skills.s_onis.annotations=4
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/variants/annot4/skills/s_onis.pt
+    - results/variants/annot4/skills/decoder_s_onis.pt
+    - results/variants/annot4/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/annot4/eval/onis_s_onis_video.json
+  train_s_onis__annot8:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot8.log --stage train_s_onis__annot8 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot8/skills/s_onis.pt --set skills.s_onis.annotations=8
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/variants/annot8/skills/s_onis.pt
+  label_skills_s_onis__annot8:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot8.log --stage label_skills_s_onis__annot8 --encoder s_onis --index results/data/index.json --s-onis results/variants/annot8/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot8/skills/labels_s_onis.h5 --set skills.s_onis.annotations=8
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/variants/annot8/skills/s_onis.pt
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/variants/annot8/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__annot8:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot8.log --stage train_skill_decoder_s_onis__annot8 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot8/skills/labels_s_onis.h5 --out results/variants/annot8/skills/decoder_s_onis.pt --set skills.s_onis.annotations=8
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/variants/annot8/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/variants/annot8/skills/decoder_s_onis.pt
+  train_transfer_s_onis__annot8:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot8.log --stage train_transfer_s_onis__annot8 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot8/skills/labels_s_onis.h5 --out results/variants/annot8/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=8
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/annot8/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/variants/annot8/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__annot8:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot8.log --stage evaluate_s_onis_video__annot8 --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot8/skills/s_onis.pt --decoder-s-onis results/variants/annot8/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot8/dynamics/transfer_s_onis.pt --out results/variants/annot8/eval/onis_s_onis_video.json --set skills.s_onis.annotations=8
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/variants/annot8/skills/s_onis.pt
+    - results/variants/annot8/skills/decoder_s_onis.pt
+    - results/variants/annot8/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/annot8/eval/onis_s_onis_video.json
+  train_s_onis__annot16:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot16.log --stage train_s_onis__annot16 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot16/skills/s_onis.pt --set skills.s_onis.annotations=16
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/variants/annot16/skills/s_onis.pt
+  label_skills_s_onis__annot16:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot16.log --stage label_skills_s_onis__annot16 --encoder s_onis --index results/data/index.json --s-onis results/variants/annot16/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot16/skills/labels_s_onis.h5 --set skills.s_onis.annotations=16
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/variants/annot16/skills/s_onis.pt
+    - results/clip/emb_cfg0.h5
+    - results/clip/emb_cfg1.h5
+    - results/clip/emb_cfg2.h5
+    - results/clip/emb_cfg3.h5
+    - results/clip/emb_cfg4.h5
+    - results/clip/emb_cfg5.h5
+    - results/clip/emb_cfg6.h5
+    - results/clip/emb_cfg7.h5
+    - results/clip/emb_cfg8.h5
+    - results/clip/emb_cfg9.h5
+    - results/clip/emb_cfg10.h5
+    - results/clip/emb_cfg11.h5
+    - results/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/variants/annot16/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__annot16:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot16.log --stage train_skill_decoder_s_onis__annot16 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot16/skills/labels_s_onis.h5 --out results/variants/annot16/skills/decoder_s_onis.pt --set skills.s_onis.annotations=16
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/data/index.json
+    - results/variants/annot16/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/variants/annot16/skills/decoder_s_onis.pt
+  train_transfer_s_onis__annot16:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot16.log --stage train_transfer_s_onis__annot16 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot16/skills/labels_s_onis.h5 --out results/variants/annot16/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=16
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/variants/annot16/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/variants/annot16/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__annot16:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot16.log --stage evaluate_s_onis_video__annot16 --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot16/skills/s_onis.pt --decoder-s-onis results/variants/annot16/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot16/dynamics/transfer_s_onis.pt --out results/variants/annot16/eval/onis_s_onis_video.json --set skills.s_onis.annotations=16
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/variants/annot16/skills/s_onis.pt
+    - results/variants/annot16/skills/decoder_s_onis.pt
+    - results/variants/annot16/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/annot16/eval/onis_s_onis_video.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
@@ -2124,6 +2439,9 @@ stages:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
+    - results/variants/annot4/eval/onis_s_onis_video.json
+    - results/variants/annot8/eval/onis_s_onis_video.json
+    - results/variants/annot16/eval/onis_s_onis_video.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -2790,7 +3108,7 @@ stages:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
       --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
-      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
+      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -2855,6 +3173,9 @@ stages:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
+    - results/variants/annot4/eval/onis_s_onis_video.json
+    - results/variants/annot8/eval/onis_s_onis_video.json
+    - results/variants/annot16/eval/onis_s_onis_video.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json

@@ -143,6 +143,7 @@ class SOnIS(Params):
     label_at: str = param(Str(("start", "middle")))
     sequence: str = param(Str(SEQUENCES))
     switch_penalty: float = param(Float(0.0, 1000.0))
+    annotations: int | None = param(Opt(Int(1, 10_000)))   # the first n annotated episodes (None: all)
 
 
 @section

@@ -90,6 +90,8 @@ ABLATION_TABLES: dict[str, str] = {
     # rows are the variants here, columns the methods (onis.report.use_cases)
     "noisyvisual": "No noise",
     "novellanguage": "Seen instruction",
+    # rows: the number of annotated episodes; columns: K (the main model reads every annotated episode)
+    "prompt_sample_efficiency": "all annotated",
 }
 # S-OnIS from language instructions: Tables 1/2's episodes, and table:language_stationary's
 _LANGUAGE = ("evaluate_s_onis_language",)
@@ -128,6 +130,14 @@ def _rephrased(variant: str, label: str) -> Variant:
                     "(onis.data.instructions.VARIANTS, never in training)")
 
 
+# fig:prompt_sample_efficiency: S-OnIS's prompt from the first n annotated episodes, everything
+# downstream retrained; from video demonstrations (the prompt is what maps a video to a skill)
+def _annotations(n: int, profiles: tuple[str, ...] | None = None) -> Variant:
+    return Variant(f"annot{n}", {"skills.s_onis.annotations": n}, targets=("evaluate_s_onis_video",),
+                   group="ablations", table="prompt_sample_efficiency", label=str(n), profiles=profiles,
+                   doc=f"theta_p from the first {n} annotated episodes (loss:prompt); labels, Phi_dec, pi_tr retrained")
+
+
 # --------------------------------------------------------------------------- the table
 VARIANTS: tuple[Variant, ...] = (
     # training-seed replicates of Tables 1/2 (the main run is seed 0); each ~48 min on quick
@@ -158,4 +168,9 @@ VARIANTS: tuple[Variant, ...] = (
     _rephrased("verb_replacement", "Verb replacement"),
     _rephrased("modifier_extension", "Modifier extension"),
     _rephrased("verbose_instruction", "Verbose instruction"),
+    # fig:prompt_sample_efficiency -- annotated sample size (4, 8, 16; the main model: all, 24 on quick);
+    # tiny's data has 4 annotated episodes, so only n = 4 runs there
+    _annotations(4),
+    _annotations(8, ("quick", "paper")),
+    _annotations(16, ("quick", "paper")),
 )

@@ -234,3 +234,58 @@ def test_the_novellanguage_table_pools_every_k_and_pairs(tmp_path, monkeypatch):
     assert vb["cells"]["S-OnIS"]["percent"] == 50.0 and vb["paired_difference"]["U-OnIS"]["mean"] == -50.0
     assert metrics["main"]["novellanguage"]["cells"]["S-OnIS"]["percent"] == 100.0
     assert "| Verbose instruction | 50.0 [" in text and "(54.2) |" in text and "noisyvisual" not in text
+
+
+# --------------------------------------------------------------------------- prompt_sample_efficiency
+class _Index:
+    def __init__(self, n):
+        from types import SimpleNamespace
+
+        self.eps = [SimpleNamespace(key=f"demo_{i}") for i in range(n)]
+
+    def episodes(self, kind="train"):
+        return iter(self.eps if kind == "annotated" else [])
+
+
+def test_the_prompt_reads_exactly_the_first_n_annotated_episodes():
+    from onis.skills.s_onis import annotated_episodes
+
+    idx = _Index(24)
+    assert [e.key for e in annotated_episodes(idx, 8)] == [f"demo_{i}" for i in range(8)]
+    assert len(annotated_episodes(idx, None)) == 24
+    with pytest.raises(ValueError, match=r"skills\.s_onis\.annotations = 30: .* only 24"):
+        annotated_episodes(idx, 30)
+
+
+def test_an_annotation_size_variant_retrains_the_s_onis_chain_from_the_prompt():
+    pipe = Pipeline.from_params(PARAMS, profile="quick", params_arg="params.yaml")
+    sizes = [v for v in VARIANTS if v.table == "prompt_sample_efficiency"]
+    assert [v.label for v in sizes] == ["4", "8", "16"]
+    for v in sizes:
+        copies = {s.name.split("__")[0] for s in pipe.stages if s.variant == v.name}
+        assert copies == {"train_s_onis", "label_skills_s_onis", "train_skill_decoder_s_onis",
+                          "train_transfer_s_onis", "evaluate_s_onis_video"}
+        st = pipe.stage(f"train_s_onis__{v.name}")
+        assert f"--set skills.s_onis.annotations={v.label}" in pipe.command(st)
+        assert pipe.params_hash(st) != pipe.params_hash(pipe.stage("train_s_onis"))
+    # tiny's data has 4 annotated episodes: only n = 4 is expanded there
+    tiny = Pipeline.from_params(PARAMS, profile="tiny", params_arg="params.yaml")
+    assert {s.variant for s in tiny.stages if s.variant and s.variant.startswith("annot")} == {"annot4"}
+
+
+def test_the_sample_efficiency_table_has_a_column_per_k(tmp_path, monkeypatch):
+    from onis.report.use_cases import write_use_cases
+
+    monkeypatch.chdir(tmp_path)
+    main = _video_results(tmp_path / "results/eval/onis_s_onis_video.json", "S-OnIS", lambda K, i: 1.0)
+    # 4 annotated episodes: K = 1 half solved, K = 4 never
+    few = _video_results(tmp_path / "results/variants/annot4/eval/onis_s_onis_video.json", "S-OnIS",
+                         lambda K, i: float(K == 1 and i % 2 == 0))
+    text, metrics, figs = write_use_cases([main.replace(str(tmp_path) + "/", "")],
+                                          [few.replace(str(tmp_path) + "/", "")], VARIANTS, str(tmp_path / "f"))
+    a4 = metrics["annot4"]
+    assert a4["table"] == "prompt_sample_efficiency" and set(a4["cells"]) == {"K = 1", "K = 4"}
+    assert a4["cells"]["K = 1"]["percent"] == 50.0 and a4["cells"]["K = 4"]["percent"] == 0.0
+    assert a4["cells"]["K = 1"]["episodes"] == 16 and a4["paired_difference"]["K = 4"]["mean"] == -100.0
+    assert "| 4 | 50.0 [" in text and "(–)" not in text.split("prompt_sample_efficiency")[1]
+    assert (tmp_path / "f/prompt_sample_efficiency.png").exists()

@@ -7,6 +7,8 @@ from the evaluation artifacts only:
 * ``novellanguage`` ("Instruction variation"): U-OnIS and S-OnIS on Table 2's episodes with
   the eval instructions rephrased (verb replacement, modifier extension, verbose
   instructions; ``onis.data.instructions.VARIANTS``); a cell pools every K and level.
+* ``prompt_sample_efficiency`` (fig:prompt_sample_efficiency): S-OnIS from video with its prompt
+  trained on the first 4 / 8 / 16 annotated episodes; its columns are K (levels pooled).
 
 Rows: the main run's (clean / seen) results and one row per variant of
 :data:`onis.variants.VARIANTS` naming the table (its label is the row).  Cells use the Wilson
@@ -37,6 +39,7 @@ class UseCaseTable:
     paper: dict                     # {row: {method: percent}}
     Ks: tuple[int, ...] | None      # the K whose episodes a cell pools (None: every K)
     intro: str
+    by: str = "method"              # the columns: the methods, or (one method) each K of the results
 
 
 NOISYVISUAL = UseCaseTable(
@@ -52,7 +55,32 @@ NOVELLANGUAGE = UseCaseTable(
     "instructions rephrased by the held-out variants of `onis.data.instructions` (the paper's "
     "`table:example_instruction_variation` verbatim for the four main subtasks; ours for the rest; never in any "
     "training text or the domain CLIP corpus); params `evaluation.instruction_variant`.")
-TABLES: tuple[UseCaseTable, ...] = (NOISYVISUAL, NOVELLANGUAGE)
+SAMPLE_EFFICIENCY = UseCaseTable(
+    "prompt_sample_efficiency", "annotated sample size", ("S-OnIS",), "video", "all annotated", {}, None,
+    "S-OnIS from video demonstrations (Table 1's episodes, every level pooled per K) with its prompt theta_p "
+    "trained on the first n annotated episodes (params `skills.s_onis.annotations`), its labels, Phi_dec and "
+    "pi_tr retrained from them; the main model reads every annotated episode (`data.annotated_episodes`). The "
+    "paper gives this as a figure without numbers (\"4 samples rarely solves even a single task (K = 1) ... 24 "
+    "samples achieves robust performance for all K\"), so no paper number is shown.", by="K")
+TABLES: tuple[UseCaseTable, ...] = (NOISYVISUAL, NOVELLANGUAGE, SAMPLE_EFFICIENCY)
+
+
+def _columns(tb: UseCaseTable, rows: dict) -> list:
+    if tb.by == "method":
+        return list(tb.methods)
+    return sorted({k for r in rows.values() for eps in r.values() for _, k in eps.values()})
+
+
+def _col_label(tb: UseCaseTable, col) -> str:
+    return str(col) if tb.by == "method" else f"K = {col}"
+
+
+def _eps(tb: UseCaseTable, row: dict, col) -> dict | None:
+    """The episodes of one cell: a method's, or (by K) the one method's episodes with that K."""
+    if tb.by == "method":
+        return row.get(col)
+    eps = row.get(tb.methods[0]) or {}
+    return {k: v for k, v in eps.items() if v[1] == col}
 
 
 def _episodes(r: dict, Ks) -> dict:
@@ -109,43 +137,49 @@ def use_case_table(tb: UseCaseTable, rows: dict, variants) -> tuple[str, dict]:
     if not order:
         return "", {}
     clean = rows.get(tb.clean, {})
+    cols = _columns(tb, rows)
+    heads = [_col_label(tb, c) for c in cols]
+    show = bool(tb.paper)
     lines = [f"### `{tb.name}` ({tb.title})", "",
              tb.intro + " Every row ran the SAME seeded episodes as the main run, so each difference is paired "
-             "episode by episode. Cells: **ours [95% interval] (paper)**, subtasks completed in order / K.", "",
-             "| | " + " | ".join(tb.methods) + " |", "|---|" + "---:|" * len(tb.methods)]
+             "episode by episode. Cells: **ours [95% interval]" + (" (paper)" if show else "") + "**, subtasks "
+             "completed in order / K.", "",
+             "| | " + " | ".join(heads) + " |", "|---|" + "---:|" * len(cols)]
     for row in [tb.clean] + order:
-        cells = [cell_text(_cell(rows.get(row, {}).get(m)), tb.paper.get(row, {}).get(m)) for m in tb.methods]
+        cells = [cell_text(_cell(_eps(tb, rows.get(row, {}), c)), tb.paper.get(row, {}).get(c), show_paper=show)
+                 for c in cols]
         lines.append(f"| {row} | " + " | ".join(cells) + " |")
-    lines += ["", f"| | " + " | ".join(f"{m}: minus {tb.clean.lower()} (points)" for m in tb.methods) + " |",
-              "|---|" + "---:|" * len(tb.methods)]
+    lines += ["", "| | " + " | ".join(f"{h}: minus {tb.clean.lower()} (points)" for h in heads) + " |",
+              "|---|" + "---:|" * len(cols)]
     metrics: dict = {}
     for v in variants:
         if v.label not in rows:
             continue
-        diffs = {m: _paired(rows[v.label].get(m), clean.get(m)) for m in tb.methods}
+        diffs = {h: _paired(_eps(tb, rows[v.label], c), _eps(tb, clean, c)) for h, c in zip(heads, cols)}
         lines.append(f"| {v.label} | " + " | ".join(
             "–" if d is None else f"{d['mean']:+.1f} [{d['ci'][0]:+.1f}, {d['ci'][1]:+.1f}] ({d['episodes']})"
             for d in diffs.values()) + " |")
         metrics[v.name] = {"table": tb.name, "label": v.label,
-                           "cells": {m: cell_metric(_cell(rows[v.label].get(m))) for m in tb.methods},
+                           "cells": {h: cell_metric(_cell(_eps(tb, rows[v.label], c))) for h, c in zip(heads, cols)},
                            "paired_difference": diffs}
-    metrics.setdefault("main", {})[tb.name] = {"label": tb.clean, "cells": {m: cell_metric(_cell(clean.get(m)))
-                                                                              for m in tb.methods}}
+    metrics.setdefault("main", {})[tb.name] = {"label": tb.clean, "cells": {
+        h: cell_metric(_cell(_eps(tb, clean, c))) for h, c in zip(heads, cols)}}
     return "\n".join(lines) + "\n", metrics
 
 
 def use_case_figure(tb: UseCaseTable, rows: dict, variants, out_path: str) -> str:
-    """Grouped bars: success per method, one bar per row (the clean run and each variant)."""
+    """Grouped bars: success per column (method or K), one bar per row (the clean run and each variant)."""
     from onis.report.figures import _plt, _save
 
     plt = _plt()
     labels = [tb.clean] + [v.label for v in variants if v.label in rows]
+    cols = _columns(tb, rows)
     fig, ax = plt.subplots(figsize=(7.0, 3.2))
     w = 0.8 / len(labels)
     for j, lab in enumerate(labels):
-        vals = [(_cell(rows.get(lab, {}).get(m)) or {"score": np.nan})["score"] * 100 for m in tb.methods]
-        ax.bar(np.arange(len(tb.methods)) + (j - (len(labels) - 1) / 2) * w, vals, w, label=lab)
-    ax.set_xticks(np.arange(len(tb.methods)), tb.methods)
+        vals = [(_cell(_eps(tb, rows.get(lab, {}), c)) or {"score": np.nan})["score"] * 100 for c in cols]
+        ax.bar(np.arange(len(cols)) + (j - (len(labels) - 1) / 2) * w, vals, w, label=lab)
+    ax.set_xticks(np.arange(len(cols)), [_col_label(tb, c) for c in cols])
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 100)
     ax.set_title(f"{tb.name}: {tb.title} (ours)")

@@ -116,12 +116,23 @@ class SOnIS:
                    theta_p=(ck.get("theta_p") or {}).get("ctx"))
 
 
-def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, label_at: str = "start"):
-    """(Phi_V(v_{t:t+H}) (N, D) float32, skill index of l_t (N,)) over the annotated episodes."""
+def annotated_episodes(index, n: int | None = None) -> list:
+    """The first ``n`` annotated episodes in the file's order (demo_0, demo_1, ...; ``None``: all)."""
+    eps = list(index.episodes(kind="annotated"))
+    if n is not None and n > len(eps):
+        raise ValueError(f"skills.s_onis.annotations = {n}: the data has only {len(eps)} annotated episodes "
+                         "(data.annotated_episodes)")
+    return eps if n is None else eps[:n]
+
+
+def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, label_at: str = "start",
+                    n_episodes: int | None = None):
+    """(Phi_V(v_{t:t+H}) (N, D) float32, skill index of l_t (N,)) over the first ``n_episodes``
+    annotated episodes (None: all)."""
     # the annotation's subtask-level instruction IS the label: canonical phrase -> its skill
     label_of = {subtask_instruction(n): i for i, n in enumerate(skill_names)}
     X, Y = [], []
-    for ep in index.episodes(kind="annotated"):
+    for ep in annotated_episodes(index, n_episodes):
         d = ep.load(["subtask_instructions"])
         fe, fi = emb.frames(ep.key)
         T = ep.length
@@ -201,10 +212,11 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     H = int(p.clip_frames)
     idx = DatasetIndex(inputs.index)
     emb = common.Embeddings(inputs.emb["annotated"])
-    X, Y = annotated_pairs(idx, emb, names, H, str(p.label_at))
+    n_eps = len(annotated_episodes(idx, p.annotations))
+    X, Y = annotated_pairs(idx, emb, names, H, str(p.label_at), p.annotations)
     emb.close()
-    log.info("S-OnIS: %d annotated pairs (window H=%d), skills %s, backbone %s", len(Y), H, names,
-             common.backbone_name(bb))
+    log.info("S-OnIS: %d annotated pairs from %d annotated episodes (window H=%d), skills %s, backbone %s", len(Y),
+             n_eps, H, names, common.backbone_name(bb))
     pl, curves = train(cfg, bb, X, Y, seed)
     with torch.no_grad():
         zL = pl().detach().float()
@@ -217,14 +229,14 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         "kind": "s_onis", "theta_p": theta_p, "z_L": zL, "skill_names": names,
         "instructions": enc.instructions, "H": H, "n_ctx": int(p.prompt_tokens),
         "backbone": common.backbone_name(bb), "embed_dim": int(zL.shape[1]), "seed": seed,
-        "n_pairs": int(len(Y)), "params": cfg.get("skills.s_onis"), "curves": curves,
+        "n_pairs": int(len(Y)), "annotated_episodes": n_eps, "params": cfg.get("skills.s_onis"), "curves": curves,
         "train_accuracy": train_acc, "probe_accuracy": probe,
     }
     with atomic_path(out) as tmp:
         torch.save(ck, tmp)
     log_curves(rec, "s_onis", curves)
     shapes = {k: list(v.shape) for k, v in theta_p.items()}
-    stats = {"pairs": int(len(Y)), "train_accuracy": train_acc, "probe_accuracy": probe, "seed": seed, "seconds": time.time() - t_start,
+    stats = {"pairs": int(len(Y)), "annotated_episodes": n_eps, "train_accuracy": train_acc, "probe_accuracy": probe, "seed": seed, "seconds": time.time() - t_start,
              "loss_first": curves["loss"][0], "loss_last": curves["loss"][-1]}
     rec.set_tag("backbone", common.backbone_name(bb))
     rec.set_tag("theta_p_shapes", shapes)
