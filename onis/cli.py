@@ -539,12 +539,35 @@ def main(argv: list[str] | None = None) -> int:
                  f" overrides={args.overrides}" if args.overrides else "")
     else:
         logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
+    from onis.utils.errors import BadInput, ModelNotTrained
+
     try:
+        check_input_files(args)
         rc = c.func(args, cfg)
+    except (BadInput, ModelNotTrained) as e:   # the user's input: a message, no traceback
+        log.error("%s", e)
+        print(f"onis {c.name}: {e}", file=sys.stderr)
+        return 2
     except Exception:
         log.exception("onis %s failed", c.name)
         return 1
     return int(rc or 0)
+
+
+def check_input_files(args) -> None:
+    """Every existing HDF5 path among a command's arguments, except its outputs (the flags of
+    the pipeline stages' outputs), must be an onis HDF5 file (``onis.utils.errors.check_h5``):
+    a truncated or foreign file stops the command before it reads anything, naming the file."""
+    from onis.pipeline import output_flags
+    from onis.utils.errors import check_h5
+
+    outs = output_flags()
+    for name, v in vars(args).items():
+        if name.startswith("_") or name in outs:
+            continue
+        for p in (v if isinstance(v, (list, tuple)) else [v]):
+            if isinstance(p, str) and p.endswith((".h5", ".hdf5")) and os.path.exists(p):
+                check_h5(p)
 
 
 if __name__ == "__main__":  # python -m onis.cli

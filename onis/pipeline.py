@@ -524,6 +524,12 @@ def _topological(stages: tuple[Stage, ...]) -> tuple[Stage, ...]:
     return tuple(done.values())
 
 
+def output_flags(stages: Iterable[Stage] | None = None) -> frozenset[str]:
+    """The command-line flags (argparse dests) that name a stage's OUTPUT files."""
+    return frozenset(o.flag.replace("-", "_") for st in (STAGES if stages is None else stages) for o in st.outs
+                     if o.flag is not None)
+
+
 def stage(name: str, stages: Iterable[Stage] | None = None) -> Stage:
     """The stage ``name`` (of ``stages``; default: the main stages and every variant's copies)."""
     pool = tuple(stages) if stages is not None else expand_variants(STAGES, VARIANTS)

@@ -31,6 +31,7 @@ import re
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 from onis.constants import INSTRUCTION_VARIANTS
+from onis.utils.errors import BadInput
 
 __all__ = [
     "BASE_SUBTASK_INSTRUCTIONS",
@@ -106,7 +107,7 @@ _SEPARATORS = frozenset({"then", "and", "after", "that", "finally", "next", ",",
 _TOKEN_RE = re.compile(r"[a-z0-9_\-]+|[,.;]")
 
 
-class UnknownInstructionError(ValueError):
+class UnknownInstructionError(BadInput):
     """An instruction contains a word or phrase that names no known subtask."""
 
 

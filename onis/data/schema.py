@@ -39,6 +39,8 @@ import numpy as np
 
 import h5py
 
+from onis.utils.errors import BadInput
+
 __all__ = [
     "SCHEMA_VERSION", "KINDS", "STATE_DIM", "ACTION_DIM", "GZIP_LEVEL", "ROOT_ATTRS",
     "EPISODE_ATTRS", "SchemaError", "validate_file", "write_root_attrs", "write_episode",
@@ -58,7 +60,7 @@ EPISODE_ATTRS = ("task_id", "subtasks", "instruction", "seed", "m", "b", "l", "s
 _STR = h5py.string_dtype(encoding="utf-8")
 
 
-class SchemaError(ValueError):
+class SchemaError(BadInput):
     """A dataset file does not follow the schema (message names file, object and rule)."""
 
 

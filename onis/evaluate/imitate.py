@@ -23,8 +23,7 @@ log = logging.getLogger(__name__)
 VIDEO_SUFFIXES = (".mp4", ".gif", ".avi", ".mov", ".webm", ".npy", ".npz")
 
 
-class BadInput(ValueError):
-    pass
+from onis.utils.errors import BadInput  # noqa: E402  (re-exported: onis.evaluate.imitate.BadInput)
 
 
 def read_video(path: str) -> np.ndarray:
@@ -49,6 +48,9 @@ def read_video(path: str) -> np.ndarray:
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] not in (3, 4) or len(frames) == 0:
         raise BadInput(f"video {path!r}: expected frames (N, H, W, 3), got shape {frames.shape}")
+    if len(frames) < 2:
+        raise BadInput(f"video {path!r}: 1 frame; a demonstration needs at least 2 (the skills are read from "
+                       "windows of frames over time)")
     if frames.dtype != np.uint8:
         frames = np.clip(frames * (255.0 if frames.max() <= 1.0 else 1.0), 0, 255).astype(np.uint8)
     return np.ascontiguousarray(frames[..., :3])
@@ -90,6 +92,8 @@ def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = N
 
     if (instruction is None) == (video is None):
         raise BadInput("give exactly one demonstration: an instruction or a video")
+    if instruction is not None and not instruction.strip():
+        raise BadInput("empty instruction: say what to do, e.g. \"slide the puck, then open the door\"")
     if instruction is not None:
         # the parser only tells the ENVIRONMENT which subtasks to build (``task`` says it
         # separately, so any wording works then); the agent reads the instruction through its
