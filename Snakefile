@@ -19,6 +19,9 @@ configfile: "params.yaml"
 from onis.pipeline import Pipeline
 
 PIPE = Pipeline.from_params("params.yaml", profile=config.get("profile"))
+# each rule also reads its stage's params stamp: a changed params hash reruns the stage even
+# where Snakemake has no record of the params (outputs made by DVC, then `onis sync`)
+PIPE.write_params_stamps()
 
 wildcard_constraints:
     cfg=r"\d+",

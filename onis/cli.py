@@ -462,6 +462,8 @@ def cmd_sync(args, cfg):
             rc = subprocess.call(c, env=env)
             if rc:
                 return rc
+    if not args.dry_run:   # the outputs now stand for the current params: Snakemake's stamps say so
+        Pipeline.from_params(args.params, profile=profile).reset_params_stamps()
     return 0
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import sqlite3
 
 import pytest
@@ -99,15 +100,15 @@ def _param_changed(repo, change=ALPHA):
     return orig
 
 
-def _rerun_after(repo, change=ALPHA) -> set:
-    """The stages a change of ``section.key`` must rerun for target ``ablations``: the stages
-    that read it, and their descendants, among its ancestors."""
+def _rerun_after(repo, change=ALPHA, target="ablations") -> set:
+    """The stages a change of ``section.key`` must rerun for ``target``: the stages that read
+    it, and their descendants, among the target's ancestors."""
     from onis.pipeline import Pipeline, _reads
 
     pipe = Pipeline.from_params(str(repo / "params.yaml"), profile="tiny")
     producer = {o.path: s.name for s in pipe.stages for o in s.outs}
     by = {s.name: s for s in pipe.stages}
-    up, todo = set(), ["ablations"]
+    up, todo = set(), ([target] if target != "all" else list(by))
     while todo:
         n = todo.pop()
         if n not in up:
@@ -181,6 +182,22 @@ def test_dvc_and_snakemake_agree_after_sync(tiny_run):
     assert "up to date" in st.stdout, st.stdout
     p = run([tool("snakemake"), "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env)
     assert "Nothing to be done" in p.stdout + p.stderr
+    # outputs that DVC made have no Snakemake record of their params (emulated: the records
+    # deleted); the params stamps still rerun exactly the stages a change reaches, and nothing
+    # once the value is back (issue 15, item 4: one key of each kind of reader)
+    shutil.rmtree(repo / ".snakemake" / "metadata", ignore_errors=True)
+    for change in (("evaluation", "decoder_hold", 5), ("video_noise", "seed", 5), ("skill_transfer", "seed", 3)):
+        want = _rerun_after(repo, change, "all")
+        assert want and "generate_data" not in want, change
+        orig = _param_changed(repo, change)
+        try:
+            p = run([tool("snakemake"), "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env)
+            got = set(re.findall(r"^(?:local)?rule (\w+):", p.stdout, re.M))
+            assert got == want | {"all"}, (change, sorted(got ^ (want | {"all"})))
+        finally:
+            (repo / "params.yaml").write_text(orig)
+        p = run([tool("snakemake"), "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env)
+        assert "Nothing to be done" in p.stdout + p.stderr, (change, p.stdout[-2000:])
     dry = run([tool("dvc"), "repro", "--dry", "ablations"], cwd=repo, env=env)
     assert "didn't change" in dry.stdout or "up to date" in dry.stdout, dry.stdout
     assert not re.findall(r"Running stage '([^']+)'", dry.stdout), dry.stdout

@@ -143,3 +143,31 @@ def test_changing_params_reruns_only_dependent_rules(tmp_path):
     # embedding_maps renders its rollouts every data.frame_stride steps
     assert changed == {"generate_data", "generate_annotated", "generate_eval_demos", "generate_val_demos",
                        "index_data", "report", "embedding_maps"}
+
+
+def test_params_stamps_mark_exactly_the_changed_stages(tmp_path):
+    """The Snakemake-side params stamps (issue 15, item 4): a baseline at mtime 0, a new stamp
+    (mtime now) for each stage whose params hash is new, none on a revert, reset by sync."""
+    import os
+
+    pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile="tiny")
+    root = str(tmp_path)
+    assert pipe.write_params_stamps(root) == []                     # first stamps: the baseline
+    st = pipe.stage("train_skill_decoder_s_onis")
+    stamp = os.path.join(root, pipe.params_stamp(st))
+    assert os.path.getmtime(stamp) == 0 and pipe.sm_inputs(st)["onis_params_stamp"] == [pipe.params_stamp(st)]
+    assert pipe.write_params_stamps(root) == []                     # unchanged: nothing
+    raw = yaml.safe_load((ROOT / "params.yaml").read_text())
+    raw["skills"]["decoder"]["lr"] = 3e-4
+    p = tmp_path / "params.yaml"
+    p.write_text(yaml.safe_dump(raw))
+    pipe2 = Pipeline.from_params(str(p), profile="tiny")
+    changed = set(pipe2.write_params_stamps(root))
+    assert {c.split("__")[0] for c in changed} == {"train_skill_decoder_s_onis", "train_skill_decoder_u_onis"}
+    assert os.path.getmtime(os.path.join(root, pipe2.params_stamp(st))) > 0
+    assert pipe.write_params_stamps(root) == []                     # back to the first value: its old stamp
+    assert os.path.getmtime(stamp) == 0
+    pipe2.reset_params_stamps(root)                                 # `onis sync` with the new value
+    assert os.listdir(os.path.dirname(stamp)) == [os.path.basename(pipe2.params_stamp(st))]
+    assert os.path.getmtime(os.path.join(root, pipe2.params_stamp(st))) == 0
+    assert pipe.write_params_stamps(root)                           # now the first value is the change
