@@ -118,10 +118,14 @@ def deep_merge(base: Mapping, override: Mapping) -> dict:
     return out
 
 
+# libyaml's parser where PyYAML has it (the same safe subset, ~10x faster than the pure-Python one)
+_SafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 def read_params(path: str | os.PathLike = "params.yaml") -> dict:
     try:
         with open(path) as f:
-            raw = yaml.safe_load(f)
+            raw = yaml.load(f, Loader=_SafeLoader)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such parameter file") from None
     except yaml.YAMLError as e:

@@ -660,9 +660,12 @@ class Pipeline:
             return self.cfg
         cache = self.__dict__.setdefault("_variant_cfgs", {})
         if sets not in cache:
-            from onis.config import load_config, parse_overrides
+            from onis.config import parse_overrides, read_params, resolve
 
-            cache[sets] = load_config(self.cfg.path, profile=self.profile, overrides=parse_overrides(list(sets)))
+            raw = self.__dict__.get("_raw_params")
+            if raw is None:   # read once: each variant resolves its overrides on the same file
+                raw = self.__dict__["_raw_params"] = read_params(self.cfg.path)
+            cache[sets] = resolve(raw, profile=self.profile, path=self.cfg.path, overrides=parse_overrides(list(sets)))
         return cache[sets]
 
     # -- concrete jobs

@@ -236,8 +236,14 @@ class Params:
 
     @classmethod
     def _nested(cls) -> dict[str, type]:
-        hints = typing.get_type_hints(cls)
-        return {f.name: hints[f.name] for f in dataclasses.fields(cls) if "spec" not in f.metadata}
+        """{field: its Params class} of the nested sections (resolved once per class: resolving
+        the annotations is most of the cost of building a config)."""
+        cached = cls.__dict__.get("_nested_cache")
+        if cached is None:
+            hints = typing.get_type_hints(cls)
+            cached = {f.name: hints[f.name] for f in dataclasses.fields(cls) if "spec" not in f.metadata}
+            setattr(cls, "_nested_cache", cached)
+        return cached
 
     @classmethod
     def schema(cls) -> Section:
