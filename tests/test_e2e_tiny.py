@@ -244,6 +244,15 @@ def test_imitate_writes_a_playable_video_and_trace(tiny_run, tmp_path):
     run([tool("onis"), "imitate", "--profile", "tiny", "--video", str(np_frames), "--task", "slide the puck",
          "--size", "64", "--out", str(tmp_path / "v.mp4")], cwd=repo, env=env, timeout=300)
     assert (tmp_path / "v.mp4").stat().st_size > 1000
+    # the same video corrupted first (noisyvisual's cutout), and free text once --task names the
+    # subtasks (words no training text has: "shove", "hockey", "sideways")
+    run([tool("onis"), "imitate", "--profile", "tiny", "--video", str(np_frames), "--task", "slide the puck",
+         "--noise", "cutout", "--size", "64", "--out", str(tmp_path / "n.mp4")], cwd=repo, env=env, timeout=300)
+    assert (tmp_path / "n.mp4").stat().st_size > 1000
+    free = run([tool("onis"), "imitate", "--profile", "tiny", "--task", "slide puck", "--instruction",
+                "shove the hockey puck sideways", "--size", "64", "--out", str(tmp_path / "f.mp4")],
+               cwd=repo, env=env, timeout=300)
+    assert "task ['slide puck']" in free.stdout
     # bad inputs: a clear message and exit code 2
     bad = run([tool("onis"), "imitate", "--profile", "tiny", "--instruction", "juggle the teapot",
                "--out", str(tmp_path / "x.mp4")], cwd=repo, env=env, check=False)
