@@ -1,0 +1,84 @@
+"""The measured time of a Snakemake run, per stage group (README "Time budget"): from the job
+records Snakemake keeps in ``.snakemake/metadata`` (start and end of every job it ran; jobs
+only touched by ``onis sync`` have none).  Per group of ``onis/pipeline.py`` (data, clip,
+skills, dynamics, baselines, evaluate, ablations, report; a variant's copies count in the
+group of their variant: ``seeds`` or ``ablations``): jobs, the sum of job durations (CPU-side
+cost at 1 job per core) and the wall-clock span; then the whole run's span.
+
+    python scripts/time_budget.py --repo . --profile quick [--since 2026-12-17T09:00]
+"""
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import sys
+from collections import defaultdict
+from pathlib import Path
+
+
+def records(repo: Path, since: float | None = None) -> list[dict]:
+    out = []
+    md = repo / ".snakemake" / "metadata"
+    for f in sorted(md.iterdir()) if md.exists() else []:
+        try:
+            r = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        if r.get("incomplete") or not r.get("starttime") or not r.get("endtime"):
+            continue
+        if since is not None and r["starttime"] < since:
+            continue
+        out.append(r)
+    # one record per output file: a job with several outputs has several identical records
+    uniq = {(r["rule"], r["starttime"]): r for r in out}
+    return list(uniq.values())
+
+
+def group_of(rule: str, stages: dict) -> str:
+    st = stages.get(rule)
+    if st is None:
+        return "other"
+    if st.variant is not None:
+        from onis.variants import VARIANTS
+
+        return next((v.group for v in VARIANTS if v.name == st.variant), st.group)
+    return st.group
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repo", default=".")
+    ap.add_argument("--profile", default=None)
+    ap.add_argument("--since", default=None, help="only jobs started after this ISO time")
+    a = ap.parse_args(argv)
+    repo = Path(a.repo).resolve()
+    sys.path.insert(0, str(repo))
+    from onis.pipeline import Pipeline
+
+    pipe = Pipeline.from_params(str(repo / "params.yaml"), profile=a.profile)
+    stages = {s.name: s for s in pipe.stages}
+    since = dt.datetime.fromisoformat(a.since).timestamp() if a.since else None
+    recs = records(repo, since)
+    if not recs:
+        print(f"{repo}: no job records in .snakemake/metadata")
+        return 1
+    by = defaultdict(list)
+    for r in recs:
+        by[group_of(r["rule"], stages)].append(r)
+    print(f"{repo} (profile {pipe.profile}): {len(recs)} jobs")
+    print(f"{'group':12s} {'jobs':>5s} {'sum of jobs':>12s} {'wall span':>10s}")
+    for g in sorted(by, key=lambda g: min(r["starttime"] for r in by[g])):
+        rs = by[g]
+        total = sum(r["endtime"] - r["starttime"] for r in rs)
+        span = max(r["endtime"] for r in rs) - min(r["starttime"] for r in rs)
+        print(f"{g:12s} {len(rs):5d} {total / 60:10.1f} m {span / 60:8.1f} m")
+    span = max(r["endtime"] for r in recs) - min(r["starttime"] for r in recs)
+    print(f"{'all':12s} {len(recs):5d} {sum(r['endtime'] - r['starttime'] for r in recs) / 60:10.1f} m "
+          f"{span / 60:8.1f} m")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
