@@ -28,9 +28,11 @@ import numpy as np
 from onis.report.ablations import _KEY, _normal, cell_metric, cell_text, variant_of
 from onis.report.paper import PAPER_NOISYVISUAL, PAPER_NOVELLANGUAGE
 
+
 @dataclass(frozen=True)
 class UseCaseTable:
-    """A table whose rows are variants (plus the clean main run) and whose columns are methods."""
+    """A table whose rows are variants (plus the clean main run) and whose columns are the
+    methods (``by="method"``) or, for one method, each K (``by="K"``)."""
     name: str                       # the paper's label (a key of onis.variants.ABLATION_TABLES)
     title: str
     methods: tuple[str, ...]
