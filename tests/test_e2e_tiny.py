@@ -72,8 +72,14 @@ def test_tiny_pipeline_outputs(tiny_run):
 
     assert "## Ablations" in tables and "### `temporal_contrastive`" in tables and "### `ablation_contrastive`" in tables
     metrics = json.loads((repo / "results" / "metrics.json").read_text())
-    assert {v.name for v in VARIANTS if v.group == "ablations"} | {"main", "dynamics_robustness"} == \
-        set(metrics["ablations"])
+    assert {v.name for v in VARIANTS if v.group == "ablations" and v.in_profile("tiny")} | \
+        {"main", "dynamics_robustness"} == set(metrics["ablations"])
+    # the use cases (issue 14): their tables and figures, the clean run's row from the main results
+    assert "## Use cases" in tables and all(f"### `{t}`" in tables for t in
+                                            ("noisyvisual", "novellanguage", "prompt_sample_efficiency"))
+    assert set(metrics["ablations"]["main"]) >= {"noisyvisual", "novellanguage", "prompt_sample_efficiency"}
+    for f in ("noisyvisual.png", "novellanguage.png", "prompt_sample_efficiency.png"):
+        assert (repo / "paper_figures" / f).stat().st_size > 1000
     assert metrics["ablations"]["no_h"]["label"] == "OnIS wo/h"
     assert set(metrics["ablations"]["dynamics_robustness"]["methods"]) >= {"S-OnIS", "U-OnIS", "BC-Z"}
     assert "## `fig:dynamics_robustness`" in tables and "## `fig:an1` / `fig:tsne-feat-appendix`" in tables
