@@ -114,7 +114,8 @@ def _rerun_after(repo, change=ALPHA, target="ablations") -> set:
     pipe = Pipeline.from_params(str(repo / "params.yaml"), profile="tiny")
     producer = {o.path: s.name for s in pipe.stages for o in s.outs}
     by = {s.name: s for s in pipe.stages}
-    up, todo = set(), ([target] if target != "all" else list(by))
+    # Snakemake's `all` reads the aggregates' inputs, not the aggregate rules: every other stage
+    up, todo = set(), ([target] if target != "all" else [n for n, s in by.items() if not s.is_aggregate])
     while todo:
         n = todo.pop()
         if n not in up:

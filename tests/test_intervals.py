@@ -48,9 +48,10 @@ def test_cell_interval_pools_the_subtasks_of_its_episodes():
     m, lo, hi = mean_ci(scores, 4)
     assert m == pytest.approx(0.5)
     assert (lo, hi) == pytest.approx(wilson_interval(12, 24))
-    # mixed K: the point estimate stays the mean per-episode score
+    # mixed K: the point estimate stays the mean per-episode score, the interval is the normal
+    # one of those scores (test_a_pooled_cell_of_several_k_contains_its_mean_score)
     m, lo, hi = mean_ci([1.0, 0.5], [1, 2])
-    assert m == pytest.approx(0.75) and (lo, hi) == pytest.approx(wilson_interval(2, 3))
+    assert m == pytest.approx(0.75) and (lo, hi) == pytest.approx((0.75 - 1.96 * 0.25, 1.0))
     assert all(math.isnan(v) for v in mean_ci([], []))
 
 
@@ -71,3 +72,16 @@ def test_table_note_names_the_method():
     assert "Wilson score interval" in _CELL_NOTE and "normal approximation" not in _CELL_NOTE
     lo, hi = wilson_interval(0, 24)
     assert _cell({"score": 0.0, "ci_low": lo, "ci_high": hi, "ci_method": "wilson"}, 50.0) == "0.0 [0, 14] (50.0)"
+
+
+def test_a_pooled_cell_of_several_k_contains_its_mean_score():
+    """Episodes of K = 1 and K = 4 pooled (robustness, use cases): the subtask-weighted Wilson
+    interval estimates another proportion; the interval must contain the mean score."""
+    from onis.evaluate.harness import mean_ci
+
+    scores = [1.0] * 10 + [0.25] * 10        # ten K = 1 successes, ten K = 4 episodes with 1 of 4
+    Ks = [1] * 10 + [4] * 10
+    m, lo, hi = mean_ci(scores, Ks)
+    assert m == 0.625 and lo <= m <= hi and 0.0 <= lo and hi <= 1.0
+    se = np.std(scores, ddof=1) / np.sqrt(20)
+    assert lo == pytest.approx(m - 1.96 * se) and hi == pytest.approx(m + 1.96 * se)

@@ -190,10 +190,12 @@ def mean_ci(scores: Sequence[float], Ks: Sequence[int] | int, z: float = 1.96) -
     """Point estimate and 95% interval of a cell's success rate.
 
     The point estimate is the mean per-episode score (subtasks completed in order / K).
-    The interval is the Wilson score interval on the subtask count: an episode with K
-    subtasks and score s contributes round(s K) successes out of K trials, pooled over the
-    cell's episodes (x = sum of successes, n = sum of K).  ``Ks``: the K of each episode,
-    or one K for all.  No episodes: (nan, nan, nan).
+    One K for all episodes: the interval is the Wilson score interval on the subtask count
+    (an episode with score s contributes round(s K) successes out of K trials, pooled over the
+    cell's episodes).  Episodes of several K (pooled cells): that pooled proportion weights an
+    episode by its K and is not the mean score, so the interval is the normal one of the
+    per-episode scores (mean +- z standard errors, clipped to [0, 1]).  ``Ks``: the K of each
+    episode, or one K for all.  No episodes: (nan, nan, nan).
     """
     s = np.asarray(scores, dtype=float)
     if len(s) == 0:
@@ -201,9 +203,13 @@ def mean_ci(scores: Sequence[float], Ks: Sequence[int] | int, z: float = 1.96) -
     k = np.broadcast_to(np.asarray(Ks, dtype=np.int64), s.shape)
     if (k < 1).any():
         raise ValueError("mean_ci: every episode needs K >= 1")
+    m = float(s.mean())
+    if (k != k[0]).any():
+        se = float(s.std(ddof=1) / math.sqrt(len(s))) if len(s) > 1 else math.nan
+        return m, max(0.0, m - z * se), min(1.0, m + z * se)
     x = int(np.rint(s * k).sum())
     lo, hi = wilson_interval(x, int(k.sum()), z)
-    return float(s.mean()), lo, hi
+    return m, lo, hi
 
 
 def summarise(results: Sequence[EpisodeResult], keys=("K", "level")) -> list[dict[str, Any]]:
