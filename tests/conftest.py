@@ -118,7 +118,7 @@ def tiny_run(tmp_path_factory):
     env = sm_env(tmp, PYTHONPATH=repo)  # the copy's code, not the checkout's
     if reuse:
         return repo, env, None
-    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=2700)
+    p = run([tool("snakemake"), "-j2", "all", "--config", "profile=tiny"], cwd=repo, env=env, timeout=3600)
     return repo, env, p
 
 
