@@ -151,14 +151,22 @@ def _spool(stage: str, rec: Recorder, status: str, start_ms: int, root: Path) ->
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(path, dst)
             arts.append([str(dst), apath])
-    record = {"stage": stage, "uri": tracking_uri(root),
-              "artifact_location": (root / "mlruns" / EXPERIMENT).resolve().as_uri(),
+    uri = tracking_uri(root)
+    record = {"stage": stage, "uri": uri, "artifact_location": _artifact_location(uri, root),
               "tags": dict(rec.tags), "params": {k: str(v)[:6000] for k, v in rec.params.items()},
               "metrics": dict(rec.metrics), "history": {k: [list(p) for p in pts] for k, pts in rec.history.items()},
               "artifacts": arts, "status": status, "start_ms": start_ms, "end_ms": int(time.time() * 1000)}
     out = d / f"{name}.json"
     atomic_write_json(out, record)
     return out
+
+
+def _artifact_location(uri: str, root: Path) -> str | None:
+    """Artifacts beside a local store (``<root>/mlruns/onis``); a tracking server keeps its own
+    (``mlflow server --artifacts-destination``): None lets the server choose."""
+    if uri.split(":", 1)[0] in ("http", "https", "databricks"):
+        return None
+    return (root / "mlruns" / EXPERIMENT).resolve().as_uri()
 
 
 def _log_record(client, r: dict) -> None:
