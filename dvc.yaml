@@ -3105,8 +3105,8 @@ stages:
     outs:
     - results/seeds/spread.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json
-      --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery
+      paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
       results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
     deps:
@@ -3206,6 +3206,133 @@ stages:
         cache: false
     - paper_figures/tsne_maps.png:
         cache: false
+    - results/plots/training/transfer_s_onis.csv:
+        cache: false
+    - results/plots/training/transfer_u_onis.csv:
+        cache: false
+    - results/plots/training/bcz.csv:
+        cache: false
+    - results/plots/training/dt_video.csv:
+        cache: false
+    - results/plots/training/dt_language.csv:
+        cache: false
+    - results/plots/training/mgdt_language.csv:
+        cache: false
+    - results/plots/training/spirl_video.csv:
+        cache: false
+    - results/plots/training/spirl_language.csv:
+        cache: false
+    - results/plots/validation/transfer_s_onis.csv:
+        cache: false
+    - results/plots/validation/transfer_u_onis.csv:
+        cache: false
+    - results/plots/validation/bcz.csv:
+        cache: false
+    - results/plots/validation/dt_video.csv:
+        cache: false
+    - results/plots/validation/dt_language.csv:
+        cache: false
+    - results/plots/validation/mgdt_language.csv:
+        cache: false
+    - results/plots/validation/spirl_video.csv:
+        cache: false
+    - results/plots/validation/spirl_language.csv:
+        cache: false
+    - results/plots/oneshot/onis_s_onis_video.csv:
+        cache: false
+    - results/plots/oneshot/onis_s_onis_language.csv:
+        cache: false
+    - results/plots/oneshot/onis_u_onis_video.csv:
+        cache: false
+    - results/plots/oneshot/onis_u_onis_language.csv:
+        cache: false
+    - results/plots/oneshot/bcz_video.csv:
+        cache: false
+    - results/plots/oneshot/bcz_language.csv:
+        cache: false
+    - results/plots/oneshot/dt_video.csv:
+        cache: false
+    - results/plots/oneshot/dt_language.csv:
+        cache: false
+    - results/plots/oneshot/mgdt_language.csv:
+        cache: false
+    - results/plots/oneshot/spirl_video.csv:
+        cache: false
+    - results/plots/oneshot/spirl_language.csv:
+        cache: false
+    - results/plots/oneshot/unseen_s_onis_language.csv:
+        cache: false
+    - results/plots/oneshot/unseen_u_onis_language.csv:
+        cache: false
+    - results/plots/oneshot/unseen_bcz_language.csv:
+        cache: false
+    - results/plots/oneshot/unseen_dt_language.csv:
+        cache: false
+    - results/plots/oneshot/unseen_spirl_language.csv:
+        cache: false
+    - results/plots/oneshot/ceiling_s_onis.csv:
+        cache: false
+    - results/plots/oneshot/ceiling_u_onis.csv:
+        cache: false
     metrics:
     - results/metrics.json:
         cache: false
+plots:
+- training_loss:
+    x: step
+    y:
+      results/plots/training/transfer_s_onis.csv: bc_loss
+      results/plots/training/transfer_u_onis.csv: bc_loss
+      results/plots/training/bcz.csv: bc_loss
+      results/plots/training/dt_video.csv: bc_loss
+      results/plots/training/dt_language.csv: bc_loss
+      results/plots/training/mgdt_language.csv: bc_loss
+      results/plots/training/spirl_video.csv: bc_loss
+      results/plots/training/spirl_language.csv: bc_loss
+    title: Action (BC) loss
+    x_label: update step
+    y_label: action loss
+    template: linear
+- validation_score:
+    x: step
+    y:
+      results/plots/validation/transfer_s_onis.csv: score
+      results/plots/validation/transfer_u_onis.csv: score
+      results/plots/validation/bcz.csv: score
+      results/plots/validation/dt_video.csv: score
+      results/plots/validation/dt_language.csv: score
+      results/plots/validation/mgdt_language.csv: score
+      results/plots/validation/spirl_video.csv: score
+      results/plots/validation/spirl_language.csv: score
+    title: Closed-loop validation score (train tasks)
+    x_label: update step
+    y_label: validation score
+    template: linear
+- oneshot_K1:
+    x: level_index
+    y:
+      results/plots/oneshot/onis_s_onis_video.csv: K1
+      results/plots/oneshot/onis_s_onis_language.csv: K1
+      results/plots/oneshot/onis_u_onis_video.csv: K1
+      results/plots/oneshot/onis_u_onis_language.csv: K1
+      results/plots/oneshot/bcz_video.csv: K1
+      results/plots/oneshot/bcz_language.csv: K1
+      results/plots/oneshot/dt_video.csv: K1
+      results/plots/oneshot/dt_language.csv: K1
+      results/plots/oneshot/mgdt_language.csv: K1
+      results/plots/oneshot/spirl_video.csv: K1
+      results/plots/oneshot/spirl_language.csv: K1
+      results/plots/oneshot/unseen_s_onis_language.csv: K1
+      results/plots/oneshot/unseen_u_onis_language.csv: K1
+      results/plots/oneshot/unseen_bcz_language.csv: K1
+      results/plots/oneshot/unseen_dt_language.csv: K1
+      results/plots/oneshot/unseen_spirl_language.csv: K1
+      results/plots/oneshot/ceiling_s_onis.csv: K1
+      results/plots/oneshot/ceiling_u_onis.csv: K1
+    title: One-shot success at K = 1 (0 stationary ... 3 high)
+    x_label: non-stationarity level
+    y_label: success (%)
+    template: linear
+- paper_figures/training_curves.png
+- paper_figures/oneshot_levels.png
+- paper_figures/dynamics_robustness.png

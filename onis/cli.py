@@ -264,7 +264,8 @@ def cmd_validate_data(args, cfg):
          arg("--maps", default=None, help="the semantic-space maps' points, e.g. results/eval/embedding_maps.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
-         arg("--figures", required=True, help="figure directory, e.g. paper_figures/"))
+         arg("--figures", required=True, help="figure directory, e.g. paper_figures/"),
+         arg("--plots", default=None, help="plot data directory (DVC plots), e.g. results/plots"))
 def cmd_report(args, cfg):
     from onis.report import write_report
 
@@ -293,6 +294,8 @@ def cmd_report(args, cfg):
         kw["robustness_paths"] = list(args.robustness)
     if getattr(args, "maps", None):
         kw["maps_path"] = args.maps
+    if getattr(args, "plots", None):
+        kw["plots_dir"] = args.plots
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

@@ -42,6 +42,8 @@ from typing import Any, Iterable, Mapping
 
 from onis.baselines.registry import BASELINES
 from onis.constants import ENCODERS, MODALITIES
+from onis.report.plots import ONESHOT as _PLOT_ONESHOT, PLOTS_DIR, TRAINING as _PLOT_TRAINING, \
+    VALIDATION as _PLOT_VALIDATION, dvc_plots, plot_files
 from onis.variants import VARIANTS
 
 PARAMS_FILE = "params.yaml"
@@ -413,7 +415,8 @@ STAGES: tuple[Stage, ...] = (
     ),
     # ---------------------------------------------------------------- report
     Stage(
-        name="report", group="report", local=True, command="report", args=f"--figures {FIGURES_DIR}",
+        name="report", group="report", local=True, command="report",
+        args=f"--figures {FIGURES_DIR} --plots {PLOTS_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
                 "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": (), "robustness": _ROBUST,
@@ -424,6 +427,9 @@ STAGES: tuple[Stage, ...] = (
               Out(f"{FIGURES_DIR}/oneshot_levels.png", None, cache=False),
               Out(f"{FIGURES_DIR}/dynamics_robustness.png", None, cache=False),
               Out(f"{FIGURES_DIR}/tsne_maps.png", None, cache=False),
+              *(Out(p, None, cache=False) for p in (*plot_files(_PLOT_TRAINING, _TRAINED),
+                                                    *plot_files(_PLOT_VALIDATION, _TRAINED),
+                                                    *plot_files(_PLOT_ONESHOT, _ONESHOT))),
               Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs
         params=("data", "dynamics", "evaluation", "robustness"), code=("onis/report",),
         doc="results/tables.md, results/metrics.json (every number of the tables) and paper_figures/*.png, "
@@ -793,11 +799,17 @@ def dvc_stages(pipe: Pipeline, raw_params: dict | None = None) -> dict:
     return stages
 
 
+# the top-level `plots:` of dvc.yaml (`dvc plots show`): the report's plot data, one line per
+# model, and its figures as images (onis.report.plots)
+DVC_PLOTS = dvc_plots(_TRAINED, _ONESHOT, [f"{FIGURES_DIR}/{n}.png" for n in
+                                           ("training_curves", "oneshot_levels", "dynamics_robustness")])
+
+
 def render_dvc_yaml(pipe: Pipeline, raw_params: dict | None = None) -> str:
     import yaml
 
-    text = yaml.safe_dump({"stages": dvc_stages(pipe, raw_params)}, sort_keys=False, width=1000,
-                          default_flow_style=False)
+    text = yaml.safe_dump({"stages": dvc_stages(pipe, raw_params), "plots": DVC_PLOTS}, sort_keys=False,
+                          width=1000, default_flow_style=False)
     return DVC_HEADER + f"# profile: {pipe.profile}\n" + text
 
 

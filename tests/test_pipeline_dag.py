@@ -12,7 +12,7 @@ import yaml
 from conftest import ROOT, run, sm_env, tool
 from onis.cli import COMMANDS
 from onis.config import read_params
-from onis.pipeline import GROUPS, STAGES, Pipeline, dvc_jobs, render_dvc_yaml
+from onis.pipeline import GROUPS, PLOTS_DIR, STAGES, Pipeline, dvc_jobs, render_dvc_yaml
 
 RAW = read_params(ROOT / "params.yaml")
 
@@ -90,6 +90,8 @@ def _explicit_paths(pipe):
         for o in pipe.outputs(st, 3 if st.wildcard else None):
             if o.endswith(".png"):
                 o = o.rsplit("/", 1)[0]  # figures: the command names their directory
+            elif o.startswith(PLOTS_DIR + "/"):
+                o = PLOTS_DIR            # plot data: likewise (onis.report.plots names the files)
             assert o in cmd, f"{st.name}: output {o} not explicit in `{cmd}`"
         toks = cmd.split()
         for name, paths in pipe.named_inputs(st, 3).items():   # named: --<name> PATH...

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import copy
+import json
+import os
 
 import numpy as np
 
@@ -222,8 +224,39 @@ def test_training_table_and_figure_from_checkpoints(tmp_path):
     bl = tmp_path / "dt_video.pt"
     torch.save({"kind": "dt", "variant": "dt_video", "curves": {"loss": [1.0] * 19 + [0.3]},
                 "selection": {"val_step": [10, 20], "val_score": [0.5, 0.125], "selected_step": 10}}, bl)
-    text, figs = write_training([str(tr), str(bl), str(tmp_path / "missing.pt")], str(tmp_path / "figs"))
+    text, figs, _ = write_training([str(tr), str(bl), str(tmp_path / "missing.pt")], str(tmp_path / "figs"))
     rows = {line.split("|")[1].strip(): line for line in text.splitlines() if line.startswith("| ")}
     assert "| 100 | 0.0200 | 50: 0.25, 100: 0.75 | 100 |" in rows["pi_tr (S-OnIS)"]
     assert "| 20 | 0.3000 | 10: 0.50, 20: 0.12 | 10 |" in rows["dt_video"]
     assert figs and (tmp_path / "figs" / "training_curves.png").stat().st_size > 1000
+
+
+def test_plot_data_files_follow_their_artifacts(tmp_path):
+    """onis.report.plots: one CSV per checkpoint / eval artifact, named after it, the numbers
+    from the artifact; dvc.yaml's top-level plots name exactly the files the report writes."""
+    import csv
+
+    from onis.pipeline import DVC_PLOTS, STAGES
+    from onis.report.plots import write_plots
+
+    ev = tmp_path / "eval" / "onis_s_onis_video.json"
+    ev.parent.mkdir()
+    ev.write_text(json.dumps({"summary": [{"K": 1, "level": "high", "score": 0.5},
+                                          {"K": 1, "level": "stationary", "score": 1.0},
+                                          {"K": 2, "level": "stationary", "score": 0.25}]}))
+    run = {"path": "ck/transfer_s_onis.pt", "bc_step": list(range(1200)), "bc": [1.0 / (1 + i) for i in range(1200)],
+           "val_step": [500, 1000], "val_score": [0.25, 0.75]}
+    out = write_plots([run], ["ck/transfer_s_onis.pt", "ck/missing.pt"], [str(ev)], str(tmp_path / "plots"))
+    assert sorted(os.path.relpath(p, tmp_path / "plots") for p in out) == [
+        "oneshot/onis_s_onis_video.csv", "training/transfer_s_onis.csv", "validation/transfer_s_onis.csv"]
+    rows = list(csv.DictReader(open(tmp_path / "plots/oneshot/onis_s_onis_video.csv")))
+    assert [(r["level_index"], r["level"], r["K1"], r["K2"]) for r in rows] == [
+        ("0", "stationary", "100.00", "25.00"), ("3", "high", "50.00", "")]
+    train = list(csv.DictReader(open(tmp_path / "plots/training/transfer_s_onis.csv")))
+    assert len(train) <= 501 and train[0]["step"] == "0" and train[-1]["step"] == "1199"
+    val = list(csv.DictReader(open(tmp_path / "plots/validation/transfer_s_onis.csv")))
+    assert [(v["step"], v["score"]) for v in val] == [("500", "0.2500"), ("1000", "0.7500")]
+    report = next(st for st in STAGES if st.name == "report")
+    declared = {o.path for o in report.outs if o.path.startswith("results/plots/")}
+    in_dvc = {f for p in DVC_PLOTS if isinstance(p, dict) for d in p.values() for f in d["y"]}
+    assert declared == in_dvc and len(declared) == 2 * 8 + 18

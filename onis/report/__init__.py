@@ -5,6 +5,12 @@ evaluation JSONs); the paper's numbers appear only in columns labelled as the pa
 (``onis/report/paper.py``).
 """
 
-from onis.report.tables import write_report
-
 __all__ = ["write_report"]
+
+
+def __getattr__(name):   # lazy: onis.pipeline imports onis.report.plots, and parsing the DAG needs no numpy
+    if name == "write_report":
+        from onis.report.tables import write_report
+
+        return write_report
+    raise AttributeError(name)

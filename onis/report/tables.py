@@ -101,9 +101,10 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
                  ablation_paths=(), robustness_paths=(), maps_path: str | None = None,
-                 variants=(), ablation_tables: dict | None = None) -> dict:
-    """Write tables.md, the figures and (``metrics_path``) metrics.json; returns
-    ``{"tables": path, "figures": [...], "metrics": path | None}``."""
+                 variants=(), ablation_tables: dict | None = None, plots_dir: str | None = None) -> dict:
+    """Write tables.md, the figures, (``metrics_path``) metrics.json and (``plots_dir``) the
+    plot data (:mod:`onis.report.plots`); returns ``{"tables": path, "figures": [...],
+    "metrics": path | None, "plots": [...]}``."""
     from onis.utils.io import atomic_write_text
 
     if stats is None:
@@ -112,6 +113,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         stats = dataset_stats(index_path)
     figures.ensure_dir(figures_dir)
     figs = []
+    curves: list = []
     rows = sorted(stats.get("configs", []), key=lambda r: r["config_id"])
     figs.append(figures.expert_success_figure(rows, os.path.join(figures_dir, "expert_success.png"), cfg.profile))
     if eval_demos_path:
@@ -136,7 +138,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if training_paths:
         from onis.report.training import write_training
 
-        t, f = write_training(training_paths, figures_dir)
+        t, f, curves = write_training(training_paths, figures_dir)
         text += "\n" + t
         figs += f
     if gallery_path and os.path.exists(gallery_path):
@@ -188,5 +190,11 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
 
         write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)],
                       ablations=ablations)
-    log.info("report: wrote %s%s and %d figures", out_path, f", {metrics_path}" if metrics_path else "", len(figs))
-    return {"tables": out_path, "figures": figs, "metrics": metrics_path}
+    plots = []
+    if plots_dir:
+        from onis.report.plots import write_plots
+
+        plots = write_plots(curves, list(training_paths), list(oneshot_paths), plots_dir)
+    log.info("report: wrote %s%s, %d figures and %d plot files", out_path, f", {metrics_path}" if metrics_path else "",
+             len(figs), len(plots))
+    return {"tables": out_path, "figures": figs, "metrics": metrics_path, "plots": plots}

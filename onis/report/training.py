@@ -79,8 +79,9 @@ def training_figure(runs: Sequence[dict], out_path: str) -> str:
     return _save(fig, out_path)
 
 
-def write_training(paths: Sequence[str], figures_dir: str) -> tuple[str, list]:
+def write_training(paths: Sequence[str], figures_dir: str) -> tuple[str, list, list]:
+    """(table, figures, the read curves of the checkpoints that exist)."""
     runs = [read_curves(p) for p in paths if os.path.exists(p)]
     if not runs:
-        return "", []
-    return training_table(runs), [training_figure(runs, os.path.join(figures_dir, "training_curves.png"))]
+        return "", [], []
+    return training_table(runs), [training_figure(runs, os.path.join(figures_dir, "training_curves.png"))], runs

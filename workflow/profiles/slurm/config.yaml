@@ -1,6 +1,9 @@
-# SLURM execution via snakemake-executor-plugin-slurm (documented, NOT tested here).
-#   pip install snakemake-executor-plugin-slurm
+# SLURM execution via snakemake-executor-plugin-slurm (tested: tests/test_slurm.py runs the
+# front of the tiny DAG through this profile on a one-node cluster on localhost).
+#   pip install -e '.[slurm]'
 #   snakemake all --workflow-profile workflow/profiles/slurm --config profile=paper
+# Without slurmdbd (no job accounting) add `slurm-status-command: squeue` (and a MinJobAge
+# of an hour or more in slurm.conf); without accounts, `slurm-no-account: true`.
 # Each job is submitted with sbatch; rules marked `localrule` (index_data, report,
 # aggregates) run on the submit host.  Adjust partition/account to your cluster.  The
 # repository (and its .venv) must be on a shared file system visible to the nodes;
