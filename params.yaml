@@ -7,6 +7,9 @@
 # for Snakemake: `snakemake ... --config profile=NAME` (the rules pass it to `onis`).
 # Every key is validated by onis/config.py (unknown keys, types, ranges, choices).
 profile: quick
+# torch device of every stage: auto (CUDA where torch sees a GPU, else the CPU) | cpu | cuda.
+# An execution setting like --threads (onis/utils/device.py): no stage's params hash reads it.
+device: auto
 
 # Multi-stage Meta-world scene (read by onis.envs / onis.data).
 env:

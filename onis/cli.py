@@ -548,6 +548,10 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         check_input_files(args)
+        if cfg is not None:
+            from onis.utils import device
+
+            device.use(cfg.device)
         rc = c.func(args, cfg)
     except (BadInput, ModelNotTrained) as e:   # the user's input: a message, no traceback
         log.error("%s", e)

@@ -32,6 +32,8 @@ METHOD_NAMES: dict[str, str] = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
 
 # demonstration modalities
 MODALITIES: tuple[str, ...] = ("video", "language")
+# torch devices of params.yaml `device` (onis.utils.device): auto = CUDA where torch sees a GPU, else the CPU
+DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 # the "modality" of the ceiling runs (evaluate_ceiling_<enc>): no demonstration, the true skill at every step
 CEILING_MODALITY = "true_skills"
 

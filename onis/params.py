@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from onis.constants import CAMERAS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS, VIDEO_NOISE_KINDS
+from onis.constants import CAMERAS, DEVICES, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS, VIDEO_NOISE_KINDS
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
 RENDER_SIZES = (64, 96, 112, 128, 224)
@@ -353,6 +353,7 @@ class OnisParams(Params):
     """params.yaml after the profile merge (``profiles`` is handled by onis.config)."""
 
     profile: str = param(Str())
+    device: str = param(Str(DEVICES))   # an execution setting (onis.utils.device): in no stage's params hash
     env: Env
     dynamics: Dynamics
     data: Data

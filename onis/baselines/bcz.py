@@ -23,6 +23,7 @@ import torch
 import torch.nn.functional as F
 
 from onis.nn import MLP
+from onis.utils.device import generator as torch_generator
 
 from . import common
 
@@ -77,7 +78,7 @@ def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: flo
     L = model.history
     data = common.Steps(ts, L, mean, std)
     draw = data.sampler(batch, seed)
-    gen = torch.Generator().manual_seed(seed + 1)
+    gen = torch_generator(seed + 1)
     video, text = torch.as_tensor(ts.video), torch.as_tensor(ts.texts[ts.instr])
     offsets = torch.arange(-L, 1)
     model.train()
@@ -104,7 +105,7 @@ class BCZPolicy(common.BaselinePolicy):
         H = [common.history(self.hist_s[r], self.hist_a[r], s[r], L) for r in rows]
         hs = torch.as_tensor(np.stack([h[0] for h in H]))
         ha = torch.as_tensor(np.stack([h[1] for h in H]))
-        return self.model(torch.as_tensor(s[rows]), hs, ha, self.e[torch.as_tensor(rows)]).numpy()
+        return self.model(torch.as_tensor(s[rows]), hs, ha, self.e[torch.as_tensor(rows)]).cpu().numpy()
 
 
 def load(path: str):

@@ -28,6 +28,7 @@ import torch
 
 from onis.constants import MODALITIES
 from onis.evaluate.harness import BatchPolicy, EpisodeSpec
+from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
 
@@ -107,7 +108,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
         raise ValueError(f"no train episodes in {index_path}")
     instructions = sorted(set(names))
     with torch.no_grad():
-        texts = backbone.encode_text(instructions).float().numpy().astype(np.float32)
+        texts = backbone.encode_text(instructions).float().cpu().numpy().astype(np.float32)
     return TrainSet(S, A, R, np.array([instructions.index(n) for n in names]), np.stack(V), instructions, texts,
                     common.backbone_name(backbone), X)
 
@@ -139,14 +140,14 @@ class Steps:
             rows.append(off + pad + np.arange(T))
             eps.append(np.full(T, e))
             off += T + 2 * pad
-        self.s = torch.from_numpy(np.concatenate(s_blocks).astype(np.float32))
-        self.a = torch.from_numpy(np.concatenate(a_blocks))
-        self.x = torch.from_numpy(np.concatenate(x_blocks).astype(np.float32))
-        self.rtg = torch.from_numpy(np.concatenate(r_blocks))
-        self.valid = torch.from_numpy(np.concatenate(v_blocks))
-        self.t = torch.from_numpy(np.concatenate(t_blocks))
-        self.row = torch.from_numpy(np.concatenate(rows))
-        self.ep = torch.from_numpy(np.concatenate(eps))
+        self.s = torch.as_tensor(np.concatenate(s_blocks).astype(np.float32))
+        self.a = torch.as_tensor(np.concatenate(a_blocks))
+        self.x = torch.as_tensor(np.concatenate(x_blocks).astype(np.float32))
+        self.rtg = torch.as_tensor(np.concatenate(r_blocks))
+        self.valid = torch.as_tensor(np.concatenate(v_blocks))
+        self.t = torch.as_tensor(np.concatenate(t_blocks))
+        self.row = torch.as_tensor(np.concatenate(rows))
+        self.ep = torch.as_tensor(np.concatenate(eps))
 
     def __len__(self) -> int:
         return int(self.row.shape[0])
@@ -159,7 +160,7 @@ class Steps:
         return {"s": self.s[p], "a": self.a[p], "x": self.x[p], "rtg": self.rtg[p], "valid": self.valid[p], "t": self.t[p]}
 
     def sampler(self, batch: int, seed: int) -> Callable[[], torch.Tensor]:
-        gen = torch.Generator().manual_seed(seed)
+        gen = torch_generator(seed)
         n = len(self)
         return lambda: torch.randint(0, n, (min(batch, n),), generator=gen)
 
@@ -191,8 +192,8 @@ class BaselinePolicy(BatchPolicy):
             raise ValueError(f"unknown modality {modality!r}")
         self.model = model.eval()
         self.modality, self.demo_of, self.text_embed = modality, demo_of, text_embed
-        self.mean = np.asarray(model.state_mean.numpy(), np.float32)
-        self.std = np.asarray(model.state_std.numpy(), np.float32)
+        self.mean = np.asarray(model.state_mean.cpu().numpy(), np.float32)
+        self.std = np.asarray(model.state_std.cpu().numpy(), np.float32)
 
     def context(self, sp: EpisodeSpec) -> np.ndarray:
         d = self.demo_of(sp)
@@ -244,7 +245,7 @@ def save_checkpoint(path: str, kind: str, model, arch: dict, **extra) -> None:
 
 
 def load_checkpoint(path: str, kind: str, cls):
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = torch.load(path, map_location=current_device(), weights_only=False)
     if ck.get("kind") != kind:
         raise ValueError(f"{path}: not a {kind} checkpoint (kind {ck.get('kind')!r})")
     model = cls(**ck["arch"])

@@ -148,7 +148,7 @@ class DTPolicy(common.BaselinePolicy):
             R[:, -1] = values[(F.log_softmax(logits, -1) + m.expert_kappa * values).argmax(-1)]
             for j, r in enumerate(rows):
                 rtg[j] = float(R[j, -1])  # recorded as the step's return token
-        return m(S, ctx, A, R, T)["action"][:, -1].numpy()
+        return m(S, ctx, A, R, T)["action"][:, -1].cpu().numpy()
 
 
 def load(path: str):

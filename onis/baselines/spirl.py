@@ -21,6 +21,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from onis.nn import MLP
+from onis.utils.device import generator as torch_generator
 
 from . import common
 
@@ -96,7 +97,7 @@ def train(model: SPiRL, ts: common.TrainSet, spec, batch: int, steps: int, lr: f
     model.set_norm(mean, std)
     data = common.Steps(ts, model.H, mean, std)
     draw = data.sampler(batch, seed)
-    gen = torch.Generator().manual_seed(seed + 1)
+    gen = torch_generator(seed + 1)
     ctx = torch.as_tensor(ts.context(modality))
     offsets = torch.arange(model.H)
     model.train()
@@ -124,7 +125,7 @@ class SPiRLPolicy(common.BaselinePolicy):
             ri = torch.as_tensor(new)
             self.z[ri] = m.skill_prior(torch.as_tensor(s[new]), self.ctx[ri])[0]
         self.age[rows] += 1
-        return m.decode(torch.as_tensor(s[rows]), self.z[torch.as_tensor(rows)]).numpy()
+        return m.decode(torch.as_tensor(s[rows]), self.z[torch.as_tensor(rows)]).cpu().numpy()
 
 
 def load(path: str):

@@ -283,7 +283,7 @@ def preprocess_frames(frames, size: int, mean, std, device: str = "cpu", dtype=N
     import torch
     import torch.nn.functional as F
 
-    x = frames if isinstance(frames, torch.Tensor) else torch.from_numpy(np.ascontiguousarray(frames))
+    x = frames if isinstance(frames, torch.Tensor) else torch.as_tensor(np.ascontiguousarray(frames))
     x = x.to(device).permute(0, 3, 1, 2).float().div_(255.0)
     if x.shape[-1] != size or x.shape[-2] != size:
         x = F.interpolate(x, size=(size, size), mode="bicubic", antialias=True, align_corners=False).clamp_(0, 1)
@@ -414,12 +414,14 @@ def build_model(cfg: Mapping[str, Any], prefix: str, seed: int | None = None):
     """A freshly initialised open_clip model for config ``cfg`` (registered as ``prefix-<hash>``)."""
     import torch
 
+    from onis.utils.device import current
+
     name = register_model_config(config_name(prefix, cfg), cfg)
-    with torch.random.fork_rng(devices=[]):
+    with torch.device("cpu"), torch.random.fork_rng(devices=[]):   # the same initial weights on every device
         if seed is not None:
             torch.manual_seed(seed)
         model, tok = _create(name)
-    return model, tok, name
+    return model.to(current()), tok, name
 
 
 def load_random(seed: int = 0, cfg: Mapping[str, Any] | None = None, precision: str = "fp32",
@@ -462,7 +464,10 @@ def load_backbone(spec: Any, device: str | None = None, precision: str | None = 
     name = s.get("name")
     if name not in CHOICES:
         raise ValueError(f"load_backbone: name = {name!r}: must be one of {list(CHOICES)}")
-    device = device or s.get("device") or "cpu"
+    if not device:
+        from onis.utils.device import current
+
+        device = s.get("device") or current()
     precision = precision or s.get("precision") or "auto"
     if precision not in PRECISIONS:
         raise ValueError(f"load_backbone: precision = {precision!r}: must be one of {list(PRECISIONS)}")

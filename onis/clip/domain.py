@@ -49,6 +49,8 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
+from onis.utils.device import generator as torch_generator
+
 if TYPE_CHECKING:  # pragma: no cover
     from onis import params
 
@@ -425,7 +427,7 @@ def _resized_uint8(frames: np.ndarray, size: int, batch: int = 512):
     import torch
     import torch.nn.functional as F
 
-    x = torch.from_numpy(np.ascontiguousarray(frames))
+    x = torch.as_tensor(np.ascontiguousarray(frames))
     if x.shape[1] == size:
         return x
     out = []
@@ -448,7 +450,7 @@ def _encode_frames(model, frames: np.ndarray, size: int, batch: int = 512) -> np
     with torch.inference_mode():
         for i in range(0, len(frames), batch):
             x = preprocess_frames(frames[i:i + batch], size, OPENAI_DATASET_MEAN, OPENAI_DATASET_STD)
-            out.append(F.normalize(model.encode_image(x), dim=-1).float().numpy())
+            out.append(F.normalize(model.encode_image(x), dim=-1).float().cpu().numpy())
     return np.concatenate(out) if out else np.zeros((0, model.text_projection.shape[1]), np.float32)
 
 
@@ -472,7 +474,7 @@ def evaluate_retrieval(model, tokenizer, corpus: dict, size: int, H: int, mask=N
         sets["verb_replacement_variants"] = [vr[s] for s in subtasks]
     for name, texts in sets.items():
         with torch.no_grad():
-            t = text_features(model, tokenizer(texts)).float().numpy()
+            t = text_features(model, tokenizer(texts)).float().cpu().numpy()
         pred = (emb @ t.T).argmax(1)
         r = {"frame_accuracy": float((pred == labels).mean()) if len(idx) else float("nan"),
              "per_subtask": {s: float((pred[labels == i] == i).mean()) for i, s in enumerate(subtasks)
@@ -547,11 +549,11 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     caps = [captions(s) for s in subtasks]
     cap_tokens = [tok(c) for c in caps]
     train_idx = np.flatnonzero(~corpus["heldout"])
-    labels_all = torch.from_numpy(corpus["labels"])
+    labels_all = torch.as_tensor(corpus["labels"])
     frames_all = _resized_uint8(corpus["frames"], size)  # (N, S, S, 3) at the model's input size
     mean = torch.tensor(OPENAI_DATASET_MEAN).view(1, 3, 1, 1)
     std = torch.tensor(OPENAI_DATASET_STD).view(1, 3, 1, 1)
-    gen = torch.Generator().manual_seed(seed)
+    gen = torch_generator(seed)
     bs = min(d.batch_size, len(train_idx))
     steps_per_epoch = max(1, len(train_idx) // bs)
     total = steps_per_epoch * d.epochs
@@ -586,7 +588,7 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     step = 0
     for ep in range(d.epochs):
         model.train()
-        perm = train_idx[torch.randperm(len(train_idx), generator=gen).numpy()]
+        perm = train_idx[torch.randperm(len(train_idx), generator=gen).cpu().numpy()]
         el = []
         for b in range(steps_per_epoch):
             bi = perm[b * bs:(b + 1) * bs]

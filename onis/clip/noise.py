@@ -76,7 +76,8 @@ def corrupt_frames(frames: np.ndarray, p, key: Any) -> np.ndarray:
 
     tf = _transform(kind, p, frames.shape[1], frames.shape[2])
     x = torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2)
-    with torch.random.fork_rng(devices=[]):
+    # on the CPU whatever the stage's device (onis.utils.device): the same noise on every machine
+    with torch.device("cpu"), torch.random.fork_rng(devices=[]):
         torch.manual_seed(derive_seed(int(p.seed), "video_noise", kind, str(key)))
         out = torch.stack([tf(f) for f in x])
     return out.permute(0, 2, 3, 1).contiguous().numpy()

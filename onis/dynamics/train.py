@@ -190,7 +190,7 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
     bar = tqdm(range(st.steps), desc="skill transfer (Alg. 1)", disable=not progress)
     for step in bar:
-        b = {k: torch.from_numpy(v) for k, v in batcher.sample(st.batch_size, rng).items()}
+        b = {k: torch.as_tensor(v) for k, v in batcher.sample(st.batch_size, rng).items()}
         out = enc(b["tau"])
         loss_bc = F.mse_loss(pol(b["s"], b["z"], out.z_q), b["a"])
         loss = loss_bc + out.loss
@@ -238,5 +238,5 @@ def dynamics_codes(model: TransferModel, episodes: list[Episode], max_per_episod
         A = e.actions if e.executed is None else e.executed
         tau = torch.as_tensor(subtrajectories(P, A.astype(np.float32), t, de.subtraj_len))
         o = model.encoder(tau)
-        out.append(o.indices.numpy() if de.vq else o.z_q.numpy())
+        out.append(o.indices.cpu().numpy() if de.vq else o.z_q.cpu().numpy())
     return out

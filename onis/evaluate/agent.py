@@ -17,6 +17,7 @@ import torch
 from onis.clip.text import TextEmbedder
 from onis.constants import ENCODERS
 from onis.envs import TASKS
+from onis.utils.device import current as current_device
 from onis.utils.errors import ModelNotTrained, need
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -53,7 +54,7 @@ class OnISAgent:
         if encoder not in ENCODERS:
             raise ValueError(f"unknown encoder {encoder!r} (allowed: {list(ENCODERS)})")
         self.encoder = encoder
-        self.transfer = load_model(torch.load(need(transfer, "skill transfer model"), map_location="cpu",
+        self.transfer = load_model(torch.load(need(transfer, "skill transfer model"), map_location=current_device(),
                                               weights_only=False))
         self.text_embedding = TextEmbedder(backbone)
         self.threshold, self.min_steps = evaluation.decoder_threshold, evaluation.min_skill_steps
@@ -143,7 +144,7 @@ class OnISAgent:
             return TrueSkillPolicy(self.transfer, self.enc.z_L, {n: i for i, n in enumerate(self.enc.skill_names)})
         if not subtask_codes:
             raise ValueError("U-OnIS's ceiling needs the subtask -> code map of its train labels")
-        return TrueSkillPolicy(self.transfer, self.model.vq.codebook.weight.detach().numpy(), subtask_codes)
+        return TrueSkillPolicy(self.transfer, self.model.vq.codebook.weight.detach().cpu().numpy(), subtask_codes)
 
     def describe_skill(self, idx: int) -> str:
         if self.encoder == "s_onis":

@@ -90,8 +90,8 @@ class TransferActor(BatchPolicy):
         taus = self._taus(rows, s)
         out = self.tr.encoder(torch.as_tensor(taus))
         a = self.tr.policy(torch.as_tensor(self.tr.norm(s[rows]).astype(np.float32)), z, out.z_q)
-        a = a.clamp(-1, 1).numpy()
-        codes = out.indices.numpy() if self.tr.config.dynamics_encoder.vq else np.full(len(rows), -1)
+        a = a.clamp(-1, 1).cpu().numpy()
+        codes = out.indices.cpu().numpy() if self.tr.config.dynamics_encoder.vq else np.full(len(rows), -1)
         for j, r in enumerate(rows):
             self.hist_s[r].append(s[r])
             self.hist_a[r].append(a[j])
@@ -158,7 +158,7 @@ class OnISPolicy(TransferActor):
         # skill switching with the decoder
         z = self.skill_set[self.current_skills()[rows]]
         p = self.dec.prob(torch.as_tensor(np.stack([self.s_start[r] for r in rows])),
-                          torch.as_tensor(s[rows]), z).numpy()
+                          torch.as_tensor(s[rows]), z).cpu().numpy()
         for j, r in enumerate(rows):
             self.above[r] = self.above[r] + 1 if p[j] > self.threshold else 0
             if self.above[r] == self.hold and self.in_skill[r] >= self.min_steps \
@@ -203,7 +203,7 @@ class UOnISPolicy(TransferActor):
         lang = [j for j, r in enumerate(rows) if self.ctx[r][0] == "language"]
         if lang:
             text = torch.stack([torch.as_tensor(self.ctx[rows[j]][1]) for j in lang])
-            codes[lang] = self.model.z_l(text, W[lang]).indices.numpy()
+            codes[lang] = self.model.z_l(text, W[lang]).indices.cpu().numpy()
         vid = [j for j, r in enumerate(rows) if self.ctx[r][0] == "video"]
         if vid:
             video = torch.stack([torch.as_tensor(self.ctx[rows[j]][1][0]) for j in vid])
@@ -211,7 +211,7 @@ class UOnISPolicy(TransferActor):
             cand, vecs = self.model.candidates(texts, W[vid])
             zv = torch.nn.functional.normalize(self.model.z_v(video, W[vid]), dim=-1)
             best = (zv[:, None] * torch.nn.functional.normalize(vecs, dim=-1)).sum(-1).argmax(1)
-            codes[vid] = cand[torch.arange(len(vid)), best].numpy()
+            codes[vid] = cand[torch.arange(len(vid)), best].cpu().numpy()
         return codes
 
     def _skills(self, rows, s, infos):

@@ -19,6 +19,7 @@ from torch import nn
 from onis.nn import MLP
 from onis.skills import common
 from onis.skills.train import fit
+from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
 
@@ -48,7 +49,7 @@ def train(dec: SkillDecoder, states: torch.Tensor, t0_rows: torch.Tensor, z: tor
     dec.state_mean.copy_(st.mean(0).float())
     std = st.std(0).float()
     dec.state_std.copy_(torch.where(std < 1e-6, torch.ones_like(std), std))
-    gen = torch.Generator().manual_seed(seed)
+    gen = torch_generator(seed)
     n = states.shape[0]
     yf = y.float()
 
@@ -63,7 +64,7 @@ def train(dec: SkillDecoder, states: torch.Tensor, t0_rows: torch.Tensor, z: tor
 
 
 def load(path: str):
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = torch.load(path, map_location=current_device(), weights_only=False)
     if ck.get("kind") != "skill_decoder":
         raise ValueError(f"{path}: not a skill decoder checkpoint")
     dec = SkillDecoder(**ck["arch"])
@@ -95,11 +96,11 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
         Z.append(lab["skill"])
         Y.append(lab["done"])
         off += len(s)
-    states = torch.from_numpy(np.concatenate(S))
-    zidx = torch.from_numpy(np.concatenate(Z))
-    z = torch.from_numpy(skill_set.astype(np.float32))[zidx]
-    y = torch.from_numpy(np.concatenate(Y).astype(np.int64))
-    t0 = torch.from_numpy(np.concatenate(T0))
+    states = torch.as_tensor(np.concatenate(S))
+    zidx = torch.as_tensor(np.concatenate(Z))
+    z = torch.as_tensor(skill_set.astype(np.float32))[zidx]
+    y = torch.as_tensor(np.concatenate(Y).astype(np.int64))
+    t0 = torch.as_tensor(np.concatenate(T0))
     torch.manual_seed(seed)
     arch = dict(state_dim=int(states.shape[1]), skill_dim=int(skill_set.shape[1]), hidden=int(p.hidden),
                 n_layers=int(p.n_layers), activation=str(p.activation))

@@ -84,9 +84,9 @@ class _Acc:
 
 
 def _decoder_boundaries(dec, states: torch.Tensor, z_idx: np.ndarray, skill_set: torch.Tensor) -> list[int]:
-    t0 = torch.from_numpy(common.segment_starts(z_idx))
-    p = dec.prob(states[t0], states, skill_set[torch.from_numpy(z_idx)])
-    return common.predicted_boundaries((p > 0.5).numpy())
+    t0 = torch.as_tensor(common.segment_starts(z_idx))
+    p = dec.prob(states[t0], states, skill_set[torch.as_tensor(z_idx)])
+    return common.predicted_boundaries((p > 0.5).cpu().numpy())
 
 
 def rollout_language(dec, states: torch.Tensor, seq: list[int], skill_set: torch.Tensor):
@@ -111,7 +111,7 @@ def _demo_truth(ep, names, encoder: str, H: int):
     """States (tensor), ground truth per step, its collapsed sequence and true boundaries."""
     d = ep.load(["states", "subtask_ids"])
     gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, encoder, H)
-    return torch.from_numpy(d["states"].astype(np.float32)), gt, common.collapse(gt), common.true_boundaries(gt)
+    return torch.as_tensor(d["states"].astype(np.float32)), gt, common.collapse(gt), common.true_boundaries(gt)
 
 
 def code_to_subtask(cfg, labels_path: str, index, H: int) -> np.ndarray:
@@ -143,7 +143,7 @@ SPLITS = ("val", "eval")   # validation demos of the train tasks (selection) | e
 
 
 def _s_onis_split(enc, dec, demos, emb, names, tol, seq_method, seq_pen, text_enc) -> dict:
-    zl = torch.from_numpy(enc.z_L)
+    zl = torch.as_tensor(enc.z_L)
     acc = {m: _Acc() for m in MODALITIES}
     argmax_correct = 0
     clause_ok = clauses = 0
@@ -174,11 +174,11 @@ def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol) -> dict:
     for ep in demos:
         st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
         fe, _ = emb.frames(ep.key)
-        vt = torch.from_numpy(common.video_tokens(fe, int(model.n_video_tokens)))
-        codes_v = model.encode_video(vt, st, texts_all).numpy()
+        vt = torch.as_tensor(common.video_tokens(fe, int(model.n_video_tokens)))
+        codes_v = model.encode_video(vt, st, texts_all).cpu().numpy()
         if ep.instruction not in text_of:
             raise ValueError(f"instruction {ep.instruction!r} not among the stored instruction set")
-        codes_l = model.encode_language(text_of[ep.instruction], st).numpy()
+        codes_l = model.encode_language(text_of[ep.instruction], st).cpu().numpy()
         for m, codes in (("video", codes_v), ("language", codes_l)):
             sub = cmap[codes]
             acc[m].add(sub, gt, common.collapse(sub), gseq, _decoder_boundaries(dec, st, codes, book), tb, tol)

@@ -50,7 +50,7 @@ class _Labeller:
             from onis.skills import u_onis
 
             self.model, self.ck = u_onis.load(path)
-            self.skill_set = self.model.vq.codebook.weight.detach().numpy().astype(np.float32)
+            self.skill_set = self.model.vq.codebook.weight.detach().cpu().numpy().astype(np.float32)
             self.H = self.model.H
             self.names = None
             self.backbone = self.ck.get("backbone", "?")
@@ -66,7 +66,7 @@ class _Labeller:
         text = self.text_of.get(ep.instruction)
         if text is None:
             raise ValueError(f"instruction {ep.instruction!r} has no stored text embedding")
-        return self.model.encode_language(text, torch.from_numpy(d["states"].astype(np.float32))).numpy()
+        return self.model.encode_language(text, torch.as_tensor(d["states"].astype(np.float32))).cpu().numpy()
 
 
 def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:

@@ -34,6 +34,7 @@ from onis.data.instructions import split_clauses, subtask_instruction
 from onis.nn import cosine_logits, info_nce
 from onis.skills import common
 from onis.skills.train import fit
+from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +83,7 @@ class SOnIS:
             new = [c for c in dict.fromkeys(clauses) if c not in cache]
             if new:
                 with torch.no_grad():
-                    z = pl.encode_with_prompt(new).float().numpy()
+                    z = pl.encode_with_prompt(new).float().cpu().numpy()
                 cache.update(zip(new, z))
             return np.stack([cache[c] for c in clauses])
 
@@ -107,10 +108,10 @@ class SOnIS:
 
     @classmethod
     def load(cls, path: str) -> "SOnIS":
-        ck = torch.load(path, map_location="cpu", weights_only=False)
+        ck = torch.load(path, map_location=current_device(), weights_only=False)
         if ck.get("kind") != "s_onis":
             raise ValueError(f"{path}: not an S-OnIS checkpoint")
-        return cls(z_L=ck["z_L"].numpy().astype(np.float32), skill_names=list(ck["skill_names"]),
+        return cls(z_L=ck["z_L"].cpu().numpy().astype(np.float32), skill_names=list(ck["skill_names"]),
                    instructions=list(ck["instructions"]), H=int(ck["H"]), backbone=ck.get("backbone", "?"),
                    train_accuracy=ck.get("train_accuracy"), probe_accuracy=ck.get("probe_accuracy"),
                    theta_p=(ck.get("theta_p") or {}).get("ctx"))
@@ -162,8 +163,8 @@ def train(cfg, backbone, X: np.ndarray, Y: np.ndarray, seed: int, desc: str = "S
 
 
 def _fit_prompt(pl, X, Y, batch, steps, lr, alpha, seed, desc):
-    Xt, Yt = torch.from_numpy(np.ascontiguousarray(X, np.float32)), torch.from_numpy(Y)
-    gen = torch.Generator().manual_seed(seed)
+    Xt, Yt = torch.as_tensor(np.ascontiguousarray(X, np.float32)), torch.as_tensor(Y)
+    gen = torch_generator(seed)
     n = Xt.shape[0]
 
     def step(i):
@@ -180,10 +181,10 @@ def _fit_prompt(pl, X, Y, batch, steps, lr, alpha, seed, desc):
 def linear_probe_accuracy(X: np.ndarray, Y: np.ndarray, seed: int, steps: int = 300) -> float:
     """Diagnostic of the backbone, not of S-OnIS: training accuracy of a softmax regression on
     the centred window embeddings (how well Phi_V separates the subtasks at all)."""
-    g = torch.Generator().manual_seed(seed)
-    Xc = torch.from_numpy(X - X.mean(0))
+    g = torch_generator(seed)
+    Xc = torch.as_tensor(X - X.mean(0))
     Xc = Xc / Xc.norm(dim=1, keepdim=True).clamp_min(1e-8)
-    Yt = torch.from_numpy(Y)
+    Yt = torch.as_tensor(Y)
     W = (torch.randn(X.shape[1], int(Y.max()) + 1, generator=g) * 0.01).requires_grad_()
     opt = torch.optim.Adam([W], 1e-2)
     for _ in range(steps):
@@ -220,7 +221,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     pl, curves = train(cfg, bb, X, Y, seed)
     with torch.no_grad():
         zL = pl().detach().float()
-    enc = SOnIS(z_L=zL.numpy(), skill_names=names, instructions=[subtask_instruction(n) for n in names], H=H)
+    enc = SOnIS(z_L=zL.cpu().numpy(), skill_names=names, instructions=[subtask_instruction(n) for n in names], H=H)
     pred = enc.encode_video(X)
     train_acc = float((pred == Y).mean())
     probe = linear_probe_accuracy(X, Y, seed)

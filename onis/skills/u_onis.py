@@ -38,6 +38,7 @@ from torch import nn
 from onis.nn import MLP, VectorQuantizer, info_nce
 from onis.skills import common
 from onis.skills.train import fit
+from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
 
@@ -169,7 +170,7 @@ class UOnISModel(nn.Module):
 
 
 def _windows(states: torch.Tensor, H: int) -> torch.Tensor:
-    return torch.from_numpy(common.state_windows(states.numpy(), H))
+    return torch.as_tensor(common.state_windows(states.cpu().numpy(), H))
 
 
 def build_model(p, text_dim, video_dim, state_dim, action_dim) -> UOnISModel:
@@ -197,17 +198,17 @@ class TrainData:
             ep_of.append(np.full(T, e))
             acts.append(ep["actions"].astype(np.float32))
             off += T + H - 1
-        self.big = torch.from_numpy(np.concatenate(blocks))
-        self.start = torch.from_numpy(np.concatenate(starts))
-        self.row = torch.from_numpy(np.concatenate(rows))
-        self.ep = torch.from_numpy(np.concatenate(ep_of))
-        self.actions = torch.from_numpy(np.concatenate(acts))
-        self.video = torch.from_numpy(np.stack([ep["video"] for ep in episodes]).astype(np.float32))
+        self.big = torch.as_tensor(np.concatenate(blocks))
+        self.start = torch.as_tensor(np.concatenate(starts))
+        self.row = torch.as_tensor(np.concatenate(rows))
+        self.ep = torch.as_tensor(np.concatenate(ep_of))
+        self.actions = torch.as_tensor(np.concatenate(acts))
+        self.video = torch.as_tensor(np.stack([ep["video"] for ep in episodes]).astype(np.float32))
         self.instr = torch.tensor([int(ep["instr"]) for ep in episodes])
         st = np.concatenate([ep["states"] for ep in episodes]).astype(np.float64)
-        self.mean = torch.from_numpy(st.mean(0).astype(np.float32))
+        self.mean = torch.as_tensor(st.mean(0).astype(np.float32))
         std = st.std(0)
-        self.std = torch.from_numpy(np.where(std < 1e-6, 1.0, std).astype(np.float32))
+        self.std = torch.as_tensor(np.where(std < 1e-6, 1.0, std).astype(np.float32))
 
     def __len__(self):
         return int(self.row.shape[0])
@@ -223,7 +224,7 @@ def train(model: UOnISModel, data: TrainData, texts: torch.Tensor, batch: int, s
           seed: int, desc: str = "U-OnIS", negatives: int = 0):
     model.state_mean.copy_(data.mean)
     model.state_std.copy_(data.std)
-    gen = torch.Generator().manual_seed(seed)
+    gen = torch_generator(seed)
     n = len(data)
 
     def step(i):
@@ -237,7 +238,7 @@ def train(model: UOnISModel, data: TrainData, texts: torch.Tensor, batch: int, s
 
 
 def load(path: str):
-    ck = torch.load(path, map_location="cpu", weights_only=False)
+    ck = torch.load(path, map_location=current_device(), weights_only=False)
     if ck.get("kind") != "u_onis":
         raise ValueError(f"{path}: not a U-OnIS checkpoint")
     a = ck["arch"]
@@ -312,7 +313,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
                 codebook_size=int(p.codebook_size), codebook_dim=int(p.codebook_dim),
                 bc_hidden=int(p.bc_hidden), bc_layers=int(p.bc_layers), vq_beta=float(p.vq_beta))
     # code usage over a fixed sample of train steps (language path)
-    g = torch.Generator().manual_seed(seed + 1)
+    g = torch_generator(seed + 1)
     sample = torch.randint(0, len(data), (min(4096, len(data)),), generator=g)
     with torch.no_grad():
         _, S, _, _, pos = data.batch(sample, model)
