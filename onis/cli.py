@@ -551,7 +551,7 @@ def main(argv: list[str] | None = None) -> int:
         if cfg is not None:
             from onis.utils import device
 
-            device.use(cfg.device)
+            device.use(cfg.device or "auto")
         rc = c.func(args, cfg)
     except (BadInput, ModelNotTrained) as e:   # the user's input: a message, no traceback
         log.error("%s", e)

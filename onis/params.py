@@ -353,7 +353,8 @@ class OnisParams(Params):
     """params.yaml after the profile merge (``profiles`` is handled by onis.config)."""
 
     profile: str = param(Str())
-    device: str = param(Str(DEVICES))   # an execution setting (onis.utils.device): in no stage's params hash
+    # an execution setting (onis.utils.device), in no stage's params hash; absent: auto
+    device: str | None = param(Opt(Str(DEVICES)))
     env: Env
     dynamics: Dynamics
     data: Data
