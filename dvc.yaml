@@ -3292,7 +3292,7 @@ plots:
     title: Action (BC) loss
     x_label: update step
     y_label: action loss
-    template: linear
+    template: onis_lines
 - validation_score:
     x: step
     y:
@@ -3307,7 +3307,7 @@ plots:
     title: Closed-loop validation score (train tasks)
     x_label: update step
     y_label: validation score
-    template: linear
+    template: onis_lines
 - oneshot_K1:
     x: level_index
     y:
@@ -3332,7 +3332,7 @@ plots:
     title: One-shot success at K = 1 (0 stationary ... 3 high)
     x_label: non-stationarity level
     y_label: success (%)
-    template: linear
+    template: onis_lines
 - paper_figures/training_curves.png
 - paper_figures/oneshot_levels.png
 - paper_figures/dynamics_robustness.png

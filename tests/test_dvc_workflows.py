@@ -63,6 +63,7 @@ def test_dvc_metrics_plots_remote_and_experiments(tiny_run, tmp_path):
         assert pid in ps, sorted(ps)
         (entry,) = ps[pid]
         series[pid] = {v["filename"] for v in entry["content"]["data"]["values"]}   # one line per model
+        assert entry["content"]["encoding"]["color"]["field"] == "filename"          # .dvc/plots/onis_lines.json
     assert {"transfer_s_onis.csv", "bcz.csv"} <= series["training_loss"]
     assert {"onis_s_onis_language.csv", "ceiling_s_onis.csv", "bcz_video.csv"} <= series["oneshot_K1"]
     assert ps["paper_figures/training_curves.png"][0]["type"] == "image"          # the figures as image plots

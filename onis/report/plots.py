@@ -24,6 +24,9 @@ from onis.constants import LEVELS
 PLOTS_DIR = "results/plots"
 TRAINING, VALIDATION, ONESHOT = "training", "validation", "oneshot"
 MAX_POINTS = 500
+# .dvc/plots/onis_lines.json: one colour per model (file), one dash per revision (DVC's own
+# `linear` colours by revision only, so the models of one revision differ only by dash)
+TEMPLATE = "onis_lines"
 # plot id -> (kind, x, y, title, x label, y label) of the top-level dvc.yaml plots
 DEFINITIONS = {
     "training_loss": (TRAINING, "step", "bc_loss", "Action (BC) loss", "update step", "action loss"),
@@ -49,7 +52,7 @@ def dvc_plots(training: Sequence[str], oneshot: Sequence[str], figures: Sequence
     files = {TRAINING: plot_files(TRAINING, training), VALIDATION: plot_files(VALIDATION, training),
              ONESHOT: plot_files(ONESHOT, oneshot)}
     out = [{pid: {"x": x, "y": {f: y for f in files[kind]}, "title": title, "x_label": xl, "y_label": yl,
-                  "template": "linear"}}
+                  "template": TEMPLATE}}
            for pid, (kind, x, y, title, xl, yl) in DEFINITIONS.items()]
     return out + list(figures)
 
