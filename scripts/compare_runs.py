@@ -7,7 +7,6 @@ and the list of those that differ or are missing.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import sys
 from pathlib import Path
 
@@ -15,16 +14,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for b in iter(lambda: f.read(1 << 22), b""):
-            h.update(b)
-    return h.hexdigest()
-
-
 def main(argv=None) -> int:
     from onis.pipeline import Pipeline
+    from onis.utils.io import file_sha256
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("a")
@@ -39,7 +31,7 @@ def main(argv=None) -> int:
         fa, fb = A / o, B / o
         if not (fa.is_file() and fb.is_file()):
             missing.append(o)
-        elif sha256(fa) == sha256(fb):
+        elif file_sha256(fa) == file_sha256(fb):
             same.append(o)
         else:
             differ.append(o)

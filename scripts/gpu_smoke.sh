@@ -12,7 +12,7 @@ PY="${PYTHON:-$ROOT/.venv/bin/python}"
 BIN="$(dirname "$PY")"
 "$PY" -c "import torch, sys; sys.exit(0 if torch.cuda.is_available() else 'gpu_smoke: torch sees no CUDA device')"
 mkdir -p "$WORK"
-(cd "$ROOT" && git ls-files -co --exclude-standard -z | xargs -0 -I{} cp --parents -P {} "$WORK"/ 2>/dev/null || true)
+(cd "$ROOT" && git ls-files -co --exclude-standard -z | xargs -0 cp --parents -P -t "$WORK")
 cd "$WORK"
 sed -i 's/^device: .*/device: cuda/' params.yaml
 grep -q '^device: cuda' params.yaml

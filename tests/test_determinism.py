@@ -12,7 +12,6 @@ an existing tiny run: ``ONIS_TINY_RUN=<its repo copy> pytest tests/test_determin
 """
 from __future__ import annotations
 
-import hashlib
 import shlex
 import subprocess
 import threading
@@ -23,6 +22,7 @@ from pathlib import Path
 import pytest
 
 from onis.pipeline import STAGES, Pipeline
+from onis.utils.io import file_sha256
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
@@ -32,14 +32,6 @@ pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 NOT_SAMPLING = {"index_data", "resolve_backbone", "report"}
 RERUN_STAGES = [st.name for st in STAGES if not st.is_aggregate and st.name not in NOT_SAMPLING]
 SLOTS = 2  # cores of the CI runner
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for b in iter(lambda: f.read(1 << 22), b""):
-            h.update(b)
-    return h.hexdigest()
 
 
 def _mirror(repo: Path, dst: Path, job) -> None:
@@ -114,7 +106,7 @@ def reruns(tiny_run, tmp_path_factory, request):
             dt = time.time() - t0
         if p.returncode:
             return job, {}, dt, f"rc {p.returncode}:\n{p.stderr[-4000:]}"
-        return job, {o: (sha256(repo / o), sha256(work / o)) for o in job.outs}, dt, None
+        return job, {o: (file_sha256(repo / o), file_sha256(work / o)) for o in job.outs}, dt, None
 
     # longest first (the domain CLIP and the data), so the two slots stay busy to the end
     first = ("train_domain_clip", "generate_data", "domain_corpus", "generate_annotated", "generate_eval_demos")

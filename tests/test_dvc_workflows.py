@@ -30,7 +30,7 @@ def _copy_run(src, dst):
 
 
 def _nothing_to_do(out: str) -> bool:
-    return "Nothing to be done" in out or "nothing to be done" in out.lower()
+    return "nothing to be done" in out.lower()
 
 
 def test_dvc_metrics_plots_remote_and_experiments(tiny_run, tmp_path):

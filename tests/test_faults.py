@@ -16,7 +16,8 @@ import time
 import pytest
 
 from onis.pipeline import Pipeline
-from test_determinism import _mirror, sha256
+from onis.utils.io import file_sha256
+from test_determinism import _mirror
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
@@ -57,7 +58,7 @@ def test_kill_9_leaves_no_half_written_output_and_the_rerun_completes(tiny_run, 
     p = subprocess.run(shlex.split(job.cmd), cwd=work, env=env, capture_output=True, text=True, timeout=900)
     assert p.returncode == 0, p.stderr[-3000:]
     for o in job.outs:
-        assert sha256(work / o) == sha256(repo / o), f"{stage}: {o} differs after kill -9 and rerun"
+        assert file_sha256(work / o) == file_sha256(repo / o), f"{stage}: {o} differs after kill -9 and rerun"
 
 
 def _would_run(out: str) -> set[str]:
@@ -115,13 +116,13 @@ def test_kill_9_under_snakemake_and_dvc_reruns_only_the_killed_job(tiny_run, tmp
     log.unlink(missing_ok=True)
     _kill_group_when_started([sm, "-j1", "--forcerun", "evaluate_s_onis_language", out, "--config", "profile=tiny"],
                              repo, env, log)
-    assert not (repo / out).exists() or sha256(repo / out) == sha256(src / out), "a half-written evaluation"
+    assert not (repo / out).exists() or file_sha256(repo / out) == file_sha256(src / out), "a half-written evaluation"
     # as after any crash: release the lock the killed engine left, rerun what was incomplete
     subprocess.run([sm, "--unlock", "--config", "profile=tiny"], cwd=repo, env=env, check=True, capture_output=True)
     p = subprocess.run([sm, "-j2", out, "--rerun-incomplete", "--config", "profile=tiny"], cwd=repo, env=env,
                        capture_output=True, text=True, timeout=1200)
     assert p.returncode == 0, p.stderr[-3000:]
-    assert sha256(repo / out) == sha256(src / out)
+    assert file_sha256(repo / out) == file_sha256(src / out)
     dry = subprocess.run([sm, "-n", "all", "--config", "profile=tiny"], cwd=repo, env=env, capture_output=True,
                          text=True, timeout=600)
     stale = _would_run(dry.stdout + dry.stderr)
@@ -136,10 +137,10 @@ def test_kill_9_under_snakemake_and_dvc_reruns_only_the_killed_job(tiny_run, tmp
     data, log = "results/data/cfg0.h5", repo / "results/logs/generate_data/cfg0.log"
     log.unlink(missing_ok=True)
     _kill_group_when_started([dvc, "repro", "-s", "-f", "generate_data@0"], repo, env, log)
-    assert not (repo / data).exists() or sha256(repo / data) == sha256(src / data), "a half-written dataset"
+    assert not (repo / data).exists() or file_sha256(repo / data) == file_sha256(src / data), "a half-written dataset"
     p = subprocess.run([dvc, "repro", "-s", "generate_data@0"], cwd=repo, env=env, capture_output=True, text=True,
                        timeout=1200)
     assert p.returncode == 0, (p.stdout + p.stderr)[-3000:]
-    assert sha256(repo / data) == sha256(src / data)
+    assert file_sha256(repo / data) == file_sha256(src / data)
     st = subprocess.run([dvc, "status"], cwd=repo, env=env, capture_output=True, text=True, timeout=600)
     assert "up to date" in st.stdout, st.stdout[-3000:]

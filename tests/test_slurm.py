@@ -25,7 +25,7 @@ import pytest
 import yaml
 
 from conftest import ROOT, copy_repo, run, tool
-from test_determinism import sha256
+from onis.utils.io import file_sha256
 
 pytestmark = [pytest.mark.e2e, pytest.mark.slow]
 
@@ -106,7 +106,7 @@ def slurm_cluster(tmp_path_factory):
     if conf.exists():
         pytest.skip(f"{conf} exists: this machine has a SLURM config of its own; not touching it")
     conf.parent.mkdir(parents=True, exist_ok=True)
-    conf.write_text(f"# written by onis tests/test_slurm.py (removed at its end)\n" +
+    conf.write_text("# written by onis tests/test_slurm.py (removed at its end)\n" +
                     SLURM_CONF.format(host=host, d=d, ctld_port=_port(), d_port=_port(), cpus=cpus, mem=8000))
     env = dict(os.environ, SLURM_CONF=str(conf))
     pids = []
@@ -167,6 +167,6 @@ def test_tiny_front_through_slurm_hashes_as_local(tiny_run, slurm_cluster, tmp_p
     outs = sorted(f.relative_to(repo) for f in (repo / "results").rglob("*.h5")) + \
         [Path("results/clip/domain.pt"), Path("results/clip/domain_metrics.json")]
     assert len(outs) >= 9
-    differ = [str(f) for f in outs if sha256(repo / f) != sha256(local / f)]
+    differ = [str(f) for f in outs if file_sha256(repo / f) != file_sha256(local / f)]
     assert not differ, f"outputs of the SLURM run differ from the local run's: {differ}"
     print(f"SLURM run of the tiny DAG's front: {submitted} sbatch jobs, {wall:.0f} s")
