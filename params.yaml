@@ -302,10 +302,14 @@ profiles:
     skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}
     dynamics_encoder: {decoder: {lr: 1.0e-3}}
     evaluation: {episodes_per_cell: 24}
-    baselines:   # the same number of updates as pi_tr (skill_transfer.steps)
-      bcz: {batch_size: 256, steps: 2500, lr: 3.0e-4}
-      dt: {steps: 2500, lr: 3.0e-4, context_len: 10}
-      spirl: {batch_size: 256, steps: 2500, lr: 3.0e-4}
+    # per-method budgets by the validation curve (issue 12): at pi_tr's 2,500 updates the baselines'
+    # validation success was still rising (BC-Z 0.33 / 0.34 / 0.41 at 1k / 2k / 2.5k, L-DT 0.12 / 0.22
+    # at 1k / 2k); the rollout selection keeps the best checkpoint of the longer run.  Measured (1
+    # thread, idle): BC-Z 24 steps/s, SPiRL 15 steps/s, DT 5.5 steps/s at these batch sizes.
+    baselines:
+      bcz: {batch_size: 256, steps: 10000, lr: 3.0e-4}
+      dt: {steps: 5000, lr: 3.0e-4, context_len: 10}
+      spirl: {batch_size: 256, steps: 10000, lr: 3.0e-4}
     clip:
       # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
       # every 5th step rendered (2x frames of the same rollouts for ~+20 s of corpus)
