@@ -180,9 +180,11 @@ stages:
     outs:
     - results/clip/emb_annotated.h5
   embed_eval_demos:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
     deps:
     - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
     - results/clip/backbone.json
     - results/data/eval_demos.h5
     params:
@@ -190,6 +192,12 @@ stages:
     - clip.precision
     - clip.embed_batch
     - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
     outs:
     - results/clip/emb_eval_demos.h5
   embed_val_demos:
@@ -348,6 +356,29 @@ stages:
     - skills.selection
     outs:
     - results/skills/semantic_eval.json
+  finetune_prompt:
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt.log --stage finetune_prompt --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/skills/s_onis_finetuned.pt
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    params:
+    - profile
+    - env
+    - domain_shift
+    - video_noise
+    - skills.seed
+    - skills.s_onis.batch_size
+    - skills.s_onis.label_at
+    - skills.s_onis.contrastive_alpha
+    - clip.embed_batch
+    outs:
+    - results/skills/s_onis_finetuned.pt
   train_transfer_s_onis:
     cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis.log --stage train_transfer_s_onis --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/dynamics/transfer_s_onis.pt
     deps:
@@ -485,6 +516,29 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/eval/onis_u_onis_language.json
+  evaluate_s_onis_video_finetuned:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned.log --stage evaluate_s_onis_video_finetuned --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_video_finetuned.json
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/skills/s_onis_finetuned.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/eval/onis_s_onis_video_finetuned.json
   evaluate_unseen_s_onis_language:
     cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --stage evaluate_unseen_s_onis_language --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/unseen_s_onis_language.json
     deps:
@@ -1650,9 +1704,11 @@ stages:
     outs:
     - results/variants/no_h/eval/embedding_maps.json
   embed_eval_demos__noisy_color_jitter:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_color_jitter.log --stage embed_eval_demos__noisy_color_jitter --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_color_jitter.log --stage embed_eval_demos__noisy_color_jitter --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
     - results/clip/backbone.json
     - results/data/eval_demos.h5
     params:
@@ -1660,6 +1716,12 @@ stages:
     - clip.precision
     - clip.embed_batch
     - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
     outs:
     - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
   evaluate_spirl_video__noisy_color_jitter:
@@ -1749,9 +1811,11 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
   embed_eval_demos__noisy_gaussian_noise:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_gaussian_noise.log --stage embed_eval_demos__noisy_gaussian_noise --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_gaussian_noise.log --stage embed_eval_demos__noisy_gaussian_noise --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
     - results/clip/backbone.json
     - results/data/eval_demos.h5
     params:
@@ -1759,6 +1823,12 @@ stages:
     - clip.precision
     - clip.embed_batch
     - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
     outs:
     - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
   evaluate_spirl_video__noisy_gaussian_noise:
@@ -1848,9 +1918,11 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json
   embed_eval_demos__noisy_cutout:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_cutout.log --stage embed_eval_demos__noisy_cutout --demo-noise --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_cutout/clip/emb_eval_demos.h5 --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_cutout.log --stage embed_eval_demos__noisy_cutout --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_cutout/clip/emb_eval_demos.h5 --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
     - results/clip/backbone.json
     - results/data/eval_demos.h5
     params:
@@ -1858,6 +1930,12 @@ stages:
     - clip.precision
     - clip.embed_batch
     - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
     outs:
     - results/variants/noisy_cutout/clip/emb_eval_demos.h5
   evaluate_spirl_video__noisy_cutout:
@@ -2396,12 +2474,284 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/variants/annot16/eval/onis_s_onis_video.json
+  embed_eval_demos__shift_clean:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_clean.log --stage embed_eval_demos__shift_clean --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_clean/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    deps:
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
+    outs:
+    - results/variants/shift_clean/clip/emb_eval_demos.h5
+  evaluate_s_onis_video__shift_clean:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_clean.log --stage evaluate_s_onis_video__shift_clean --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_clean/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_clean/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/shift_clean/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/shift_clean/eval/onis_s_onis_video.json
+  finetune_prompt__shift_clean:
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_clean.log --stage finetune_prompt__shift_clean --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_clean/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    params:
+    - profile
+    - env
+    - domain_shift
+    - video_noise
+    - skills.seed
+    - skills.s_onis.batch_size
+    - skills.s_onis.label_at
+    - skills.s_onis.contrastive_alpha
+    - clip.embed_batch
+    outs:
+    - results/variants/shift_clean/skills/s_onis_finetuned.pt
+  evaluate_s_onis_video_finetuned__shift_clean:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_clean.log --stage evaluate_s_onis_video_finetuned__shift_clean --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_clean/clip/emb_eval_demos.h5 --s-onis results/variants/shift_clean/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/shift_clean/clip/emb_eval_demos.h5
+    - results/variants/shift_clean/skills/s_onis_finetuned.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json
+  embed_eval_demos__shift_noisy:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_noisy.log --stage embed_eval_demos__shift_noisy --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_noisy/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    deps:
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
+    outs:
+    - results/variants/shift_noisy/clip/emb_eval_demos.h5
+  evaluate_s_onis_video__shift_noisy:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_noisy.log --stage evaluate_s_onis_video__shift_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_noisy/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_noisy/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/shift_noisy/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/shift_noisy/eval/onis_s_onis_video.json
+  finetune_prompt__shift_noisy:
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_noisy.log --stage finetune_prompt__shift_noisy --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_noisy/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    params:
+    - profile
+    - env
+    - domain_shift
+    - video_noise
+    - skills.seed
+    - skills.s_onis.batch_size
+    - skills.s_onis.label_at
+    - skills.s_onis.contrastive_alpha
+    - clip.embed_batch
+    outs:
+    - results/variants/shift_noisy/skills/s_onis_finetuned.pt
+  evaluate_s_onis_video_finetuned__shift_noisy:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_noisy.log --stage evaluate_s_onis_video_finetuned__shift_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_noisy/clip/emb_eval_demos.h5 --s-onis results/variants/shift_noisy/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/shift_noisy/clip/emb_eval_demos.h5
+    - results/variants/shift_noisy/skills/s_onis_finetuned.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
+  embed_eval_demos__shift_very_noisy:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_very_noisy.log --stage embed_eval_demos__shift_very_noisy --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    deps:
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/clip/backbone.json
+    - results/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
+    outs:
+    - results/variants/shift_very_noisy/clip/emb_eval_demos.h5
+  evaluate_s_onis_video__shift_very_noisy:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_very_noisy.log --stage evaluate_s_onis_video__shift_very_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_very_noisy/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/shift_very_noisy/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
+  finetune_prompt__shift_very_noisy:
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_very_noisy.log --stage finetune_prompt__shift_very_noisy --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_very_noisy/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    params:
+    - profile
+    - env
+    - domain_shift
+    - video_noise
+    - skills.seed
+    - skills.s_onis.batch_size
+    - skills.s_onis.label_at
+    - skills.s_onis.contrastive_alpha
+    - clip.embed_batch
+    outs:
+    - results/variants/shift_very_noisy/skills/s_onis_finetuned.pt
+  evaluate_s_onis_video_finetuned__shift_very_noisy:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_very_noisy.log --stage evaluate_s_onis_video_finetuned__shift_very_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --s-onis results/variants/shift_very_noisy/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/variants/shift_very_noisy/clip/emb_eval_demos.h5
+    - results/variants/shift_very_noisy/skills/s_onis_finetuned.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
     - results/data/index.json
     - results/eval/onis_s_onis_language.json
     - results/eval/unseen_s_onis_language.json
+    - results/eval/onis_s_onis_video.json
+    - results/eval/onis_s_onis_video_finetuned.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json
@@ -2442,6 +2792,12 @@ stages:
     - results/variants/annot4/eval/onis_s_onis_video.json
     - results/variants/annot8/eval/onis_s_onis_video.json
     - results/variants/annot16/eval/onis_s_onis_video.json
+    - results/variants/shift_clean/eval/onis_s_onis_video.json
+    - results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json
+    - results/variants/shift_noisy/eval/onis_s_onis_video.json
+    - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
+    - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
+    - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -2467,9 +2823,11 @@ stages:
     outs:
     - results/seeds/seed1/clip/backbone.json
   embed_eval_demos__seed1:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --demo-noise --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --deployment-domain --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
     - results/seeds/seed1/clip/backbone.json
     - results/data/eval_demos.h5
     params:
@@ -2477,6 +2835,12 @@ stages:
     - clip.precision
     - clip.embed_batch
     - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
     outs:
     - results/seeds/seed1/clip/emb_eval_demos.h5
   embed_annotated__seed1:
@@ -2783,9 +3147,11 @@ stages:
     outs:
     - results/seeds/seed2/clip/backbone.json
   embed_eval_demos__seed2:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --demo-noise --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --deployment-domain --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
     - results/seeds/seed2/clip/backbone.json
     - results/data/eval_demos.h5
     params:
@@ -2793,6 +3159,12 @@ stages:
     - clip.precision
     - clip.embed_batch
     - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
     outs:
     - results/seeds/seed2/clip/emb_eval_demos.h5
   embed_annotated__seed2:
@@ -3108,7 +3480,8 @@ stages:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery
       paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
-      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --out results/tables.md --metrics results/metrics.json
+      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json
+      --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -3176,6 +3549,12 @@ stages:
     - results/variants/annot4/eval/onis_s_onis_video.json
     - results/variants/annot8/eval/onis_s_onis_video.json
     - results/variants/annot16/eval/onis_s_onis_video.json
+    - results/variants/shift_clean/eval/onis_s_onis_video.json
+    - results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json
+    - results/variants/shift_noisy/eval/onis_s_onis_video.json
+    - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
+    - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
+    - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json
@@ -3183,6 +3562,7 @@ stages:
     - results/eval/robust_mgdt_language.json
     - results/eval/robust_spirl_language.json
     - results/eval/embedding_maps.json
+    - results/eval/onis_s_onis_video_finetuned.json
     params:
     - profile
     - data

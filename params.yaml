@@ -245,7 +245,7 @@ robustness:
 # corrupted before CLIP sees them (onis.clip.noise, torchvision transforms v2); every frame
 # draws its own noise.  The main run uses none; the noisy_* variants (onis/variants.py) set kind.
 video_noise:
-  kind: none                  # none | color_jitter | gaussian_noise | cutout
+  kind: none                  # none | color_jitter | gaussian_noise | cutout | combined (the three, in this order)
   seed: 77
   brightness: 0.1             # color jitter: factors ~ U[1 - x, 1 + x] ...
   contrast: 0.1
@@ -256,6 +256,24 @@ video_noise:
   cutout_squares: 16          # cutout: 16 squares of 4 x 4 px at a 224 px frame (the side scales
   cutout_size: 4              # with the render size, at least 1 px), set to 0
   cutout_at: 224
+
+# tbl: realworld_noisy_finetune, as a stand-in (this project has no real-world videos): the eval
+# video demonstrations re-rendered in another visual domain -- the camera moved and tilted, the
+# lights dimmed, every colour's hue and saturation changed (onis.envs.visual_shift; the replay of
+# the recorded actions reproduces the recorded states, checked) -- then corrupted as video_noise
+# says; "w/ fine-tune": theta_p tuned from the trained prompt on ONE annotated demonstration
+# rendered in that domain (onis.skills.finetune, `onis finetune-prompt`).  All ours: the paper
+# recorded real videos.  The main run: kind none; the shift_* variants (onis/variants.py) set it.
+domain_shift:
+  kind: none                  # none | shifted
+  camera_offset: [0.08, -0.06, 0.05]
+  camera_tilt: 4.0
+  light_scale: 0.6
+  hue_shift: 0.08
+  saturation_scale: 0.7
+  finetune_episodes: 1        # the paper: a single real-world demonstration with subtask instructions
+  finetune_steps: 200
+  finetune_lr: 2.0e-3         # S-OnIS's prompt rate (skills.s_onis.lr)
 
 profiles:
   # CI: the whole DAG in minutes

@@ -262,6 +262,8 @@ def cmd_validate_data(args, cfg):
          arg("--robustness", nargs="*", default=(), help="fig:dynamics_robustness results, e.g. "
              "results/eval/robust_s_onis_language.json"),
          arg("--maps", default=None, help="the semantic-space maps' points, e.g. results/eval/embedding_maps.json"),
+         arg("--finetuned", nargs="*", default=(), help="S-OnIS w/ fine-tune results of the main run (the real-world "
+             "stand-in's reference row), e.g. results/eval/onis_s_onis_video_finetuned.json"),
          arg("--out", required=True, help="tables markdown, e.g. results/tables.md"),
          arg("--metrics", default=None, help="every number of the one-shot tables, e.g. results/metrics.json"),
          arg("--figures", required=True, help="figure directory, e.g. paper_figures/"),
@@ -296,6 +298,8 @@ def cmd_report(args, cfg):
         kw["maps_path"] = args.maps
     if getattr(args, "plots", None):
         kw["plots_dir"] = args.plots
+    if getattr(args, "finetuned", None):
+        kw["finetuned_paths"] = list(args.finetuned)
     with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)

@@ -70,8 +70,9 @@ def cmd_resolve_backbone(args, cfg):
          arg("--backbone", required=True, help="results/clip/backbone.json"),
          arg("--data", required=True, help="dataset HDF5, e.g. results/data/cfg0.h5"),
          arg("--out", required=True, help="output HDF5, e.g. results/clip/emb_cfg0.h5"),
-         arg("--demo-noise", action="store_true",
-             help="corrupt the frames first as params video_noise says (the eval demonstrations' stage)"))
+         arg("--deployment-domain", action="store_true",
+             help="the eval demonstrations' stage: re-render the frames in the domain params domain_shift "
+                  "says, then corrupt them as video_noise says (both 'none' in the main run)"))
 def cmd_embed_frames(args, cfg):
     from onis.clip.backbone import load_backbone
     from onis.clip.embed import embed_dataset
@@ -81,9 +82,15 @@ def cmd_embed_frames(args, cfg):
         bb = load_backbone(args.backbone, precision=cfg.get("clip.precision"))
         rec.set_tag("backbone", bb.name)
         rec.set_tag("weights_sha256", bb.weights_sha256)
-        noise = cfg.video_noise if args.demo_noise and cfg.video_noise.kind != "none" else None
+        from onis.envs.visual_shift import VisualShift
+
+        deploy = args.deployment_domain
+        noise = cfg.video_noise if deploy and cfg.video_noise.kind != "none" else None
+        shift = VisualShift.from_cfg(cfg.domain_shift) if deploy else None
         rec.set_tag("video_noise", "none" if noise is None else noise.kind)
-        stats = embed_dataset(bb, args.data, args.out, batch=int(cfg.get("clip.embed_batch")), noise=noise)
+        rec.set_tag("domain_shift", "none" if shift is None else "shifted")
+        stats = embed_dataset(bb, args.data, args.out, batch=int(cfg.get("clip.embed_batch")), noise=noise,
+                              visual_shift=shift, cfg=cfg)
         stats["seconds_total"] = time.time() - t0
         log.info("embed-frames: %s -> %s with %s: %s", args.data, args.out, bb.label(), _short(stats))
         _finish(rec, stats, args)

@@ -104,6 +104,8 @@ def cmd_embedding_maps(args, cfg):
          arg("--size", type=int, default=224, help="rendered frame size"),
          arg("--noise", default="none", choices=VIDEO_NOISE_KINDS,
              help="corrupt the video demonstration first (noisyvisual; settings: params video_noise)"),
+         arg("--finetuned-prompt", action="store_true",
+             help="S-OnIS with the prompt of `onis finetune-prompt` (skills/s_onis_finetuned.pt under --models)"),
          arg("--out", required=True, help="output .mp4"),
          arg("--trace", default=None, help="per-step trace (JSON lines; default <out>.trace.jsonl)"),
          stage=None)
@@ -118,7 +120,8 @@ def cmd_imitate(args, cfg):
     def under(p: str) -> str:  # the pipeline's artifact path, with results/ -> --models
         return os.path.join(args.models, os.path.relpath(p, "results"))
 
-    paths = {"transfer": under(pl.TRANSFER_PT.format(enc=args.encoder)), "s_onis": under(pl.S_ONIS_PT),
+    s_onis = pl.S_ONIS_FINETUNED_PT if args.finetuned_prompt else pl.S_ONIS_PT
+    paths = {"transfer": under(pl.TRANSFER_PT.format(enc=args.encoder)), "s_onis": under(s_onis),
              "decoder": under(pl.SKILL_DECODER_PT.format(enc="s_onis")), "u_onis": under(pl.U_ONIS_PT),
              "backbone": under(pl.BACKBONE_JSON)}
     try:

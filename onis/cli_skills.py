@@ -58,3 +58,13 @@ def cmd_eval_skills(args, cfg):
     from onis.skills import evaluate
 
     return _stage(args, cfg, evaluate.run_stage)
+
+
+@command("finetune-prompt", "S-OnIS w/ fine-tune: tune theta_p on one annotated demonstration rendered in the "
+         "deployment domain (params domain_shift, video_noise); z_L, which pi_tr knows, is kept",
+         *inputs("index", "backbone", "s_onis"),
+         _OUT("fine-tuned S-OnIS checkpoint, e.g. results/skills/s_onis_finetuned.pt"))
+def cmd_finetune_prompt(args, cfg):
+    from onis.skills import finetune
+
+    return _stage(args, cfg, finetune.run_stage)

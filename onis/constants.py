@@ -29,6 +29,12 @@ LEVELS: tuple[str, ...] = ("stationary", "low", "medium", "high")
 # skill sequence encoders (paper Sec. 3.1): semi-supervised / unsupervised, and their names in the tables
 ENCODERS: tuple[str, ...] = ("s_onis", "u_onis")
 METHOD_NAMES: dict[str, str] = {"s_onis": "S-OnIS", "u_onis": "U-OnIS"}
+FINETUNED = " w/ fine-tune"   # the method name's suffix where S-OnIS's prompt was fine-tuned (onis.skills.finetune)
+
+
+def method_name(encoder: str, finetuned: bool = False) -> str:
+    """The results' and tables' name of an OnIS method: "S-OnIS", "U-OnIS", "S-OnIS w/ fine-tune"."""
+    return METHOD_NAMES[encoder] + (FINETUNED if finetuned else "")
 
 # demonstration modalities
 MODALITIES: tuple[str, ...] = ("video", "language")
@@ -38,7 +44,9 @@ DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 CEILING_MODALITY = "true_skills"
 
 # corruptions of the eval video demonstrations (paper: noisyvisual; onis.clip.noise), "none" first
-VIDEO_NOISE_KINDS: tuple[str, ...] = ("none", "color_jitter", "gaussian_noise", "cutout")
+VIDEO_NOISE_KINDS: tuple[str, ...] = ("none", "color_jitter", "gaussian_noise", "cutout", "combined")
+# the eval video demonstrations' render domain (tbl: realworld_noisy_finetune stand-in; onis.envs.visual_shift)
+DOMAIN_SHIFTS: tuple[str, ...] = ("none", "shifted")
 
 # the held-out instruction rephrasings (table:novellanguage; phrases in onis.data.instructions.VARIANTS)
 INSTRUCTION_VARIANTS: tuple[str, ...] = ("verb_replacement", "modifier_extension", "verbose_instruction")

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from onis.constants import CAMERAS, DEVICES, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS, VIDEO_NOISE_KINDS
+from onis.constants import CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS, VIDEO_NOISE_KINDS
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
 RENDER_SIZES = (64, 96, 112, 128, 224)
@@ -347,6 +347,22 @@ class VideoNoise(Params):
         ordered_interval(self.gaussian_variance, "gaussian_variance")
 
 
+@section
+class DomainShift(Params):
+    """The real-world stand-in (tbl: realworld_noisy_finetune): the eval video demonstrations
+    re-rendered in a shifted visual domain (onis.envs.visual_shift), and the one-demonstration
+    prompt fine-tune (onis.skills.finetune)."""
+    kind: str = param(Str(DOMAIN_SHIFTS))
+    camera_offset: list = param(List(Float(-0.5, 0.5), min_len=3, max_len=3))   # metres, added to the camera's position
+    camera_tilt: float = param(Float(-30.0, 30.0))       # degrees, the camera turned about its own horizontal axis
+    light_scale: float = param(Float(0.0, 4.0))          # every light's diffuse / ambient / specular x this
+    hue_shift: float = param(Float(-0.5, 0.5))           # every colour's hue rotated by this fraction of the circle
+    saturation_scale: float = param(Float(0.0, 4.0))     # ... and its saturation x this
+    finetune_episodes: int = param(Int(1, 10_000))       # the first n annotated episodes, rendered in the shifted domain
+    finetune_steps: int = param(_steps)
+    finetune_lr: float = param(_lr)
+
+
 # --------------------------------------------------------------------------- the whole file
 @section
 class OnisParams(Params):
@@ -366,6 +382,7 @@ class OnisParams(Params):
     evaluation: Evaluation
     robustness: Robustness
     video_noise: VideoNoise
+    domain_shift: DomainShift
 
     def validate(self):
         n = len(self.dynamics.train_m)
@@ -377,5 +394,5 @@ class OnisParams(Params):
 SCHEMA = OnisParams.schema()
 
 __all__ = ["SCHEMA", "OnisParams", "Env", "Dynamics", "Levels", "Data", "Clip", "DomainClip", "Skills", "SOnIS",
-           "UOnIS", "MLP", "SkillDecoder", "Selection", "DynamicsEncoder", "SkillTransfer", "Baselines", "BCZ", "DT",
+           "UOnIS", "MLP", "SkillDecoder", "Selection", "DynamicsEncoder", "SkillTransfer", "Baselines", "BCZ", "DT", "DomainShift",
            "SPiRL", "Evaluation", "RENDER_SIZES", "ACTIVATIONS"]

@@ -140,6 +140,7 @@ EMB_EVAL_DEMOS_H5 = "results/clip/emb_eval_demos.h5"
 EMB_VAL_DEMOS_H5 = "results/clip/emb_val_demos.h5"
 _CLIP_CODE = ("onis/clip",)
 S_ONIS_PT = "results/skills/s_onis.pt"
+S_ONIS_FINETUNED_PT = "results/skills/s_onis_finetuned.pt"
 U_ONIS_PT = "results/skills/u_onis.pt"
 SKILL_LABELS_H5 = "results/skills/labels_{enc}.h5"
 SKILL_DECODER_PT = "results/skills/decoder_{enc}.pt"
@@ -147,6 +148,7 @@ SEMANTIC_EVAL_JSON = "results/skills/semantic_eval.json"
 _SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
 TRANSFER_PT = "results/dynamics/transfer_{enc}.pt"
 ONESHOT_JSON = "results/eval/onis_{enc}_{mod}.json"
+FINETUNED_JSON = "results/eval/onis_s_onis_video_finetuned.json"
 CEILING_JSON = "results/eval/ceiling_{enc}.json"
 GALLERY_JSON = "paper_figures/gallery.json"
 SEED_SPREAD_JSON = "results/seeds/spread.json"
@@ -205,6 +207,10 @@ _ROBUST = tuple(ROBUST_JSON.format(name=n) for n in (*ENCODERS, *(BASELINES[b].e
 _ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN + _CEILING
 _TRAINED = tuple(TRANSFER_PT.format(enc=e) for e in ENCODERS) + tuple(BASELINE_PT.format(name=n) for n in BASELINES)
 
+# the keys of domain_shift that change a rendered frame (the finetune_* keys change only the fine-tune)
+DOMAIN_SHIFT_RENDER: tuple[str, ...] = tuple(f"domain_shift.{k}" for k in (
+    "kind", "camera_offset", "camera_tilt", "light_scale", "hue_shift", "saturation_scale"))
+
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data
     Stage(
@@ -257,13 +263,16 @@ STAGES: tuple[Stage, ...] = (
     *(Stage(
         name=name, group="clip", command="embed-frames", wildcard=data == CFG_H5,
         inputs={"backbone": BACKBONE_JSON, "data": data}, outs=(Out(out),), params=_EMBED_PARAMS + noise,
-        args="--demo-noise" if noise else "", code=_CLIP_CODE, doc=doc,
+        args="--deployment-domain" if noise else "", code=_CLIP_CODE + (("onis/data/replay.py", "onis/envs/visual_shift.py") if noise else ()),
+        doc=doc,
     ) for name, data, out, noise, doc in (
         ("embed_frames", CFG_H5, EMB_CFG_H5, (), "CLIP embedding of every frame of one dynamics config's dataset"),
         ("embed_annotated", ANNOTATED_H5, EMB_ANNOTATED_H5, (), "CLIP embedding of the annotated subset's frames"),
-        # the only stage that reads video_noise (noisyvisual: its variants corrupt the eval demos)
-        ("embed_eval_demos", EVAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, ("video_noise",),
-         "CLIP embedding of the eval demonstrations' frames (corrupted first where video_noise.kind says)"),
+        # the only stage that reads video_noise and the render half of domain_shift (noisyvisual and the
+        # real-world stand-in: their variants re-render / corrupt the eval demos)
+        ("embed_eval_demos", EVAL_DEMOS_H5, EMB_EVAL_DEMOS_H5, ("video_noise",) + DOMAIN_SHIFT_RENDER,
+         "CLIP embedding of the eval demonstrations' frames (re-rendered in the domain_shift domain, then "
+         "corrupted, where their kind says)"),
         ("embed_val_demos", VAL_DEMOS_H5, EMB_VAL_DEMOS_H5, (), "CLIP embedding of the validation demonstrations' frames"),
     )),
     # ---------------------------------------------------------------- skills (S-OnIS, U-OnIS, Phi_dec)
@@ -305,6 +314,16 @@ STAGES: tuple[Stage, ...] = (
         code=_SKILLS_CODE,
         doc="skill accuracy / sequence match / decoder boundaries on the validation (selection) and eval demos",
     ),
+    Stage(
+        name="finetune_prompt", group="skills", command="finetune-prompt",
+        inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "s_onis": S_ONIS_PT},
+        outs=(Out(S_ONIS_FINETUNED_PT),),
+        params=("env", "domain_shift", "video_noise", "skills.seed", "skills.s_onis.batch_size",
+                "skills.s_onis.label_at", "skills.s_onis.contrastive_alpha", "clip.embed_batch"),
+        code=_SKILLS_CODE + ("onis/data/replay.py", "onis/envs/visual_shift.py"),
+        doc="S-OnIS w/ fine-tune: theta_p tuned on one annotated demonstration in the deployment domain "
+            "(domain_shift, video_noise; the real-world stand-in)",
+    ),
     # ---------------------------------------------------------------- dynamics (Algorithm 1)
     *(Stage(
         name=f"train_transfer_{enc}", group="dynamics", command="train-transfer", args=f"--encoder {enc}",
@@ -325,6 +344,13 @@ STAGES: tuple[Stage, ...] = (
         params=_EVAL_PARAMS, code=_EVAL_CODE,
         doc=f"{enc}, {mod} demonstrations: one-shot imitation of the eval tasks, K x levels x episodes",
     ) for enc in ENCODERS for mod in MODALITIES),
+    Stage(
+        name="evaluate_s_onis_video_finetuned", group="evaluate", command="evaluate",
+        args="--encoder s_onis --modality video",
+        inputs={**_eval_inputs("s_onis", "video"), "s_onis": S_ONIS_FINETUNED_PT},
+        outs=(Out(FINETUNED_JSON),), params=_EVAL_PARAMS, code=_EVAL_CODE,
+        doc="S-OnIS w/ fine-tune, video demonstrations: Table 1's episodes with the fine-tuned prompt",
+    ),
     *(Stage(
         name=f"evaluate_unseen_{enc}_language", group="evaluate", command="evaluate",
         args=f"--encoder {enc} --modality language --specs unseen_stationary",
@@ -399,7 +425,9 @@ STAGES: tuple[Stage, ...] = (
         name="ablations", group="ablations", command=None, local=True,
         # the main model's results are the column every ablation is compared with
         inputs={"index": INDEX_JSON, "main": (ONESHOT_JSON.format(enc="s_onis", mod="language"),
-                                              UNSEEN_JSON.format(name="s_onis")), "robustness": _ROBUST,
+                                              UNSEEN_JSON.format(name="s_onis"),
+                                              ONESHOT_JSON.format(enc="s_onis", mod="video"), FINETUNED_JSON),
+                "robustness": _ROBUST,
                 "maps": EMBEDDING_MAPS_JSON},
         doc="aggregate target of the ablation studies: the results of every variant of group ablations "
             "and the main model's that they are compared with",
@@ -420,7 +448,7 @@ STAGES: tuple[Stage, ...] = (
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
                 "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
                 "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": (), "robustness": _ROBUST,
-                "maps": EMBEDDING_MAPS_JSON},
+                "maps": EMBEDDING_MAPS_JSON, "finetuned": FINETUNED_JSON},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
               Out(f"{FIGURES_DIR}/training_curves.png", None, cache=False),
               Out(f"{FIGURES_DIR}/expert_success.png", None, cache=False),

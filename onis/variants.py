@@ -92,6 +92,8 @@ ABLATION_TABLES: dict[str, str] = {
     "novellanguage": "Seen instruction",
     # rows: the number of annotated episodes; columns: K (the main model reads every annotated episode)
     "prompt_sample_efficiency": "all annotated",
+    # rows: the render domain x noise level; columns: S-OnIS without / with the prompt fine-tune
+    "realworld_noisy_finetune": "No shift",
 }
 # S-OnIS from language instructions: Tables 1/2's episodes, and table:language_stationary's
 _LANGUAGE = ("evaluate_s_onis_language",)
@@ -138,6 +140,28 @@ def _annotations(n: int, profiles: tuple[str, ...] | None = None) -> Variant:
                    doc=f"theta_p from the first {n} annotated episodes (loss:prompt); labels, Phi_dec, pi_tr retrained")
 
 
+# tbl: realworld_noisy_finetune, a stand-in: S-OnIS from the eval video demonstrations re-rendered in a
+# shifted visual domain (params domain_shift) at three noise levels, without and with the prompt
+# fine-tuned on one annotated demonstration in that domain; stationary dynamics (the real-world videos
+# are about the demonstration, not the dynamics), Table 1's episodes otherwise
+REALWORLD_EVALS: tuple[str, ...] = ("evaluate_s_onis_video", "evaluate_s_onis_video_finetuned")
+# "noisy": every corruption of noisyvisual at the paper's settings; "very noisy": each setting doubled
+NOISE_LEVELS: dict[str, dict[str, Any]] = {
+    "clean": {},
+    "noisy": {"video_noise.kind": "combined"},
+    "very_noisy": {"video_noise.kind": "combined", "video_noise.brightness": 0.2, "video_noise.contrast": 0.2,
+                   "video_noise.saturation": 0.2, "video_noise.hue": 0.05, "video_noise.gaussian_variance": [2.0, 20.0],
+                   "video_noise.cutout_squares": 32},
+}
+
+
+def _shifted(level: str, label: str) -> Variant:
+    return ablation(f"shift_{level}", {"domain_shift.kind": "shifted", "evaluation.levels": ["stationary"],
+                                       **NOISE_LEVELS[level]}, "realworld_noisy_finetune", label, REALWORLD_EVALS,
+                    f"the eval video demonstrations re-rendered in the shifted domain, {label.lower()}; S-OnIS "
+                    "without and with the prompt fine-tuned on one annotated demonstration in that domain")
+
+
 # --------------------------------------------------------------------------- the table
 VARIANTS: tuple[Variant, ...] = (
     # training-seed replicates of Tables 1/2 (the main run is seed 0); each ~48 min on quick
@@ -173,4 +197,8 @@ VARIANTS: tuple[Variant, ...] = (
     _annotations(4),
     _annotations(8, ("quick", "paper")),
     _annotations(16, ("quick", "paper")),
+    # tbl: realworld_noisy_finetune -- the stand-in (shifted render domain x noise, w/o and w/ fine-tune)
+    _shifted("clean", "Shifted"),
+    _shifted("noisy", "Shifted, noisy"),
+    _shifted("very_noisy", "Shifted, very noisy"),
 )

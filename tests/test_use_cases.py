@@ -129,9 +129,9 @@ def test_a_noisy_variant_reaches_the_demo_embedding_and_the_video_evaluations(v)
     assert copies == {"embed_eval_demos", *NOISY_VIDEO_EVALS}    # no retraining: the models are the main run's
     emb = pipe.stage(f"embed_eval_demos__{v.name}")
     cmd = pipe.command(emb)
-    assert "--demo-noise" in cmd and f"video_noise.kind={v.overrides['video_noise.kind']}" in cmd
+    assert "--deployment-domain" in cmd and f"video_noise.kind={v.overrides['video_noise.kind']}" in cmd
     assert pipe.params_hash(emb) != pipe.params_hash(pipe.stage("embed_eval_demos"))
-    assert "--demo-noise" not in pipe.command(pipe.stage("embed_annotated"))
+    assert "--deployment-domain" not in pipe.command(pipe.stage("embed_annotated"))
     ev = pipe.stage(f"evaluate_s_onis_video__{v.name}")
     assert ev.inputs["emb"] == emb.outs[0].path and "evaluation.K=[4]" in pipe.command(ev)
     assert ev.inputs["transfer_s_onis"] == pipe.stage("evaluate_s_onis_video").inputs["transfer_s_onis"]
@@ -140,10 +140,11 @@ def test_a_noisy_variant_reaches_the_demo_embedding_and_the_video_evaluations(v)
     assert set(results) <= set(pipe.stage("report").inputs["ablations"])
 
 
-def test_only_the_eval_demos_embedding_reads_video_noise():
+def test_only_the_deployment_domain_stages_read_video_noise():
     pipe = Pipeline.from_params(PARAMS, profile="quick", params_arg="params.yaml")
     readers = {s.name.split("__")[0] for s in pipe.stages if any(p.startswith("video_noise") for p in s.params)}
-    assert readers == {"embed_eval_demos"}
+    # the eval demos' embedding, and the prompt fine-tune's demonstration (rendered as they are deployed)
+    assert readers == {"embed_eval_demos", "finetune_prompt"}
 
 
 # --------------------------------------------------------------------------- the report

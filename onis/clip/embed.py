@@ -20,6 +20,7 @@ in the window (only past the last rendered frame), the last frame at or before t
 from __future__ import annotations
 
 import logging
+import json
 import os
 import time
 from typing import Iterator
@@ -72,10 +73,14 @@ def clip_embeddings_all(frame_emb: np.ndarray, frame_index: np.ndarray, T: int, 
 
 # --------------------------------------------------------------------------- files
 def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, progress: bool = True,
-                  noise=None) -> dict:
-    """Embed every frame of dataset ``data_path`` into ``out_path`` (atomic); ``noise``: a
-    ``video_noise`` section (``onis.clip.noise``) that corrupts each episode's frames first."""
+                  noise=None, visual_shift=None, cfg=None) -> dict:
+    """Embed every frame of dataset ``data_path`` into ``out_path`` (atomic).  The deployment
+    domain of the eval demonstrations: ``visual_shift`` (:class:`onis.envs.visual_shift.VisualShift`)
+    re-renders each episode in a shifted visual domain first (:func:`onis.data.replay.replay_frames`,
+    with ``cfg.env``); ``noise``, a ``video_noise`` section (``onis.clip.noise``), then corrupts
+    the frames."""
     from onis.clip.noise import corrupt_frames
+    from onis.data.replay import replay_frames
 
     import h5py
 
@@ -101,10 +106,12 @@ def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, pro
             f.attrs["config_id"] = int(ra.get("config_id", -1))
             f.attrs["n_episodes"] = len(keys)
             f.attrs["video_noise"] = "none" if noise is None else str(noise.kind)
+            f.attrs["domain_shift"] = "none" if visual_shift is None else json.dumps(visual_shift.as_dict(),
+                                                                                    sort_keys=True)
             g = f.create_group("data")
             for k in keys:
                 ep = src["data"][k]
-                frames = ep["obs/frames"][()]
+                frames = ep["obs/frames"][()] if visual_shift is None else replay_frames(cfg, ep, visual_shift)
                 if noise is not None:
                     frames = corrupt_frames(frames, noise, k)
                 fi = ep["frame_index"][()].astype(np.int32)

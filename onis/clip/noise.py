@@ -9,6 +9,8 @@ the CLIP image encoder sees it.  The corruptions are torchvision's (``transforms
 * ``cutout``: ``RandomErasing`` -- 16 squares of 4 x 4 px at the paper's 224 px render (the side
   scales with the render size: ``round(4 * size / 224)``, at least 1 px), set to 0, placed
   uniformly at random in every frame (they may overlap).
+* ``combined``: the three above, in this order, on every frame (the noise levels of the
+  real-world stand-in, ``tbl: realworld_noisy_finetune``; its "very noisy" doubles the settings).
 
 Every draw comes from torch's generator seeded by ``derive_seed(seed, "video_noise", kind,
 key)`` (``key``: the demonstration's name) inside ``torch.random.fork_rng``, so a corrupted
@@ -25,7 +27,10 @@ import numpy as np
 from onis.constants import VIDEO_NOISE_KINDS
 from onis.utils.seeding import derive_seed
 
-__all__ = ["VIDEO_NOISE_KINDS", "cutout_side", "corrupt_frames", "video_noise_from_cfg"]
+# kind "combined": every corruption, in this order, on every frame (the stand-in's noise levels)
+COMBINED: tuple[str, ...] = ("color_jitter", "gaussian_noise", "cutout")
+
+__all__ = ["COMBINED", "VIDEO_NOISE_KINDS", "cutout_side", "corrupt_frames", "video_noise_from_cfg"]
 
 
 def cutout_side(size: int, p) -> int:
@@ -74,7 +79,14 @@ def corrupt_frames(frames: np.ndarray, p, key: Any) -> np.ndarray:
         raise ValueError(f"frames: expected (N, H, W, 3) uint8, got {frames.shape} {frames.dtype}")
     import torch
 
-    tf = _transform(kind, p, frames.shape[1], frames.shape[2])
+    parts = COMBINED if kind == "combined" else (kind,)
+    tfs = [_transform(k, p, frames.shape[1], frames.shape[2]) for k in parts]
+
+    def tf(img):
+        for t in tfs:
+            img = t(img)
+        return img
+
     x = torch.from_numpy(np.ascontiguousarray(frames)).permute(0, 3, 1, 2)
     # on the CPU whatever the stage's device (onis.utils.device): the same noise on every machine
     with torch.device("cpu"), torch.random.fork_rng(devices=[]):

@@ -185,10 +185,12 @@ def train_task_ids(cfg: Any, api: Any = None) -> List[int]:
     return sel
 
 
-def make_env(api: Any, cfg: Any, subtasks: Sequence[str], dynamics: Any, seed: int) -> Any:
+def make_env(api: Any, cfg: Any, subtasks: Sequence[str], dynamics: Any, seed: int,
+             **extra: Any) -> Any:
     """Construct ``MultiStageMetaWorld``, passing every ``env.*`` key its constructor accepts
     (w_scale, jitter, max_steps_per_subtask, camera, ...); if it takes ``max_steps`` but not
-    ``max_steps_per_subtask``, ``max_steps = K * max_steps_per_subtask``."""
+    ``max_steps_per_subtask``, ``max_steps = K * max_steps_per_subtask``; ``extra``: further
+    constructor arguments (e.g. ``visual_shift``)."""
     cls = api.MultiStageMetaWorld
     try:
         params = inspect.signature(cls).parameters
@@ -208,6 +210,7 @@ def make_env(api: Any, cfg: Any, subtasks: Sequence[str], dynamics: Any, seed: i
         kw["max_steps"] = int(mps) * len(subtasks)
     if "seed" in params or var_kw:
         kw["seed"] = int(seed)
+    kw.update(extra)
     return cls(**kw)
 
 

@@ -120,6 +120,8 @@ class MultiStageMetaWorld(gym.Env):
         max_steps_per_subtask: default: the scene's ``max_steps_per_subtask``, else ``MAX_STEPS_PER_SUBTASK`` (150).
         w_scale: units of w_t on the action (see :mod:`onis.envs.dynamics`).
         jitter: half-width (m) of the uniform per-episode jitter of object positions.
+        visual_shift: a :class:`onis.envs.visual_shift.VisualShift` (or its fields) applied to
+            the rendering from ``camera`` (camera pose, lights, colours); the physics are unchanged.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
@@ -129,7 +131,7 @@ class MultiStageMetaWorld(gym.Env):
                  scene: str = "standard",
                  render_size: int = 64, camera: str = "scene", max_steps: int | None = None,
                  max_steps_per_subtask: int | None = None, w_scale: float = 0.8, jitter: float = 0.02,
-                 seed: int | None = None, render_mode: str = "rgb_array"):
+                 seed: int | None = None, render_mode: str = "rgb_array", visual_shift=None):
         super().__init__()
         if scene not in SCENES:
             raise ValueError(f"unknown scene {scene!r}; valid scenes: {sorted(SCENES)}")
@@ -164,6 +166,11 @@ class MultiStageMetaWorld(gym.Env):
                 parts.append((replace(p, pos=tuple(np.asarray(p.pos) + d), extra=extra), spec.renames))
             deps.extend(spec.dependencies)
         self.model = build_model(compose_xml(parts, deps))
+        if visual_shift is not None:
+            from .visual_shift import apply_visual_shift
+
+            apply_visual_shift(self.model, camera, visual_shift)
+        self.visual_shift = visual_shift
         self.data = mujoco.MjData(self.model)
         self._base_pos = {p.name: np.array(p.pos, dtype=float) + shift[s.name]
                           for s in self.specs for p in s.parts}

@@ -8,9 +8,16 @@ meets the same episodes.  Output JSON::
 
     {"method", "encoder", "modality", "profile", "params": {...},
      "specs": "oneshot" | "unseen_stationary" | "robustness" (SPEC_SETS),
-     "episodes": [{task_id, K, level, episode, seed, m, b, completed, score, success, steps}, ...],
+     "episodes": [{task_id, K, level, episode, seed, m, b, completed, score, success, steps
+                   [, skill_match]}, ...],
      "summary": [{K, level, episodes, score, ci_low, ci_high, full_completion, mean_steps}, ...],
      "throughput": {env_steps, seconds, env_steps_per_s}}
+
+``skill_match`` (S-OnIS): the skills matching ratio of the episode's demonstration -- the
+fraction of its K subtasks whose skill the inferred sequence names at the right position (the
+sequence pi_tr is handed; ``tbl: realworld_noisy_finetune``'s "Skills Matching Ratio").
+``method`` is "S-OnIS w/ fine-tune" where the S-OnIS checkpoint's prompt was fine-tuned
+(``onis finetune-prompt``).
 """
 from __future__ import annotations
 
@@ -18,7 +25,7 @@ import logging
 import math
 import time
 
-from onis.constants import CEILING_MODALITY, METHOD_NAMES
+from onis.constants import CEILING_MODALITY, METHOD_NAMES, method_name
 
 log = logging.getLogger(__name__)
 
@@ -90,17 +97,38 @@ def evaluate_policy(cfg, policy, specs: str = "oneshot") -> tuple[list, dict]:
     return results, {"env_steps": steps, "seconds": dt, "env_steps_per_s": steps / max(dt, 1e-9)}
 
 
+def skill_match(agent, demo_of, results) -> list[float]:
+    """S-OnIS: per episode, the fraction of its K subtasks that the demonstration's inferred skill
+    sequence names at the right position (the skills matching ratio)."""
+    names = list(agent.enc.skill_names)
+    cache: dict = {}
+    out = []
+    for r in results:
+        d = demo_of(r)
+        key = (d.modality, d.instruction, d.key)
+        if key not in cache or d.key is None and d.modality == "video":
+            cache[key] = agent.skill_sequence(d)
+        true = [names.index(s) for s in r.subtasks]
+        out.append(sum(int(a == b) for a, b in zip(cache[key], true)) / len(true))
+    return out
+
+
 def write_results(out: str, cfg, method: str, modality: str, results, throughput: dict, extra: dict | None = None,
-                  specs: str = "oneshot"):
+                  specs: str = "oneshot", per_episode: dict | None = None):
+    """The results JSON; ``per_episode``: {field: one value per result} added to the episodes' records."""
     from onis.utils.io import atomic_write_json
 
     from .harness import results_to_records, summarise
 
     summary = summarise(results)
+    records = results_to_records(results)
+    for field, values in (per_episode or {}).items():
+        for rec, v in zip(records, values, strict=True):
+            rec[field] = v
     atomic_write_json(out, {"method": method, "modality": modality, "specs": specs, "profile": cfg.profile,
                             "params": {"evaluation": cfg.get("evaluation"), "env": cfg.get("env"),
                                        "dynamics": cfg.get("dynamics")},
-                            "episodes": results_to_records(results), "summary": summary,
+                            "episodes": records, "summary": summary,
                             # wall-clock rates go to the log / MLflow, not into the file (same bytes on rerun)
                             "throughput": {"env_steps": throughput["env_steps"]}, **(extra or {})})
     return summary
@@ -116,10 +144,13 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
     setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", encoder, modality))
     agent = OnISAgent.from_inputs(cfg, encoder, inputs)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
-    policy = agent.policy(eval_demo_source(demos, modality, cfg.evaluation.instruction_variant))
+    demo_of = eval_demo_source(demos, modality, cfg.evaluation.instruction_variant)
+    policy = agent.policy(demo_of)
     results, thr = evaluate_policy(cfg, policy, specs=specs)
+    per_episode = {"skill_match": skill_match(agent, demo_of, results)} if encoder == "s_onis" else None
     demos.close()
-    summary = write_results(out, cfg, METHOD_NAMES[encoder], modality, results, thr, {"encoder": encoder}, specs)
+    method = method_name(encoder, encoder == "s_onis" and agent.enc.finetuned)
+    summary = write_results(out, cfg, method, modality, results, thr, {"encoder": encoder}, specs, per_episode)
     return log_stats(f"evaluate {encoder} {modality} ({specs})", results, summary, thr)
 
 

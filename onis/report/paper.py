@@ -82,6 +82,15 @@ PAPER_NOISYVISUAL = {row: dict(zip(("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS"), vals
 PAPER_NOISYVISUAL["No noise"] = {m: round(sum(PAPER_VIDEO[(4, lv)][m] for lv in LEVELS) / len(LEVELS), 2)
                                  for m in ("V-SPiRL", "BC-Z", "U-OnIS", "S-OnIS")}
 
+# Table `tbl: realworld_noisy_finetune` (App. "Real-world video demonstration"): real-world videos at
+# three noise levels, S-OnIS without and with the prompt fine-tuned on one real demonstration.  Our
+# stand-in's rows are these columns (a shifted render domain, not real videos): wo/ noise, noisy, very noisy.
+_RW_ROWS = ("Shifted", "Shifted, noisy", "Shifted, very noisy")
+PAPER_REALWORLD = {row: {"S-OnIS": a, "S-OnIS w/ fine-tune": b} for row, a, b in zip(
+    _RW_ROWS, (91.67, 73.75, 54.38), (91.67, 83.13, 67.50))}
+PAPER_REALWORLD_MATCH = {row: {"S-OnIS": a, "S-OnIS w/ fine-tune": b} for row, a, b in zip(
+    _RW_ROWS, (100.0, 72.08, 52.92), (100.0, 89.16, 76.46))}
+
 # Table `table:novellanguage` (Sec. 5.4, "Instruction variation"): unseen rephrasings of the instructions.
 PAPER_NOVELLANGUAGE = {row: dict(zip(("U-OnIS", "S-OnIS"), vals)) for row, vals in {
     "Seen instruction": [70.01, 93.50],

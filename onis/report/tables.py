@@ -101,7 +101,8 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
                  ablation_paths=(), robustness_paths=(), maps_path: str | None = None,
-                 variants=(), ablation_tables: dict | None = None, plots_dir: str | None = None) -> dict:
+                 variants=(), ablation_tables: dict | None = None, plots_dir: str | None = None,
+                 finetuned_paths=()) -> dict:
     """Write tables.md, the figures, (``metrics_path``) metrics.json and (``plots_dir``) the
     plot data (:mod:`onis.report.plots`); returns ``{"tables": path, "figures": [...],
     "metrics": path | None, "plots": [...]}``."""
@@ -154,7 +155,8 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         t, ablations = write_ablations(oneshot_paths, ablation_paths, variants, ablation_tables or {})
         if t:
             text += "\n" + t
-        t, cases, f = write_use_cases(oneshot_paths, ablation_paths, variants, figures_dir)
+        t, cases, f = write_use_cases(list(oneshot_paths) + list(finetuned_paths), ablation_paths, variants,
+                                      figures_dir)
         if t:
             text += "\n## Use cases\n\n" + t
             figs += f

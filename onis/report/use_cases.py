@@ -9,6 +9,10 @@ from the evaluation artifacts only:
   instructions; ``onis.data.instructions.VARIANTS``); a cell pools every K and level.
 * ``prompt_sample_efficiency`` (fig:prompt_sample_efficiency): S-OnIS from video with its prompt
   trained on the first 4 / 8 / 16 annotated episodes; its columns are K (levels pooled).
+* ``realworld_noisy_finetune`` (the paper's real-world videos; here a STAND-IN): S-OnIS from the
+  eval video demonstrations re-rendered in a shifted visual domain at three noise levels, without
+  and with the prompt fine-tuned on one annotated demonstration in that domain; two tables, the
+  success rate and the skills matching ratio (``skill_match`` of the results; stationary episodes).
 
 Rows: the main run's (clean / seen) results and one row per variant of
 :data:`onis.variants.VARIANTS` naming the table (its label is the row).  Cells use the Wilson
@@ -26,7 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from onis.report.ablations import _KEY, _normal, cell_metric, cell_text, variant_of
-from onis.report.paper import PAPER_NOISYVISUAL, PAPER_NOVELLANGUAGE
+from onis.report.paper import PAPER_NOISYVISUAL, PAPER_NOVELLANGUAGE, PAPER_REALWORLD, PAPER_REALWORLD_MATCH
 
 
 @dataclass(frozen=True)
@@ -42,6 +46,13 @@ class UseCaseTable:
     Ks: tuple[int, ...] | None      # the K whose episodes a cell pools (None: every K)
     intro: str
     by: str = "method"              # the columns: the methods, or (one method) each K of the results
+    metric: str = "score"           # the episode field a cell averages (score: subtasks completed / K)
+    levels: tuple[str, ...] | None = None   # the levels whose episodes a cell pools (None: every level)
+    variants_of: str | None = None  # the variants' table key (onis.variants.ABLATION_TABLES; None: name)
+
+    @property
+    def table_key(self) -> str:
+        return self.variants_of or self.name
 
 
 NOISYVISUAL = UseCaseTable(
@@ -64,7 +75,29 @@ SAMPLE_EFFICIENCY = UseCaseTable(
     "pi_tr retrained from them; the main model reads every annotated episode (`data.annotated_episodes`). The "
     "paper gives this as a figure without numbers (\"4 samples rarely solves even a single task (K = 1) ... 24 "
     "samples achieves robust performance for all K\"), so no paper number is shown.", by="K")
-TABLES: tuple[UseCaseTable, ...] = (NOISYVISUAL, NOVELLANGUAGE, SAMPLE_EFFICIENCY)
+_RW_INTRO = ("**A stand-in for the paper's real-world videos, which this project does not have**: the eval video "
+             "demonstrations re-rendered (their recorded actions replayed, the recorded states checked) in a shifted "
+             "visual domain -- the camera moved and tilted, dimmer lights, every colour's hue and saturation changed "
+             "(params `domain_shift`, `onis.envs.visual_shift`) -- then \"noisy\": color jitter + Gaussian noise + "
+             "cutout at the noisyvisual settings, \"very noisy\": each setting doubled (`video_noise`). \"w/ "
+             "fine-tune\": theta_p tuned from the trained prompt on ONE annotated demonstration (a train task) "
+             "rendered in the same domain (`onis finetune-prompt`); z_L, which pi_tr knows, is kept. Stationary "
+             "episodes of Table 1 (every K pooled). The \"No shift\" row is the main run (its fine-tune row: tuned "
+             "on the unshifted demonstration). Paper numbers: its real-world rows wo/ noise, noisy, very noisy.")
+REALWORLD = UseCaseTable(
+    "realworld_noisy_finetune", "shifted-domain video (stand-in): success rate", ("S-OnIS", "S-OnIS w/ fine-tune"),
+    "video", "No shift", PAPER_REALWORLD, None, _RW_INTRO, levels=("stationary",))
+REALWORLD_MATCH = UseCaseTable(
+    "realworld_noisy_finetune_skills", "shifted-domain video (stand-in): skills matching ratio",
+    ("S-OnIS", "S-OnIS w/ fine-tune"), "video", "No shift", PAPER_REALWORLD_MATCH, None,
+    "The same episodes: the fraction of each demonstration's K subtasks whose skill the inferred skill sequence "
+    "names at the right position (`skill_match` of the results).", metric="skill_match", levels=("stationary",),
+    variants_of="realworld_noisy_finetune")
+TABLES: tuple[UseCaseTable, ...] = (NOISYVISUAL, NOVELLANGUAGE, SAMPLE_EFFICIENCY, REALWORLD, REALWORLD_MATCH)
+
+
+_UNIT = {"score": "subtasks completed in order / K",
+         "skill_match": "the demonstration's subtasks whose skill the inferred sequence names at its position / K"}
 
 
 def _columns(tb: UseCaseTable, rows: dict) -> list:
@@ -85,9 +118,12 @@ def _eps(tb: UseCaseTable, row: dict, col) -> dict | None:
     return {k: v for k, v in eps.items() if v[1] == col}
 
 
-def _episodes(r: dict, Ks) -> dict:
-    return {tuple(e[k] for k in _KEY): (float(e["score"]), int(e["K"])) for e in r["episodes"]
-            if Ks is None or int(e["K"]) in Ks}
+def _episodes(r: dict, tb: UseCaseTable) -> dict:
+    """{episode key: (metric, K)}; episodes without the metric (results written before
+    ``skill_match`` existed) are left out."""
+    return {tuple(e[k] for k in _KEY): (float(e[tb.metric]), int(e["K"])) for e in r["episodes"]
+            if tb.metric in e and (tb.Ks is None or int(e["K"]) in tb.Ks)
+            and (tb.levels is None or e["level"] in tb.levels)}
 
 
 def collect(tb: UseCaseTable, main_paths: Sequence[str], ablation_paths: Sequence[str], variants) -> dict:
@@ -101,7 +137,7 @@ def collect(tb: UseCaseTable, main_paths: Sequence[str], ablation_paths: Sequenc
         with open(p) as f:
             r = json.load(f)
         if r.get("modality") == tb.modality and r.get("specs", "oneshot") == "oneshot" and r.get("method") in tb.methods:
-            rows.setdefault(tb.clean, {})[r["method"]] = _episodes(r, tb.Ks)
+            rows.setdefault(tb.clean, {})[r["method"]] = _episodes(r, tb)
     for p in ablation_paths:
         name = variant_of(p, variants)
         if name is None or not os.path.exists(p):
@@ -109,7 +145,7 @@ def collect(tb: UseCaseTable, main_paths: Sequence[str], ablation_paths: Sequenc
         with open(p) as f:
             r = json.load(f)
         if r.get("method") in tb.methods and r.get("modality") == tb.modality:
-            rows.setdefault(label[name], {})[r["method"]] = _episodes(r, tb.Ks)
+            rows.setdefault(label[name], {})[r["method"]] = _episodes(r, tb)
     return rows
 
 
@@ -144,8 +180,8 @@ def use_case_table(tb: UseCaseTable, rows: dict, variants) -> tuple[str, dict]:
     show = bool(tb.paper)
     lines = [f"### `{tb.name}` ({tb.title})", "",
              tb.intro + " Every row ran the SAME seeded episodes as the main run, so each difference is paired "
-             "episode by episode. Cells: **ours [95% interval]" + (" (paper)" if show else "") + "**, subtasks "
-             "completed in order / K.", "",
+             "episode by episode. Cells: **ours [95% interval]" + (" (paper)" if show else "") + "**, "
+             + _UNIT[tb.metric] + ".", "",
              "| | " + " | ".join(heads) + " |", "|---|" + "---:|" * len(cols)]
     for row in [tb.clean] + order:
         cells = [cell_text(_cell(_eps(tb, rows.get(row, {}), c)), tb.paper.get(row, {}).get(c), show_paper=show)
@@ -161,11 +197,14 @@ def use_case_table(tb: UseCaseTable, rows: dict, variants) -> tuple[str, dict]:
         lines.append(f"| {v.label} | " + " | ".join(
             "–" if d is None else f"{d['mean']:+.1f} [{d['ci'][0]:+.1f}, {d['ci'][1]:+.1f}] ({d['episodes']})"
             for d in diffs.values()) + " |")
-        metrics[v.name] = {"table": tb.name, "label": v.label,
-                           "cells": {h: cell_metric(_cell(_eps(tb, rows[v.label], c))) for h, c in zip(heads, cols)},
-                           "paired_difference": diffs}
-    metrics.setdefault("main", {})[tb.name] = {"label": tb.clean, "cells": {
-        h: cell_metric(_cell(_eps(tb, clean, c))) for h, c in zip(heads, cols)}}
+        entry = {"cells": {h: cell_metric(_cell(_eps(tb, rows[v.label], c))) for h, c in zip(heads, cols)},
+                 "paired_difference": diffs}
+        # a second metric of the same variants (skill_match) sits beside the success cells
+        metrics[v.name] = ({"table": tb.table_key, "label": v.label, **entry} if tb.metric == "score"
+                           else {tb.metric: entry})
+    main = {h: cell_metric(_cell(_eps(tb, clean, c))) for h, c in zip(heads, cols)}
+    metrics.setdefault("main", {})[tb.table_key] = ({"label": tb.clean, "cells": main} if tb.metric == "score"
+                                                    else {tb.metric: {"cells": main}})
     return "\n".join(lines) + "\n", metrics
 
 
@@ -182,7 +221,7 @@ def use_case_figure(tb: UseCaseTable, rows: dict, variants, out_path: str) -> st
         vals = [(_cell(_eps(tb, rows.get(lab, {}), c)) or {"score": np.nan})["score"] * 100 for c in cols]
         ax.bar(np.arange(len(cols)) + (j - (len(labels) - 1) / 2) * w, vals, w, label=lab)
     ax.set_xticks(np.arange(len(cols)), [_col_label(tb, c) for c in cols])
-    ax.set_ylabel("success (%)")
+    ax.set_ylabel("success (%)" if tb.metric == "score" else "skills matching ratio (%)")
     ax.set_ylim(0, 100)
     ax.set_title(f"{tb.name}: {tb.title} (ours)")
     ax.legend(fontsize=7, ncol=len(labels))
@@ -195,15 +234,17 @@ def write_use_cases(main_paths: Sequence[str], ablation_paths: Sequence[str], va
     ablation variant; those naming a table of :data:`TABLES` are its rows."""
     text, metrics, figs = [], {}, []
     for tb in TABLES:
-        vs = [v for v in variants if v.table == tb.name]
+        vs = [v for v in variants if v.table == tb.table_key]
         rows = collect(tb, main_paths, ablation_paths, vs)
         t, m = use_case_table(tb, rows, vs)
         if not t:
             continue
         text.append(t)
         main = m.pop("main")
-        metrics.update(m)
-        metrics.setdefault("main", {}).update(main)
+        for k, v in m.items():
+            metrics.setdefault(k, {}).update(v)
+        for k, v in main.items():
+            metrics.setdefault("main", {}).setdefault(k, {}).update(v)
         if figures_dir:
             figs.append(use_case_figure(tb, rows, vs, os.path.join(figures_dir, f"{tb.name}.png")))
     return "\n".join(text), metrics, figs

@@ -51,11 +51,20 @@ class SOnIS:
     train_accuracy: float | None = None
     probe_accuracy: float | None = None
     theta_p: "torch.Tensor | None" = None   # the learned context (n_ctx, text width)
+    # a fine-tuned prompt's embeddings (onis.skills.finetune): they recognise the skills
+    # (``scores``); z_L stays what pi_tr was trained with.  None: z_L recognises them too.
+    z_match: np.ndarray | None = None
+
+    @property
+    def finetuned(self) -> bool:
+        return self.z_match is not None
 
     # -- Phi_enc
     def scores(self, phi: np.ndarray) -> np.ndarray:
-        """sim(z, Phi_V(v_{t:t+H})) for every step and skill: cosines (T, n_skills)."""
-        zl = self.z_L / np.linalg.norm(self.z_L, axis=1, keepdims=True)
+        """sim(z, Phi_V(v_{t:t+H})) for every step and skill: cosines (T, n_skills) (z: ``z_match``
+        where the prompt was fine-tuned, else ``z_L``)."""
+        z = self.z_L if self.z_match is None else self.z_match
+        zl = z / np.linalg.norm(z, axis=1, keepdims=True)
         ph = phi / np.maximum(np.linalg.norm(phi, axis=1, keepdims=True), 1e-8)
         return ph @ zl.T
 
@@ -114,7 +123,8 @@ class SOnIS:
         return cls(z_L=ck["z_L"].cpu().numpy().astype(np.float32), skill_names=list(ck["skill_names"]),
                    instructions=list(ck["instructions"]), H=int(ck["H"]), backbone=ck.get("backbone", "?"),
                    train_accuracy=ck.get("train_accuracy"), probe_accuracy=ck.get("probe_accuracy"),
-                   theta_p=(ck.get("theta_p") or {}).get("ctx"))
+                   theta_p=(ck.get("theta_p") or {}).get("ctx"),
+                   z_match=None if ck.get("z_match") is None else ck["z_match"].cpu().numpy().astype(np.float32))
 
 
 def annotated_episodes(index, n: int | None = None) -> list:
