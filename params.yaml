@@ -272,7 +272,8 @@ domain_shift:
   hue_shift: 0.08
   saturation_scale: 0.7
   finetune_episodes: 1        # the paper: a single real-world demonstration with subtask instructions
-  finetune_steps: 200
+  finetune_steps: 200          # chosen on VALIDATION (quick; the train tasks' val demos, shifted): S-OnIS skill accuracy
+                              # 0.28 / 0.40 / 0.36 / 0.36 / 0.36 after 0 / 200 / 500 / 1000 / 2000 steps (scripts/probe_finetune_steps.py)
   finetune_lr: 2.0e-3         # S-OnIS's prompt rate (skills.s_onis.lr)
 
 profiles:

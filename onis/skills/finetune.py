@@ -39,9 +39,10 @@ class _FrameEmbeddings:
         return self._frames[key]
 
 
-def deployment_frames(cfg, ep) -> np.ndarray:
+def deployment_frames(cfg, ep) -> tuple[np.ndarray, np.ndarray]:
     """The frames of annotated episode ``ep`` (an ``EpisodeRef``) as the deployment domain shows
-    them: re-rendered with ``domain_shift`` (where its kind is not none), then ``video_noise``."""
+    them -- re-rendered with ``domain_shift`` (where its kind is not none), then ``video_noise`` --
+    and their step indices."""
     import h5py
 
     from onis.clip.noise import corrupt_frames
