@@ -82,11 +82,9 @@ def cmd_embed_frames(args, cfg):
         bb = load_backbone(args.backbone, precision=cfg.get("clip.precision"))
         rec.set_tag("backbone", bb.name)
         rec.set_tag("weights_sha256", bb.weights_sha256)
-        from onis.envs.visual_shift import VisualShift
+        from onis.clip.embed import deployment_domain
 
-        deploy = args.deployment_domain
-        noise = cfg.video_noise if deploy and cfg.video_noise.kind != "none" else None
-        shift = VisualShift.from_cfg(cfg.domain_shift) if deploy else None
+        shift, noise = deployment_domain(cfg) if args.deployment_domain else (None, None)
         rec.set_tag("video_noise", "none" if noise is None else noise.kind)
         rec.set_tag("domain_shift", "none" if shift is None else "shifted")
         stats = embed_dataset(bb, args.data, args.out, batch=int(cfg.get("clip.embed_batch")), noise=noise,

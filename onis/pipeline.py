@@ -37,11 +37,12 @@ from __future__ import annotations
 
 import os
 import shlex
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Iterable, Mapping
 
 from onis.baselines.registry import BASELINES
 from onis.constants import ENCODERS, MODALITIES
+from onis.params import DomainShift
 from onis.report.plots import ONESHOT as _PLOT_ONESHOT, PLOTS_DIR, TRAINING as _PLOT_TRAINING, \
     VALIDATION as _PLOT_VALIDATION, dvc_plots, plot_files
 from onis.variants import VARIANTS
@@ -208,8 +209,8 @@ _ONESHOT = _ONIS_ONESHOT + _BASELINE_EVALS + _UNSEEN + _CEILING
 _TRAINED = tuple(TRANSFER_PT.format(enc=e) for e in ENCODERS) + tuple(BASELINE_PT.format(name=n) for n in BASELINES)
 
 # the keys of domain_shift that change a rendered frame (the finetune_* keys change only the fine-tune)
-DOMAIN_SHIFT_RENDER: tuple[str, ...] = tuple(f"domain_shift.{k}" for k in (
-    "kind", "camera_offset", "camera_tilt", "light_scale", "hue_shift", "saturation_scale"))
+DOMAIN_SHIFT_RENDER: tuple[str, ...] = tuple(f"domain_shift.{f.name}" for f in fields(DomainShift)
+                                             if not f.name.startswith("finetune_"))
 
 STAGES: tuple[Stage, ...] = (
     # ---------------------------------------------------------------- data

@@ -29,11 +29,9 @@ def main() -> None:
     import torch
 
     from onis.clip import load_backbone
-    from onis.clip.noise import corrupt_frames
+    from onis.clip.embed import deployment_domain, deployment_frames
     from onis.config import load_config
     from onis.data.index import DatasetIndex
-    from onis.data.replay import replay_frames
-    from onis.envs.visual_shift import VisualShift
     from onis.skills import common
     from onis.skills.finetune import finetune
     from onis.skills.s_onis import SOnIS
@@ -48,14 +46,12 @@ def main() -> None:
     bb = load_backbone("results/clip/backbone.json")
     enc = SOnIS.load("results/skills/s_onis.pt")
     names = enc.skill_names
-    shift = VisualShift.from_cfg(cfg.domain_shift)
+    shift, noise = deployment_domain(cfg)
     val = []
     for ep in list(index.episodes(kind="val_demos"))[: args.demos]:
         with h5py.File(ep.path, "r") as f:
             g = f["data"][ep.key]
-            frames, fi = replay_frames(cfg, g, shift), g["frame_index"][()].astype(np.int32)
-        if args.noise != "none":
-            frames = corrupt_frames(frames, cfg.video_noise, f"val/{ep.key}")
+            frames, fi = deployment_frames(g, f"val/{ep.key}", shift, noise, cfg), g["frame_index"][()].astype(np.int32)
         phi = common.clip_window_embeddings(bb.encode_images(frames, batch=256), fi, ep.length, enc.H)
         gt = common.ground_truth(ep.load(["subtask_ids"])["subtask_ids"], ep.subtasks, names, "s_onis", enc.H)
         val.append((phi, gt))

@@ -84,7 +84,9 @@ def recorded(cfg, tmp_path_factory):
     return path
 
 
-def test_a_replay_visits_the_recorded_states_and_frames(cfg, recorded):
+def test_a_replay_visits_the_recorded_states_and_frames(cfg, recorded, tmp_path):
+    import shutil
+
     from onis.data.replay import ReplayError, replay_frames
 
     with h5py.File(recorded, "r") as f:
@@ -93,10 +95,26 @@ def test_a_replay_visits_the_recorded_states_and_frames(cfg, recorded):
         assert np.array_equal(replay_frames(cfg, g), stored)      # the recording's own domain: the same bytes
         shifted = replay_frames(cfg, g, _shift(cfg))
         assert shifted.shape == stored.shape and not np.array_equal(shifted, stored)
-    with h5py.File(recorded, "a") as f:                            # another recording: refused, not rendered
+    other = shutil.copy(recorded, tmp_path / "other.h5")          # (the module's recording stays intact)
+    with h5py.File(other, "a") as f:                               # another recording: refused, not rendered
         f["data/demo_0/states"][3, 0] += 0.01
-    with h5py.File(recorded, "r") as f, pytest.raises(ReplayError, match="step 3"):
+    with h5py.File(other, "r") as f, pytest.raises(ReplayError, match="step 3"):
         replay_frames(cfg, f["data/demo_0"], _shift(cfg))
+
+
+def test_the_deployment_frames_are_the_shifted_replay_then_the_noise(cfg, recorded):
+    from onis.clip.embed import deployment_frames
+    from onis.clip.noise import corrupt_frames
+    from onis.data.replay import replay_frames
+
+    noise = dataclasses.replace(load_config(PARAMS, profile="tiny").video_noise, kind="cutout")
+    with h5py.File(recorded, "r") as f:
+        g = f["data/demo_0"]
+        assert np.array_equal(deployment_frames(g, "demo_0"), g["obs/frames"][()])      # the main run: as recorded
+        shifted = replay_frames(cfg, g, _shift(cfg))
+        assert np.array_equal(deployment_frames(g, "demo_0", _shift(cfg), None, cfg), shifted)
+        assert np.array_equal(deployment_frames(g, "demo_0", _shift(cfg), noise, cfg),
+                              corrupt_frames(shifted, noise, "demo_0"))
 
 
 def test_combined_noise_applies_every_corruption(cfg):

@@ -71,6 +71,25 @@ def clip_embeddings_all(frame_emb: np.ndarray, frame_index: np.ndarray, T: int, 
     return _normalize(mean.astype(np.float32))
 
 
+# --------------------------------------------------------------------------- the deployment domain
+def deployment_domain(cfg) -> tuple:
+    """(visual shift or None, video_noise section or None) of params ``domain_shift`` / ``video_noise``."""
+    from onis.envs.visual_shift import VisualShift
+
+    return VisualShift.from_cfg(cfg.domain_shift), (cfg.video_noise if cfg.video_noise.kind != "none" else None)
+
+
+def deployment_frames(ep, key: str, visual_shift=None, noise=None, cfg=None) -> np.ndarray:
+    """The frames of HDF5 episode group ``ep`` as the deployment domain shows them: re-rendered in
+    ``visual_shift`` (:func:`onis.data.replay.replay_frames`, with ``cfg.env``; None: the recorded
+    frames), then corrupted by ``noise`` (``onis.clip.noise``, its draws seeded by ``key``)."""
+    from onis.clip.noise import corrupt_frames
+    from onis.data.replay import replay_frames
+
+    frames = ep["obs/frames"][()] if visual_shift is None else replay_frames(cfg, ep, visual_shift)
+    return frames if noise is None else corrupt_frames(frames, noise, key)
+
+
 # --------------------------------------------------------------------------- files
 def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, progress: bool = True,
                   noise=None, visual_shift=None, cfg=None) -> dict:
@@ -78,10 +97,7 @@ def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, pro
     domain of the eval demonstrations: ``visual_shift`` (:class:`onis.envs.visual_shift.VisualShift`)
     re-renders each episode in a shifted visual domain first (:func:`onis.data.replay.replay_frames`,
     with ``cfg.env``); ``noise``, a ``video_noise`` section (``onis.clip.noise``), then corrupts
-    the frames."""
-    from onis.clip.noise import corrupt_frames
-    from onis.data.replay import replay_frames
-
+    the frames (:func:`deployment_frames`)."""
     import h5py
 
     from onis.clip.backbone import sha256_file
@@ -111,9 +127,7 @@ def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, pro
             g = f.create_group("data")
             for k in keys:
                 ep = src["data"][k]
-                frames = ep["obs/frames"][()] if visual_shift is None else replay_frames(cfg, ep, visual_shift)
-                if noise is not None:
-                    frames = corrupt_frames(frames, noise, k)
+                frames = deployment_frames(ep, k, visual_shift, noise, cfg)
                 fi = ep["frame_index"][()].astype(np.int32)
                 emb = backbone.encode_images(frames, batch=batch) if len(frames) else \
                     np.zeros((0, backbone.embed_dim), np.float32)

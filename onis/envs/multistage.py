@@ -170,7 +170,6 @@ class MultiStageMetaWorld(gym.Env):
             from .visual_shift import apply_visual_shift
 
             apply_visual_shift(self.model, camera, visual_shift)
-        self.visual_shift = visual_shift
         self.data = mujoco.MjData(self.model)
         self._base_pos = {p.name: np.array(p.pos, dtype=float) + shift[s.name]
                           for s in self.specs for p in s.parts}

@@ -15,7 +15,7 @@ unshifted one (``tests/test_domain_shift.py`` replays recorded episodes and chec
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any, Mapping
 
 import numpy as np
@@ -40,9 +40,7 @@ class VisualShift:
                    float(sec.hue_shift), float(sec.saturation_scale))
 
     def as_dict(self) -> dict:
-        return {"camera_offset": list(self.camera_offset), "camera_tilt": self.camera_tilt,
-                "light_scale": self.light_scale, "hue_shift": self.hue_shift,
-                "saturation_scale": self.saturation_scale}
+        return asdict(self)
 
 
 def _recolour(rgba: np.ndarray, hue_shift: float, saturation_scale: float) -> np.ndarray:

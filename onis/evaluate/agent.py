@@ -119,20 +119,21 @@ class OnISAgent:
             return ("language", self.text_embedding(demo.instruction))
         return ("video", (video_tokens(demo.frame_emb, int(self.model.n_video_tokens)), self.candidate_texts()))
 
+    def demo_skills(self, demo: DemoContext) -> list[int]:
+        """:meth:`skill_sequence`, cached per recorded demonstration / instruction (a video
+        without a ``key`` -- e.g. a user's file -- is encoded every time)."""
+        if demo.key is None and demo.modality == "video":
+            return self.skill_sequence(demo)
+        if getattr(self, "_skills_cache", None) is None:
+            self._skills_cache = {}
+        key = (demo.modality, demo.instruction, demo.key)
+        if key not in self._skills_cache:
+            self._skills_cache[key] = self.skill_sequence(demo)
+        return self._skills_cache[key]
+
     def policy(self, demo_of: Callable[[EpisodeSpec], DemoContext]):
         if self.encoder == "s_onis":
-            cache: dict = {}
-
-            def demo_skills(sp):
-                d = demo_of(sp)
-                key = (d.modality, d.instruction, d.key)
-                if d.key is None and d.modality == "video":
-                    return self.skill_sequence(d)
-                if key not in cache:
-                    cache[key] = self.skill_sequence(d)
-                return cache[key]
-
-            return OnISPolicy(self.transfer, self.dec, self.enc.z_L, demo_skills, self.threshold, self.min_steps,
+            return OnISPolicy(self.transfer, self.dec, self.enc.z_L, lambda sp: self.demo_skills(demo_of(sp)), self.threshold, self.min_steps,
                               self.hold)
         return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)))
 

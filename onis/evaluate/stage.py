@@ -101,15 +101,11 @@ def skill_match(agent, demo_of, results) -> list[float]:
     """S-OnIS: per episode, the fraction of its K subtasks that the demonstration's inferred skill
     sequence names at the right position (the skills matching ratio)."""
     names = list(agent.enc.skill_names)
-    cache: dict = {}
     out = []
     for r in results:
-        d = demo_of(r)
-        key = (d.modality, d.instruction, d.key)
-        if key not in cache or d.key is None and d.modality == "video":
-            cache[key] = agent.skill_sequence(d)
+        seq = agent.demo_skills(demo_of(r))   # the sequences the policy was handed (cached)
         true = [names.index(s) for s in r.subtasks]
-        out.append(sum(int(a == b) for a, b in zip(cache[key], true)) / len(true))
+        out.append(sum(int(a == b) for a, b in zip(seq, true)) / len(true))
     return out
 
 

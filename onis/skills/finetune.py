@@ -39,37 +39,24 @@ class _FrameEmbeddings:
         return self._frames[key]
 
 
-def deployment_frames(cfg, ep) -> tuple[np.ndarray, np.ndarray]:
-    """The frames of annotated episode ``ep`` (an ``EpisodeRef``) as the deployment domain shows
-    them -- re-rendered with ``domain_shift`` (where its kind is not none), then ``video_noise`` --
-    and their step indices."""
-    import h5py
-
-    from onis.clip.noise import corrupt_frames
-    from onis.data.replay import replay_frames
-    from onis.envs.visual_shift import VisualShift
-
-    shift = VisualShift.from_cfg(cfg.domain_shift)
-    with h5py.File(ep.path, "r") as f:
-        g = f["data"][ep.key]
-        frames = g["obs/frames"][()] if shift is None else replay_frames(cfg, g, shift)
-        frame_index = g["frame_index"][()].astype(np.int32)
-    if cfg.video_noise.kind != "none":
-        frames = corrupt_frames(frames, cfg.video_noise, f"annotated/{ep.key}")
-    return frames, frame_index
-
-
 def finetune(cfg, enc: SOnIS, backbone, index, seed: int) -> tuple[SOnIS, dict]:
     """(the fine-tuned encoder, stats): theta_p tuned on the deployment-domain demonstration(s)."""
+    import h5py
+
+    from onis.clip.embed import deployment_domain, deployment_frames
     from onis.clip.prompt import PromptLearner
 
     if enc.theta_p is None:
         raise ValueError("this S-OnIS checkpoint has no theta_p to fine-tune")
     ds, p = cfg.domain_shift, cfg.skills.s_onis
     eps = annotated_episodes(index, int(ds.finetune_episodes))
+    shift, noise = deployment_domain(cfg)
     emb = {}
     for ep in eps:
-        frames, fi = deployment_frames(cfg, ep)
+        with h5py.File(ep.path, "r") as f:
+            g = f["data"][ep.key]
+            frames = deployment_frames(g, f"annotated/{ep.key}", shift, noise, cfg)
+            fi = g["frame_index"][()].astype(np.int32)
         emb[ep.key] = (backbone.encode_images(frames, batch=int(cfg.clip.embed_batch)), fi)
     X, Y = annotated_pairs(index, _FrameEmbeddings(emb), enc.skill_names, enc.H, str(p.label_at),
                            int(ds.finetune_episodes))
@@ -103,7 +90,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     common.setup_torch(threads, seed)
     bb = common.load_backbone(inputs.backbone or {"name": "random"})
     ck = torch.load(inputs.s_onis, map_location=current_device(), weights_only=False)
-    enc = SOnIS.load(inputs.s_onis)
+    enc = SOnIS.from_checkpoint(ck, inputs.s_onis)
     tuned, stats = finetune(cfg, enc, bb, DatasetIndex(inputs.index), seed)
     curves = stats.pop("curves")
     ck = {**ck, "theta_p": {"ctx": tuned.theta_p}, "z_match": torch.as_tensor(tuned.z_match),

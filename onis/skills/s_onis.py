@@ -117,7 +117,10 @@ class SOnIS:
 
     @classmethod
     def load(cls, path: str) -> "SOnIS":
-        ck = torch.load(path, map_location=current_device(), weights_only=False)
+        return cls.from_checkpoint(torch.load(path, map_location=current_device(), weights_only=False), path)
+
+    @classmethod
+    def from_checkpoint(cls, ck: dict, path: str = "checkpoint") -> "SOnIS":
         if ck.get("kind") != "s_onis":
             raise ValueError(f"{path}: not an S-OnIS checkpoint")
         return cls(z_L=ck["z_L"].cpu().numpy().astype(np.float32), skill_names=list(ck["skill_names"]),
