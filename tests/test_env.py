@@ -191,6 +191,33 @@ def test_jitter_is_seeded():
     assert not np.allclose(a, b)
 
 
+def test_cached_scene_compile_changes_no_trajectory(monkeypatch):
+    """Envs share one compiled model per scene XML (each gets its own copy): an episode is the
+    same, bit for bit, as with a freshly compiled model, and a change to one env's model (a
+    visual shift) reaches no other env."""
+    from onis.envs import scene
+
+    def states(env):
+        expert, (obs, info) = Expert(env), env.reset(seed=4)
+        out, done = [obs], False
+        while not done:
+            obs, _, term, trunc, info = env.step(expert.act(obs, info))
+            out.append(obs)
+            done = term or trunc
+        return np.stack(out)
+
+    dyn = DynamicsParams(m=0.25, b=1.5)
+    cached = [MultiStageMetaWorld(subtasks=TASKS[3], dynamics=dyn) for _ in range(2)]
+    monkeypatch.setattr(scene, "_compiled", scene._compiled.__wrapped__)      # compile every time
+    fresh = MultiStageMetaWorld(subtasks=TASKS[3], dynamics=dyn)
+    assert cached[0].model is not cached[1].model
+    ref = states(fresh)
+    for env in cached:
+        np.testing.assert_array_equal(states(env), ref)
+    cached[0].model.geom_rgba[:] = 0.5
+    assert not np.allclose(cached[1].model.geom_rgba, 0.5)
+
+
 def test_gymnasium_registration():
     env = gym.make(ENV_ID, subtasks=["open door"], render_size=32)
     obs, info = env.reset(seed=0)

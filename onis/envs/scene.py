@@ -10,6 +10,7 @@ feasible (the door swings open to the left, away from the other objects).
 """
 from __future__ import annotations
 
+import copy
 import functools
 import os
 import re
@@ -106,6 +107,14 @@ def compose_xml(parts: list[tuple[BodyPart, dict[str, str]]], dependencies: list
 
 
 def build_model(xml: str) -> mujoco.MjModel:
+    """The compiled scene: a private copy of the model compiled once per XML (compiling reads the
+    package's meshes, ~0.25 s a call; a copy ~0.02 s). Every environment of a scene shares its XML
+    (objects move by offsets at reset), and a copy is free to change (``visual_shift``)."""
+    return copy.deepcopy(_compiled(xml))
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled(xml: str) -> mujoco.MjModel:
     model = mujoco.MjModel.from_xml_string(xml)
     # fast headless rendering: no shadows, no multisampling (DESIGN.md section 3)
     model.light_castshadow[:] = 0

@@ -1,0 +1,113 @@
+"""Does pi_tr's model selection pick a controller that carries its skills BEYOND the trained
+dynamics (issue 12), and does training longer help there? Chosen without the eval dynamics, as
+`probe_extrapolation.py`: Algorithm 1 (true S-OnIS skills, quick settings, the params' collection
+noise) trains on the configs with |m| <= ``--train-max`` only; at every validation it records
+
+* the in-range validation score the stage selects by (``skill_transfer.selection``: train tasks,
+  validation seeds, m ~ U over the reduced range, b = 0), and a larger in-range score
+  (``--val-episodes`` per K, other seeds) to see how much of the curve is sampling noise;
+* the held-out score: the train tasks at fixed |m| in ``--test-m`` (held-out configs, both signs),
+  an extrapolation gap like the tables' 0.3 -> 0.45.
+
+    python scripts/probe_selection.py --s-onis results/skills/s_onis.pt \\
+        --labels results/skills/labels_s_onis.h5 --index results/data/index.json \\
+        --steps 5000 --every 500 --json probe_selection.json
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--profile", default="quick")
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--s-onis", required=True)
+    ap.add_argument("--labels", required=True)
+    ap.add_argument("--index", required=True)
+    ap.add_argument("--train-max", type=float, default=0.2)
+    ap.add_argument("--test-m", type=float, nargs="+", default=[0.3])
+    ap.add_argument("--episodes", type=int, default=32, help="held-out episodes per (|m|, K), alternating sign")
+    ap.add_argument("--val-episodes", type=int, default=64, help="episodes per K of the larger in-range score")
+    ap.add_argument("--K", type=int, nargs="+", default=[1, 4])
+    ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=None, help="skill_transfer.seed (default: the params')")
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    import torch
+
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from probe_dart_bc import episodes
+
+    from onis.config import load_config
+    from onis.constants import TRAIN_TASK_IDS
+    from onis.dynamics.train import TransferConfig, TransferModel, train_transfer
+    from onis.evaluate.harness import EpisodeSpec, evaluate
+    from onis.evaluate.onis_policy import TrueSkillPolicy
+    from onis.evaluate.selection import rollout_validator, true_skills, validation_specs
+    from onis.evaluate.stage import env_kwargs
+    from onis.skills.s_onis import SOnIS
+    from onis.utils.seeding import derive_seed
+
+    torch.set_num_threads(1)
+    base = load_config(a.params, a.profile)
+    train_m = [m for m in base.dynamics.train_m if abs(m) <= a.train_max + 1e-9]
+    over = {"dynamics.train_m": train_m, "data.config_ids": list(range(len(train_m))),
+            "skill_transfer.steps": a.steps, "skill_transfer.selection.every": a.every}
+    if a.seed is not None:
+        over["skill_transfer.seed"] = a.seed
+    cfg = load_config(a.params, a.profile, overrides=over)
+    enc = SOnIS.load(a.s_onis)
+    selector = rollout_validator(cfg, "s_onis", a.labels, a.index)
+    skill_set, skill_of = true_skills(cfg, "s_onis", a.labels, a.index)
+    big = load_config(a.params, a.profile, overrides={**over, "skill_transfer.selection.episodes": a.val_episodes,
+                                                       "evaluation.seed": cfg.evaluation.seed + 101})
+    big_specs = validation_specs(big)
+    rng = np.random.default_rng(2024)
+    held = {(m, K): [EpisodeSpec(TRAIN_TASK_IDS[e % len(TRAIN_TASK_IDS)], K, "stationary", e,
+                                 int(rng.integers(2**31 - 1)), (1 if e % 2 else -1) * m, 0.0)
+                     for e in range(a.episodes)] for m in a.test_m for K in a.K}
+    curve = []
+
+    def score(model, specs):
+        res = evaluate(TrueSkillPolicy(model, skill_set, skill_of), specs, env_kwargs(cfg),
+                       batch=cfg.evaluation.batch, progress=False)
+        return round(float(np.mean([r.score for r in res])), 3)
+
+    def validate(model: TransferModel) -> float:
+        t = time.time()
+        s = selector(model)
+        row = {"val": round(s, 3), "val_big": score(model, big_specs)}
+        for (m, K), specs in held.items():
+            row[f"|m|={m:g} K={K}"] = score(model, specs)
+        row["seconds"] = round(time.time() - t)
+        curve.append(row)
+        print(json.dumps(row), flush=True)
+        return s
+
+    t0 = time.time()
+    eps = episodes(cfg, cfg.data.expert_noise, enc.z_L.astype(np.float32), list(enc.skill_names),
+                   rho=cfg.data.expert_noise_rho)
+    print(f"data: {len(eps)} episodes in {time.time() - t0:.0f} s", flush=True)
+    tc = TransferConfig.from_config(cfg, seed=derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis"))
+    model = train_transfer(eps, tc, progress=False, validate=validate)
+    for row, step in zip(curve, model.history["val_step"]):
+        row["step"] = step
+    out = {"train_m": train_m, "seed": cfg.skill_transfer.seed, "selected_step": model.history.get("selected_step"),
+           "curve": curve, "seconds": round(time.time() - t0)}
+    print(json.dumps(out), flush=True)
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump(out, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
