@@ -468,6 +468,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/onis_s_onis_language.json
@@ -513,6 +514,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/onis_u_onis_language.json
@@ -559,6 +561,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_s_onis_language.json
@@ -581,6 +584,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_u_onis_language.json
@@ -950,6 +954,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/bcz_language.json
@@ -990,6 +995,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/dt_language.json
@@ -1010,6 +1016,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/mgdt_language.json
@@ -1050,6 +1057,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/spirl_language.json
@@ -1070,6 +1078,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_bcz_language.json
@@ -1090,6 +1099,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_dt_language.json
@@ -1110,6 +1120,7 @@ stages:
     - env
     - dynamics
     - evaluation
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/unseen_spirl_language.json
@@ -1134,6 +1145,7 @@ stages:
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - robustness
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/robust_s_onis_language.json
@@ -1157,6 +1169,7 @@ stages:
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - robustness
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/robust_u_onis_language.json
@@ -1178,6 +1191,7 @@ stages:
     - dynamics
     - evaluation
     - robustness
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/robust_bcz_language.json
@@ -1199,6 +1213,7 @@ stages:
     - dynamics
     - evaluation
     - robustness
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/robust_dt_language.json
@@ -1220,6 +1235,7 @@ stages:
     - dynamics
     - evaluation
     - robustness
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/robust_mgdt_language.json
@@ -1241,6 +1257,7 @@ stages:
     - dynamics
     - evaluation
     - robustness
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/eval/robust_spirl_language.json
@@ -1286,6 +1303,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
@@ -1309,6 +1327,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
@@ -1354,6 +1373,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
@@ -1377,6 +1397,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
@@ -1422,6 +1443,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
@@ -1445,6 +1467,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
@@ -1490,6 +1513,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/no_vq/eval/onis_s_onis_language.json
@@ -1535,6 +1559,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/no_contra/eval/onis_s_onis_language.json
@@ -1580,6 +1605,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
@@ -1625,6 +1651,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/no_recon/eval/onis_s_onis_language.json
@@ -1670,6 +1697,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/no_h/eval/onis_s_onis_language.json
@@ -2043,6 +2071,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_verb_replacement/eval/onis_u_onis_language.json
@@ -2066,6 +2095,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
@@ -2088,6 +2118,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_modifier_extension/eval/onis_u_onis_language.json
@@ -2111,6 +2142,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
@@ -2133,6 +2165,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
@@ -2156,9 +2189,151 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
+  evaluate_u_onis_language__instr_verb_replacement_wordllama:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_u_onis_language__instr_verb_replacement_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json
+  evaluate_s_onis_language__instr_verb_replacement_wordllama:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_s_onis_language__instr_verb_replacement_wordllama --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
+  evaluate_u_onis_language__instr_modifier_extension_wordllama:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_u_onis_language__instr_modifier_extension_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json
+  evaluate_s_onis_language__instr_modifier_extension_wordllama:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_s_onis_language__instr_modifier_extension_wordllama --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json
+  evaluate_u_onis_language__instr_verbose_instruction_wordllama:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_u_onis_language__instr_verbose_instruction_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/u_onis.pt
+    - results/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json
+  evaluate_s_onis_language__instr_verbose_instruction_wordllama:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_s_onis_language__instr_verbose_instruction_wordllama --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json
   train_s_onis__annot4:
     cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot4.log --stage train_s_onis__annot4 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot4/skills/s_onis.pt --set skills.s_onis.annotations=4
     deps:
@@ -2789,6 +2964,12 @@ stages:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
+    - results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json
+    - results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
+    - results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json
+    - results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json
+    - results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json
+    - results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json
     - results/variants/annot4/eval/onis_s_onis_video.json
     - results/variants/annot8/eval/onis_s_onis_video.json
     - results/variants/annot16/eval/onis_s_onis_video.json
@@ -3007,6 +3188,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/eval/onis_s_onis_language.json
@@ -3119,6 +3301,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/seeds/seed1/eval/onis_u_onis_language.json
@@ -3331,6 +3514,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/seeds/seed2/eval/onis_s_onis_language.json
@@ -3443,6 +3627,7 @@ stages:
     - evaluation
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
+    - word_knowledge
     - profiles.quick.evaluation
     outs:
     - results/seeds/seed2/eval/onis_u_onis_language.json
@@ -3480,8 +3665,8 @@ stages:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery
       paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
-      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json
-      --out results/tables.md --metrics results/metrics.json
+      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
+      results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -3546,6 +3731,12 @@ stages:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
+    - results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json
+    - results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
+    - results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json
+    - results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json
+    - results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json
+    - results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json
     - results/variants/annot4/eval/onis_s_onis_video.json
     - results/variants/annot8/eval/onis_s_onis_video.json
     - results/variants/annot16/eval/onis_s_onis_video.json

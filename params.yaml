@@ -276,6 +276,15 @@ domain_shift:
                               # 0.28 / 0.40 / 0.36 / 0.36 / 0.36 after 0 / 200 / 500 / 1000 / 2000 steps (scripts/probe_finetune_steps.py)
   finetune_lr: 2.0e-3         # S-OnIS's prompt rate (skills.s_onis.lr)
 
+# table:novellanguage (ours): the offline `domain` text tower knows only its caption grammar's words, so a
+# held-out rephrasing ("shut", "press", colours) reaches it as untrained tokens.  wordllama: each word the
+# backbone's vocabulary lacks -> the vocabulary word nearest in WordLlama's pretrained space (it ships in its
+# wheel), if their cosine >= threshold, else dropped (onis.clip.word_knowledge; threshold set a priori).
+# Read by the language evaluations only; a backbone with an open vocabulary (openai) is left alone.
+word_knowledge:
+  kind: none                  # none (the paper: CLIP's own vocabulary) | wordllama
+  threshold: 0.3
+
 profiles:
   # CI: the whole DAG in minutes
   tiny:

@@ -113,6 +113,7 @@ def cmd_imitate(args, cfg):
     import os
 
     from onis import pipeline as pl
+    from onis.clip.word_knowledge import instruction_rewriter
     from onis.data.instructions import UnknownInstructionError
     from onis.evaluate.agent import ModelNotTrained, OnISAgent
     from onis.evaluate.imitate import BadInput, imitate
@@ -130,7 +131,8 @@ def cmd_imitate(args, cfg):
                           backbone=paths["backbone"])
         res = imitate(cfg, agent, instruction=args.instruction, video=args.video, task=args.task, level=args.level,
                       m=args.m, seed=args.seed, out=args.out, trace_path=args.trace, video_stride=args.video_stride,
-                      render_size=args.size, noise=args.noise)
+                      render_size=args.size, noise=args.noise,
+                      rewrite=instruction_rewriter(cfg.word_knowledge, paths["backbone"]) if args.instruction else None)
     except (ModelNotTrained, BadInput, UnknownInstructionError) as e:
         print(f"onis imitate: {e}", file=sys.stderr)
         return 2

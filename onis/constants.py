@@ -47,6 +47,8 @@ CEILING_MODALITY = "true_skills"
 VIDEO_NOISE_KINDS: tuple[str, ...] = ("none", "color_jitter", "gaussian_noise", "cutout", "combined")
 # the eval video demonstrations' render domain (tbl: realworld_noisy_finetune stand-in; onis.envs.visual_shift)
 DOMAIN_SHIFTS: tuple[str, ...] = ("none", "shifted")
+# pretrained word knowledge for a closed-vocabulary text tower (onis.clip.word_knowledge), "none" first
+WORD_KNOWLEDGE_KINDS: tuple[str, ...] = ("none", "wordllama")
 
 # the held-out instruction rephrasings (table:novellanguage; phrases in onis.data.instructions.VARIANTS)
 INSTRUCTION_VARIANTS: tuple[str, ...] = ("verb_replacement", "modifier_extension", "verbose_instruction")

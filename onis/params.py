@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from onis.constants import CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS, VIDEO_NOISE_KINDS
+from onis.constants import (CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS,
+                            VIDEO_NOISE_KINDS, WORD_KNOWLEDGE_KINDS)
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
 RENDER_SIZES = (64, 96, 112, 128, 224)
@@ -363,6 +364,14 @@ class DomainShift(Params):
     finetune_lr: float = param(_lr)
 
 
+@section
+class WordKnowledge(Params):
+    """Pretrained word knowledge for the instructions of the language evaluations when the text
+    tower's vocabulary is closed (the offline ``domain`` backbone; onis.clip.word_knowledge)."""
+    kind: str = param(Str(WORD_KNOWLEDGE_KINDS))
+    threshold: float = param(Float(0.0, 1.0))   # cosine similarity a replacement word needs (else the word is dropped)
+
+
 # --------------------------------------------------------------------------- the whole file
 @section
 class OnisParams(Params):
@@ -383,6 +392,7 @@ class OnisParams(Params):
     robustness: Robustness
     video_noise: VideoNoise
     domain_shift: DomainShift
+    word_knowledge: WordKnowledge
 
     def validate(self):
         n = len(self.dynamics.train_m)
@@ -395,4 +405,4 @@ SCHEMA = OnisParams.schema()
 
 __all__ = ["SCHEMA", "OnisParams", "Env", "Dynamics", "Levels", "Data", "Clip", "DomainClip", "Skills", "SOnIS",
            "UOnIS", "MLP", "SkillDecoder", "Selection", "DynamicsEncoder", "SkillTransfer", "Baselines", "BCZ", "DT", "DomainShift",
-           "SPiRL", "Evaluation", "RENDER_SIZES", "ACTIVATIONS"]
+           "WordKnowledge", "SPiRL", "Evaluation", "RENDER_SIZES", "ACTIVATIONS"]

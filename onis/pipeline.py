@@ -161,6 +161,11 @@ _SELECTION_PARAMS = ("env", "dynamics", "evaluation.seed", "evaluation.tasks", "
 _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
 
 
+def _language(mod: str) -> tuple[str, ...]:
+    """What a language evaluation reads beyond _EVAL_PARAMS: how it reads an instruction's words."""
+    return ("word_knowledge",) if mod == "language" else ()
+
+
 def _eval_inputs(enc: str, mod: str) -> dict:
     """What the deployed agent of ``enc`` needs for a ``mod`` demonstration."""
     inp: dict = {"index": INDEX_JSON}
@@ -342,7 +347,7 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_{enc}_{mod}", group="evaluate", command="evaluate",
         args=f"--encoder {enc} --modality {mod}",
         inputs=_eval_inputs(enc, mod), outs=(Out(ONESHOT_JSON.format(enc=enc, mod=mod)),),
-        params=_EVAL_PARAMS, code=_EVAL_CODE,
+        params=_EVAL_PARAMS + _language(mod), code=_EVAL_CODE,
         doc=f"{enc}, {mod} demonstrations: one-shot imitation of the eval tasks, K x levels x episodes",
     ) for enc in ENCODERS for mod in MODALITIES),
     Stage(
@@ -356,7 +361,7 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_unseen_{enc}_language", group="evaluate", command="evaluate",
         args=f"--encoder {enc} --modality language --specs unseen_stationary",
         inputs=_eval_inputs(enc, "language"), outs=(Out(UNSEEN_JSON.format(name=enc)),),
-        params=_EVAL_PARAMS, code=_EVAL_CODE,
+        params=_EVAL_PARAMS + _language("language"), code=_EVAL_CODE,
         doc=f"{enc}, language: the eval tasks in unseen stationary dynamics (table:language_stationary)",
     ) for enc in ENCODERS),
     *(Stage(
@@ -395,14 +400,14 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_{v.eval_name}_{mod}", group="baselines", command="evaluate-baseline",
         args=f"--baseline {name} --modality {mod}",
         inputs=_baseline_eval_inputs(name, mod), outs=(Out(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=mod)),),
-        params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        params=_EVAL_PARAMS[:3] + _language(mod), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, {mod} demonstrations: the same one-shot episodes and harness as OnIS",
     ) for name, v in BASELINES.items() for mod in v.modalities),
     *(Stage(
         name=f"evaluate_unseen_{BASELINES[name].eval_name}_language", group="baselines",
         command="evaluate-baseline", args=f"--baseline {name} --modality language --specs unseen_stationary",
         inputs=_baseline_eval_inputs(name, "language"), outs=(Out(UNSEEN_JSON.format(name=BASELINES[name].eval_name)),),
-        params=_EVAL_PARAMS[:3], code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        params=_EVAL_PARAMS[:3] + _language("language"), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, language: unseen stationary dynamics (table:language_stationary)",
     ) for name in UNSEEN_BASELINES),
     # ---------------------------------------------------------------- fig:dynamics_robustness (ablations)
@@ -410,7 +415,7 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_robust_{enc}_language", group="ablations", command="evaluate",
         args=f"--encoder {enc} --modality language --specs robustness",
         inputs=_eval_inputs(enc, "language"), outs=(Out(ROBUST_JSON.format(name=enc)),),
-        params=_EVAL_PARAMS + ("robustness",), code=_EVAL_CODE,
+        params=_EVAL_PARAMS + ("robustness",) + _language("language"), code=_EVAL_CODE,
         doc=f"{enc}, language: stationary dynamics with |m| inside and beyond the trained range (fig:dynamics_robustness)",
     ) for enc in ENCODERS),
     *(Stage(
@@ -418,7 +423,7 @@ STAGES: tuple[Stage, ...] = (
         command="evaluate-baseline", args=f"--baseline {name} --modality language --specs robustness",
         inputs=_baseline_eval_inputs(name, "language"),
         outs=(Out(ROBUST_JSON.format(name=BASELINES[name].eval_name)),),
-        params=_EVAL_PARAMS[:3] + ("robustness",), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        params=_EVAL_PARAMS[:3] + ("robustness",) + _language("language"), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, language: |m| inside and beyond the trained range (fig:dynamics_robustness)",
     ) for name in ROBUST_BASELINES),
     # ---------------------------------------------------------------- variants' aggregates (onis/variants.py)

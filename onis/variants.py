@@ -126,10 +126,19 @@ def _noisy(kind: str, label: str) -> Variant:
 NOVEL_LANGUAGE_EVALS: tuple[str, ...] = ("evaluate_u_onis_language", "evaluate_s_onis_language")
 
 
-def _rephrased(variant: str, label: str) -> Variant:
-    return ablation(f"instr_{variant}", {"evaluation.instruction_variant": variant}, "novellanguage", label,
-                    NOVEL_LANGUAGE_EVALS, f"the eval instructions rephrased: {label.lower()} "
-                    "(onis.data.instructions.VARIANTS, never in training)")
+def _rephrased(variant: str, label: str, word_knowledge: str = "none") -> Variant:
+    over: dict[str, Any] = {"evaluation.instruction_variant": variant}
+    name, doc = f"instr_{variant}", ""
+    if word_knowledge != "none":   # the same rephrasing read with pretrained word knowledge (ours)
+        over["word_knowledge.kind"] = word_knowledge
+        name, label = f"{name}_{word_knowledge}", f"{label} + {WORD_KNOWLEDGE_LABELS[word_knowledge]}"
+        doc = f"; each out-of-vocabulary word mapped by {word_knowledge} (onis.clip.word_knowledge)"
+    return ablation(name, over, "novellanguage", label, NOVEL_LANGUAGE_EVALS,
+                    f"the eval instructions rephrased: {label.lower()} (onis.data.instructions.VARIANTS, never in "
+                    f"training){doc}")
+
+
+WORD_KNOWLEDGE_LABELS = {"wordllama": "WordLlama"}
 
 
 # fig:prompt_sample_efficiency: S-OnIS's prompt from the first n annotated episodes, everything
@@ -192,6 +201,10 @@ VARIANTS: tuple[Variant, ...] = (
     _rephrased("verb_replacement", "Verb replacement"),
     _rephrased("modifier_extension", "Modifier extension"),
     _rephrased("verbose_instruction", "Verbose instruction"),
+    # ... and read with pretrained word knowledge (the offline domain text tower lacks the new words)
+    _rephrased("verb_replacement", "Verb replacement", "wordllama"),
+    _rephrased("modifier_extension", "Modifier extension", "wordllama"),
+    _rephrased("verbose_instruction", "Verbose instruction", "wordllama"),
     # fig:prompt_sample_efficiency -- annotated sample size (4, 8, 16; the main model: all, 24 on quick);
     # tiny's data has 4 annotated episodes, so only n = 4 runs there
     _annotations(4),

@@ -109,7 +109,7 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
     from onis.evaluate.agent import eval_demo_source
     from onis.utils.errors import ModelNotTrained
     from onis.evaluate.demos import Demonstrations
-    from onis.evaluate.stage import evaluate_policy, log_stats, write_results
+    from onis.evaluate.stage import evaluate_policy, language_rewriter, log_stats, write_results
     from onis.skills import common as sc
     from onis.utils.seeding import derive_seed
 
@@ -127,7 +127,9 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
             raise SystemExit(f"evaluate {name} language: needs backbone.json among the inputs")
         text_embed = TextEmbedder(inputs.backbone)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
-    pol = v.module.policy(model, modality, eval_demo_source(demos, modality, cfg.evaluation.instruction_variant), text_embed)
+    rewrite = language_rewriter(cfg, modality, inputs)
+    pol = v.module.policy(model, modality, eval_demo_source(demos, modality, cfg.evaluation.instruction_variant, rewrite),
+                          text_embed)
     results, thr = evaluate_policy(cfg, pol, specs=specs)
     demos.close()
     summary = write_results(out, cfg, v.method(modality), modality, results, thr,

@@ -153,14 +153,17 @@ class OnISAgent:
         return f"code {int(idx)}"
 
 
-def eval_demo_source(demos, modality: str, instruction_variant: str = "none") -> Callable[[EpisodeSpec], DemoContext]:
+def eval_demo_source(demos, modality: str, instruction_variant: str = "none",
+                     rewrite: Callable[[str], str] | None = None) -> Callable[[EpisodeSpec], DemoContext]:
     """The demonstration of each evaluation episode (onis.evaluate.demos); language:
-    the episode's instruction, rephrased by ``instruction_variant`` (table:novellanguage)."""
+    the episode's instruction, rephrased by ``instruction_variant`` (table:novellanguage), then
+    ``rewrite`` (params ``word_knowledge``: :func:`onis.clip.word_knowledge.instruction_rewriter`)."""
     from .demos import instruction
 
     def of(sp: EpisodeSpec) -> DemoContext:
         if modality == "language":
-            return DemoContext("language", instruction=instruction(sp.subtasks, instruction_variant))
+            text = instruction(sp.subtasks, instruction_variant)
+            return DemoContext("language", instruction=rewrite(text) if rewrite else text)
         v = demos.video(sp.task_id, sp.K, sp.episode)
         return DemoContext("video", frame_emb=v.frame_emb, frame_index=v.frame_index, steps=v.steps,
                            key=(v.key, v.K))

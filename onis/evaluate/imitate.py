@@ -83,7 +83,7 @@ class ImitateResult:
 def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = None, task: str | None = None,
             level: str = "stationary", m: float | None = None, seed: int = 0, out: str = "rollout.mp4",
             trace_path: str | None = None, video_stride: int | None = None, render_size: int = 224,
-            camera: str | None = None, noise: str = "none") -> ImitateResult:
+            camera: str | None = None, noise: str = "none", rewrite=None) -> ImitateResult:
     from onis.data.instructions import parse_instruction
     from onis.envs import DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
@@ -99,7 +99,7 @@ def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = N
         # separately, so any wording works then); the agent reads the instruction through its
         # learned language encoder
         subtasks = None if task is not None else parse_instruction(instruction, allow_variants=True)
-        demo = DemoContext("language", instruction=instruction)
+        demo = DemoContext("language", instruction=rewrite(instruction) if rewrite else instruction)
     else:
         frames = read_video(video)
         if noise != "none":   # noisyvisual: the video's frames corrupted as params video_noise says

@@ -123,11 +123,22 @@ def write_results(out: str, cfg, method: str, modality: str, results, throughput
             rec[field] = v
     atomic_write_json(out, {"method": method, "modality": modality, "specs": specs, "profile": cfg.profile,
                             "params": {"evaluation": cfg.get("evaluation"), "env": cfg.get("env"),
-                                       "dynamics": cfg.get("dynamics")},
+                                       "dynamics": cfg.get("dynamics"),
+                                       **({"word_knowledge": cfg.get("word_knowledge")} if modality == "language" else {})},
                             "episodes": records, "summary": summary,
                             # wall-clock rates go to the log / MLflow, not into the file (same bytes on rerun)
                             "throughput": {"env_steps": throughput["env_steps"]}, **(extra or {})})
     return summary
+
+
+def language_rewriter(cfg, modality: str, inputs):
+    """What the language evaluations apply to an instruction before the text tower (params
+    ``word_knowledge``); None for video."""
+    if modality != "language":
+        return None
+    from onis.clip.word_knowledge import instruction_rewriter
+
+    return instruction_rewriter(cfg.word_knowledge, inputs.backbone)
 
 
 def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, rec, specs: str = "oneshot") -> dict:
@@ -140,7 +151,7 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
     setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", encoder, modality))
     agent = OnISAgent.from_inputs(cfg, encoder, inputs)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
-    demo_of = eval_demo_source(demos, modality, cfg.evaluation.instruction_variant)
+    demo_of = eval_demo_source(demos, modality, cfg.evaluation.instruction_variant, language_rewriter(cfg, modality, inputs))
     policy = agent.policy(demo_of)
     results, thr = evaluate_policy(cfg, policy, specs=specs)
     per_episode = {"skill_match": skill_match(agent, demo_of, results)} if encoder == "s_onis" else None
