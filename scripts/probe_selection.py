@@ -39,6 +39,7 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--every", type=int, default=500)
     ap.add_argument("--seed", type=int, default=None, help="skill_transfer.seed (default: the params')")
+    ap.add_argument("--episodes-per-task", type=int, default=None, help="data.episodes_per_task (default: the profile's)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     import torch
@@ -63,6 +64,8 @@ def main(argv=None) -> int:
             "skill_transfer.steps": a.steps, "skill_transfer.selection.every": a.every}
     if a.seed is not None:
         over["skill_transfer.seed"] = a.seed
+    if a.episodes_per_task is not None:
+        over["data.episodes_per_task"] = a.episodes_per_task
     cfg = load_config(a.params, a.profile, overrides=over)
     enc = SOnIS.load(a.s_onis)
     selector = rollout_validator(cfg, "s_onis", a.labels, a.index)
@@ -100,7 +103,7 @@ def main(argv=None) -> int:
     model = train_transfer(eps, tc, progress=False, validate=validate)
     for row, step in zip(curve, model.history["val_step"]):
         row["step"] = step
-    out = {"train_m": train_m, "seed": cfg.skill_transfer.seed, "selected_step": model.history.get("selected_step"),
+    out = {"train_m": train_m, "seed": cfg.skill_transfer.seed, "episodes_per_task": cfg.data.episodes_per_task, "selected_step": model.history.get("selected_step"),
            "curve": curve, "seconds": round(time.time() - t0)}
     print(json.dumps(out), flush=True)
     if a.json:
