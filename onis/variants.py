@@ -126,6 +126,9 @@ def _noisy(kind: str, label: str) -> Variant:
 NOVEL_LANGUAGE_EVALS: tuple[str, ...] = ("evaluate_u_onis_language", "evaluate_s_onis_language")
 
 
+WORD_KNOWLEDGE_LABELS = {"wordllama": "WordLlama"}   # the row label of each word_knowledge.kind
+
+
 def _rephrased(variant: str, label: str, word_knowledge: str = "none") -> Variant:
     over: dict[str, Any] = {"evaluation.instruction_variant": variant}
     name, doc = f"instr_{variant}", ""
@@ -137,8 +140,6 @@ def _rephrased(variant: str, label: str, word_knowledge: str = "none") -> Varian
                     f"the eval instructions rephrased: {label.lower()} (onis.data.instructions.VARIANTS, never in "
                     f"training){doc}")
 
-
-WORD_KNOWLEDGE_LABELS = {"wordllama": "WordLlama"}
 
 
 # fig:prompt_sample_efficiency: S-OnIS's prompt from the first n annotated episodes, everything

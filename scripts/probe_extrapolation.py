@@ -20,6 +20,34 @@ import time
 import numpy as np
 
 
+def reduced_range(base, train_max: float) -> dict:
+    """Overrides that train on the configs with |m| <= ``train_max`` only."""
+    train_m = [m for m in base.dynamics.train_m if abs(m) <= train_max + 1e-9]
+    return {"dynamics.train_m": train_m, "data.config_ids": list(range(len(train_m)))}
+
+
+def heldout_specs(test_m, Ks, episodes: int, seed: int = 2024) -> dict:
+    """{(|m|, K): episode specs}: the train tasks at fixed m = +-|m| (alternating sign), b = 0."""
+    from onis.constants import TRAIN_TASK_IDS
+    from onis.evaluate.harness import EpisodeSpec
+
+    rng = np.random.default_rng(seed)
+    return {(m, K): [EpisodeSpec(TRAIN_TASK_IDS[e % len(TRAIN_TASK_IDS)], K, "stationary", e,
+                                 int(rng.integers(2**31 - 1)), (1 if e % 2 else -1) * m, 0.0)
+                     for e in range(episodes)] for m in test_m for K in Ks}
+
+
+def true_skill_score(cfg, model, skill_set, skill_of, specs) -> float:
+    """Mean score (subtasks completed in order / K) of pi_tr given the true skills."""
+    from onis.evaluate.harness import evaluate
+    from onis.evaluate.onis_policy import TrueSkillPolicy
+    from onis.evaluate.stage import env_kwargs
+
+    res = evaluate(TrueSkillPolicy(model, skill_set, skill_of), specs, env_kwargs(cfg),
+                   batch=cfg.evaluation.batch, progress=False)
+    return round(float(np.mean([r.score for r in res])), 3)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--profile", default="quick")
@@ -41,20 +69,14 @@ def main(argv=None) -> int:
     from probe_dart_bc import episodes
 
     from onis.config import load_config
-    from onis.constants import TRAIN_TASK_IDS
     from onis.dynamics.train import TransferConfig, train_transfer
-    from onis.evaluate.harness import EpisodeSpec, evaluate
-    from onis.evaluate.onis_policy import TrueSkillPolicy
     from onis.evaluate.selection import rollout_validator, true_skills
-    from onis.evaluate.stage import env_kwargs
     from onis.skills.s_onis import SOnIS
     from onis.utils.seeding import derive_seed
 
     torch.set_num_threads(1)
-    base = load_config(a.params, a.profile)
-    train_m = [m for m in base.dynamics.train_m if abs(m) <= a.train_max + 1e-9]
-    cfg = load_config(a.params, a.profile, overrides={"dynamics.train_m": train_m,
-                                                      "data.config_ids": list(range(len(train_m)))})
+    cfg = load_config(a.params, a.profile, overrides=reduced_range(load_config(a.params, a.profile), a.train_max))
+    train_m = list(cfg.dynamics.train_m)
     enc = SOnIS.load(a.s_onis)
     validate = rollout_validator(cfg, "s_onis", a.labels, a.index)   # selection inside the reduced range
     skill_set, skill_of = true_skills(cfg, "s_onis", a.labels, a.index)
@@ -71,15 +93,8 @@ def main(argv=None) -> int:
         model = train_transfer(eps, tc, progress=False, validate=validate)
         row = {"sigma": sigma, "rho": rho, "tau_actions": "recorded" if clean else "executed", "train_m": train_m, "val_step": model.history["val_step"],
                "val_score": model.history["val_score"], "train_s": round(time.time() - t0)}
-        rng = np.random.default_rng(2024)
-        for m in a.test_m:
-            for K in a.K:
-                specs = [EpisodeSpec(TRAIN_TASK_IDS[e % len(TRAIN_TASK_IDS)], K, "stationary", e,
-                                     int(rng.integers(2**31 - 1)), (1 if e % 2 else -1) * m, 0.0)
-                         for e in range(a.episodes)]
-                res = evaluate(TrueSkillPolicy(model, skill_set, skill_of), specs, env_kwargs(cfg),
-                               batch=cfg.evaluation.batch, progress=False)
-                row[f"|m|={m:g} K={K}"] = round(float(np.mean([r.score for r in res])), 3)
+        for (m, K), specs in heldout_specs(a.test_m, a.K, a.episodes).items():
+            row[f"|m|={m:g} K={K}"] = true_skill_score(cfg, model, skill_set, skill_of, specs)
         rows.append(row)
         print(json.dumps(row), flush=True)
     if a.json:

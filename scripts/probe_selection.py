@@ -46,22 +46,18 @@ def main(argv=None) -> int:
 
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from probe_dart_bc import episodes
+    from probe_extrapolation import heldout_specs, reduced_range, true_skill_score
 
     from onis.config import load_config
-    from onis.constants import TRAIN_TASK_IDS
     from onis.dynamics.train import TransferConfig, TransferModel, train_transfer
-    from onis.evaluate.harness import EpisodeSpec, evaluate
-    from onis.evaluate.onis_policy import TrueSkillPolicy
     from onis.evaluate.selection import rollout_validator, true_skills, validation_specs
-    from onis.evaluate.stage import env_kwargs
     from onis.skills.s_onis import SOnIS
     from onis.utils.seeding import derive_seed
 
     torch.set_num_threads(1)
-    base = load_config(a.params, a.profile)
-    train_m = [m for m in base.dynamics.train_m if abs(m) <= a.train_max + 1e-9]
-    over = {"dynamics.train_m": train_m, "data.config_ids": list(range(len(train_m))),
+    over = {**reduced_range(load_config(a.params, a.profile), a.train_max),
             "skill_transfer.steps": a.steps, "skill_transfer.selection.every": a.every}
+    train_m = over["dynamics.train_m"]
     if a.seed is not None:
         over["skill_transfer.seed"] = a.seed
     if a.episodes_per_task is not None:
@@ -73,16 +69,11 @@ def main(argv=None) -> int:
     big = load_config(a.params, a.profile, overrides={**over, "skill_transfer.selection.episodes": a.val_episodes,
                                                        "evaluation.seed": cfg.evaluation.seed + 101})
     big_specs = validation_specs(big)
-    rng = np.random.default_rng(2024)
-    held = {(m, K): [EpisodeSpec(TRAIN_TASK_IDS[e % len(TRAIN_TASK_IDS)], K, "stationary", e,
-                                 int(rng.integers(2**31 - 1)), (1 if e % 2 else -1) * m, 0.0)
-                     for e in range(a.episodes)] for m in a.test_m for K in a.K}
+    held = heldout_specs(a.test_m, a.K, a.episodes)
     curve = []
 
     def score(model, specs):
-        res = evaluate(TrueSkillPolicy(model, skill_set, skill_of), specs, env_kwargs(cfg),
-                       batch=cfg.evaluation.batch, progress=False)
-        return round(float(np.mean([r.score for r in res])), 3)
+        return true_skill_score(cfg, model, skill_set, skill_of, specs)
 
     def validate(model: TransferModel) -> float:
         t = time.time()
@@ -103,8 +94,8 @@ def main(argv=None) -> int:
     model = train_transfer(eps, tc, progress=False, validate=validate)
     for row, step in zip(curve, model.history["val_step"]):
         row["step"] = step
-    out = {"train_m": train_m, "seed": cfg.skill_transfer.seed, "episodes_per_task": cfg.data.episodes_per_task, "selected_step": model.history.get("selected_step"),
-           "curve": curve, "seconds": round(time.time() - t0)}
+    out = {"train_m": train_m, "seed": cfg.skill_transfer.seed, "episodes_per_task": cfg.data.episodes_per_task,
+           "selected_step": model.history.get("selected_step"), "curve": curve, "seconds": round(time.time() - t0)}
     print(json.dumps(out), flush=True)
     if a.json:
         with open(a.json, "w") as f:

@@ -196,7 +196,7 @@ def test_caption_grammar_excludes_heldout_variants():
             for h in held:
                 assert f" {h} " not in padded, (c, h)
                 assert not D._contains_seq(D._content(c), D._content(h)), (c, h)
-            assert not set(D._words(c)) & banned, c
+            assert not set(D.words(c)) & banned, c
     assert "slide puck" not in D.captions("slide puck")
 
 

@@ -126,12 +126,13 @@ COLOURS = frozenset({"red", "black", "green", "blue", "brown", "yellow", "white"
 _WORD = re.compile(r"[a-z0-9']+")
 
 
-def _words(text: str) -> list[str]:
+def words(text: str) -> list[str]:
+    """The lower-cased words of ``text`` (the grammar's and the word-knowledge mapper's tokens)."""
     return _WORD.findall(text.lower())
 
 
 def _content(text: str) -> list[str]:
-    return [w for w in _words(text) if w not in ("the", "a", "an")]
+    return [w for w in words(text) if w not in ("the", "a", "an")]
 
 
 @functools.lru_cache(maxsize=None)
@@ -140,11 +141,11 @@ def banned_words(subtask: str) -> frozenset[str]:
     that its canonical phrase lacks (function words aside), and all colour words."""
     from onis.data.instructions import VARIANTS, subtask_instruction
 
-    canon = set(_words(subtask_instruction(subtask)))
+    canon = set(words(subtask_instruction(subtask)))
     out = set(COLOURS)
     for table in VARIANTS.values():
         if subtask in table:
-            out |= {w for w in _words(table[subtask]) if w not in canon and w not in FUNCTION_WORDS}
+            out |= {w for w in words(table[subtask]) if w not in canon and w not in FUNCTION_WORDS}
     return frozenset(out)
 
 
@@ -158,13 +159,13 @@ def _excluded() -> tuple[tuple[tuple[str, ...], ...], frozenset[str]]:
     from onis.data.instructions import heldout_phrases, training_instructions
 
     return (tuple(tuple(_content(h)) for h in heldout_phrases()),
-            frozenset(" ".join(_words(t)) for t in training_instructions()))
+            frozenset(" ".join(words(t)) for t in training_instructions()))
 
 
 def caption_is_allowed(caption: str, subtask: str) -> bool:
     """No banned word, no held-out phrase (articles ignored), not a training instruction."""
     held, train = _excluded()
-    ws = _words(caption)
+    ws = words(caption)
     if set(ws) & banned_words(subtask):
         return False
     cw = _content(caption)

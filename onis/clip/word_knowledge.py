@@ -21,18 +21,13 @@ from __future__ import annotations
 
 import functools
 import logging
-import re
 from typing import Callable, Iterable
 
 import numpy as np
 
+from onis.clip.domain import captions, words
+
 log = logging.getLogger(__name__)
-
-_WORD = re.compile(r"[a-z0-9']+")
-
-
-def words(text: str) -> list[str]:
-    return _WORD.findall(text.lower())
 
 
 @functools.lru_cache(maxsize=1)
@@ -98,7 +93,6 @@ def backbone_vocabulary(backbone_spec) -> frozenset[str] | None:
 
 def domain_vocabulary(subtasks) -> frozenset[str]:
     """The words of the domain caption grammar for ``subtasks`` and of their canonical instructions."""
-    from onis.clip.domain import captions
     from onis.data.instructions import subtask_instruction
 
     return frozenset(w for s in subtasks for c in (*captions(s), subtask_instruction(s)) for w in words(c))
