@@ -26,6 +26,34 @@ def reduced_range(base, train_max: float) -> dict:
     return {"dynamics.train_m": train_m, "data.config_ids": list(range(len(train_m)))}
 
 
+def add_heldout_args(ap) -> None:
+    """The arguments shared by the held-out-dynamics probes of pi_tr's training (probe_selection.py,
+    probe_ensemble.py): artifacts, the reduced training range, the held-out |m|, training length."""
+    ap.add_argument("--profile", default="quick")
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--s-onis", required=True)
+    ap.add_argument("--labels", required=True)
+    ap.add_argument("--index", required=True)
+    ap.add_argument("--train-max", type=float, default=0.2)
+    ap.add_argument("--test-m", type=float, nargs="+", default=[0.3])
+    ap.add_argument("--episodes", type=int, default=32, help="held-out episodes per (|m|, K), alternating sign")
+    ap.add_argument("--K", type=int, nargs="+", default=[1, 4])
+    ap.add_argument("--steps", type=int, default=5000)
+    ap.add_argument("--every", type=int, default=500)
+    ap.add_argument("--seed", type=int, default=None, help="skill_transfer.seed (default: the params')")
+
+
+def heldout_overrides(a) -> dict:
+    """The params overrides of :func:`add_heldout_args`' arguments."""
+    from onis.config import load_config
+
+    over = {**reduced_range(load_config(a.params, a.profile), a.train_max),
+            "skill_transfer.steps": a.steps, "skill_transfer.selection.every": a.every}
+    if a.seed is not None:
+        over["skill_transfer.seed"] = a.seed
+    return over
+
+
 def heldout_specs(test_m, Ks, episodes: int, seed: int = 2024) -> dict:
     """{(|m|, K): episode specs}: the train tasks at fixed m = +-|m| (alternating sign), b = 0."""
     from onis.constants import TRAIN_TASK_IDS

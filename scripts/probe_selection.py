@@ -26,27 +26,17 @@ import numpy as np
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profile", default="quick")
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--s-onis", required=True)
-    ap.add_argument("--labels", required=True)
-    ap.add_argument("--index", required=True)
-    ap.add_argument("--train-max", type=float, default=0.2)
-    ap.add_argument("--test-m", type=float, nargs="+", default=[0.3])
-    ap.add_argument("--episodes", type=int, default=32, help="held-out episodes per (|m|, K), alternating sign")
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from probe_extrapolation import add_heldout_args, heldout_overrides, heldout_specs, true_skill_score
+
+    add_heldout_args(ap)
     ap.add_argument("--val-episodes", type=int, default=64, help="episodes per K of the larger in-range score")
-    ap.add_argument("--K", type=int, nargs="+", default=[1, 4])
-    ap.add_argument("--steps", type=int, default=5000)
-    ap.add_argument("--every", type=int, default=500)
-    ap.add_argument("--seed", type=int, default=None, help="skill_transfer.seed (default: the params')")
     ap.add_argument("--episodes-per-task", type=int, default=None, help="data.episodes_per_task (default: the profile's)")
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     import torch
 
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
     from probe_dart_bc import episodes
-    from probe_extrapolation import heldout_specs, reduced_range, true_skill_score
 
     from onis.config import load_config
     from onis.dynamics.train import TransferConfig, TransferModel, train_transfer
@@ -55,11 +45,8 @@ def main(argv=None) -> int:
     from onis.utils.seeding import derive_seed
 
     torch.set_num_threads(1)
-    over = {**reduced_range(load_config(a.params, a.profile), a.train_max),
-            "skill_transfer.steps": a.steps, "skill_transfer.selection.every": a.every}
+    over = heldout_overrides(a)
     train_m = over["dynamics.train_m"]
-    if a.seed is not None:
-        over["skill_transfer.seed"] = a.seed
     if a.episodes_per_task is not None:
         over["data.episodes_per_task"] = a.episodes_per_task
     cfg = load_config(a.params, a.profile, overrides=over)
