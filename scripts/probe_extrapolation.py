@@ -41,16 +41,23 @@ def add_heldout_args(ap) -> None:
     ap.add_argument("--steps", type=int, default=5000)
     ap.add_argument("--every", type=int, default=500)
     ap.add_argument("--seed", type=int, default=None, help="skill_transfer.seed (default: the params')")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="further params overrides (YAML values), e.g. dynamics_encoder.vq=false")
 
 
 def heldout_overrides(a) -> dict:
     """The params overrides of :func:`add_heldout_args`' arguments."""
+    import yaml
+
     from onis.config import load_config
 
     over = {**reduced_range(load_config(a.params, a.profile), a.train_max),
             "skill_transfer.steps": a.steps, "skill_transfer.selection.every": a.every}
     if a.seed is not None:
         over["skill_transfer.seed"] = a.seed
+    for kv in a.set:
+        key, _, value = kv.partition("=")
+        over[key] = yaml.safe_load(value)
     return over
 
 

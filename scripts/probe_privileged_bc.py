@@ -6,23 +6,31 @@ subtask and w_t at every step.  If it cannot reach ~97% at K = 1, the data or th
 skills, not psi_enc) are the problem.
 
     python scripts/probe_privileged_bc.py --profile quick --steps 4000 [--with-w] [--K 1 4] [--episodes 16]
+
+Extrapolation (the held-out-dynamics protocol of ``probe_extrapolation.py``): ``--train-max 0.2`` trains on
+the episodes with |m| <= 0.2 only, ``--test-m 0.3`` also rolls out on the train tasks at the held-out
+m = +-0.3 -- does an MLP that is TOLD w_t carry its skills beyond the trained w?
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import sys
 import time
 
 import numpy as np
 import torch
 
 
-def load_train(index_path: str, names: list[str]):
+def load_train(index_path: str, names: list[str], train_max: float | None = None):
     from onis.data.index import DatasetIndex
 
     S, A, Z, W = [], [], [], []
     for ep in DatasetIndex(index_path):
         d = ep.load(["states", "actions", "subtask_ids", "w"])
+        if train_max is not None and abs(float(d["w"][0])) > train_max + 1e-9:   # b = 0: w_t = m
+            continue
         g = np.array([names.index(s) for s in ep.subtasks])[d["subtask_ids"].astype(np.int64)]
         S.append(d["states"].astype(np.float32)), A.append(d["actions"].astype(np.float32))
         Z.append(np.eye(len(names), dtype=np.float32)[g]), W.append(d["w"].astype(np.float32)[:, None])
@@ -61,6 +69,9 @@ def main(argv=None) -> int:
     ap.add_argument("--K", type=int, nargs="+", default=[1, 4])
     ap.add_argument("--episodes", type=int, default=16, help="validation episodes per K")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--train-max", type=float, default=None, help="train on the episodes with |m| <= this only")
+    ap.add_argument("--test-m", type=float, nargs="*", default=[], help="held-out |m| (train tasks, both signs)")
+    ap.add_argument("--heldout-episodes", type=int, default=32)
     ap.add_argument("--json", default=None)
     a = ap.parse_args(argv)
     torch.manual_seed(a.seed)
@@ -72,10 +83,15 @@ def main(argv=None) -> int:
     from onis.evaluate.stage import env_kwargs
     from onis.nn import MLP
 
-    cfg = load_config(a.params, a.profile, overrides={"skill_transfer.selection.K": a.K,
-                                                      "skill_transfer.selection.episodes": a.episodes})
+    over = {"skill_transfer.selection.K": a.K, "skill_transfer.selection.episodes": a.episodes}
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from probe_extrapolation import heldout_specs, reduced_range
+
+    if a.train_max is not None:   # validation in the reduced range too
+        over.update(reduced_range(load_config(a.params, a.profile), a.train_max))
+    cfg = load_config(a.params, a.profile, overrides=over)
     names = list(cfg.env.subtasks)
-    S, A, Z, W = load_train(a.index, names)
+    S, A, Z, W = load_train(a.index, names, a.train_max)
     mean, std = S.mean(0), S.std(0)
     std[std < 1e-3] = 1.0
     X = np.concatenate([(S - mean) / std, Z] + ([W] if a.with_w else []), 1).astype(np.float32)
@@ -92,12 +108,17 @@ def main(argv=None) -> int:
         opt.step()
         losses.append(float(loss.detach()))
     train_s = time.time() - t0
-    res = evaluate(PrivilegedPolicy(net, mean, std, names, a.with_w), validation_specs(cfg), env_kwargs(cfg),
-                   batch=cfg.evaluation.batch, progress=False)
+    policy = PrivilegedPolicy(net, mean, std, names, a.with_w)
+    res = evaluate(policy, validation_specs(cfg), env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
+    heldout = {}
+    if a.test_m:
+        for (m, K), specs in heldout_specs(a.test_m, a.K, a.heldout_episodes).items():
+            r = evaluate(policy, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
+            heldout[f"|m|={m:g} K={K}"] = round(float(np.mean([e.score for e in r])), 3)
     out = {"with_w": a.with_w, "steps": a.steps, "train_steps_of_data": int(len(X)), "train_seconds": round(train_s, 1),
            "loss_first": float(np.mean(losses[:50])), "loss_last": float(np.mean(losses[-50:])),
            "validation": [{k: r[k] for k in ("K", "level", "episodes", "score", "full_completion")}
-                          for r in summarise(res)]}
+                          for r in summarise(res)], "train_max": a.train_max, "heldout": heldout}
     print(json.dumps(out, indent=1))
     if a.json:
         with open(a.json, "w") as f:
