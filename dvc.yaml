@@ -1471,8 +1471,8 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
-  train_transfer_s_onis__no_vq:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_vq.log --stage train_transfer_s_onis__no_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.vq=false
+  train_transfer_s_onis__with_vq:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__with_vq.log --stage train_transfer_s_onis__with_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/with_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.vq=true
     deps:
     - onis/dynamics
     - onis/nn
@@ -1492,9 +1492,9 @@ stages:
     - profiles.quick.dynamics_encoder
     - profiles.quick.skill_transfer
     outs:
-    - results/variants/no_vq/dynamics/transfer_s_onis.pt
-  evaluate_s_onis_language__no_vq:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_vq.log --stage evaluate_s_onis_language__no_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_vq/dynamics/transfer_s_onis.pt --out results/variants/no_vq/eval/onis_s_onis_language.json --set dynamics_encoder.vq=false
+    - results/variants/with_vq/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__with_vq:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__with_vq.log --stage evaluate_s_onis_language__with_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/with_vq/dynamics/transfer_s_onis.pt --out results/variants/with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.vq=true
     deps:
     - onis/evaluate
     - onis/envs
@@ -1505,7 +1505,7 @@ stages:
     - results/clip/backbone.json
     - results/skills/s_onis.pt
     - results/skills/decoder_s_onis.pt
-    - results/variants/no_vq/dynamics/transfer_s_onis.pt
+    - results/variants/with_vq/dynamics/transfer_s_onis.pt
     params:
     - profile
     - env
@@ -1516,7 +1516,53 @@ stages:
     - word_knowledge
     - profiles.quick.evaluation
     outs:
-    - results/variants/no_vq/eval/onis_s_onis_language.json
+    - results/variants/with_vq/eval/onis_s_onis_language.json
+  train_transfer_s_onis__no_contra_with_vq:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra_with_vq.log --stage train_transfer_s_onis__no_contra_with_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=true
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__no_contra_with_vq:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra_with_vq.log --stage evaluate_s_onis_language__no_contra_with_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt --out results/variants/no_contra_with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=true
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/data/index.json
+    - results/clip/backbone.json
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_contra:
     cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra.log --stage train_transfer_s_onis__no_contra --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false
     deps:
@@ -1563,52 +1609,6 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/variants/no_contra/eval/onis_s_onis_language.json
-  train_transfer_s_onis__no_contra_no_vq:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra_no_vq.log --stage train_transfer_s_onis__no_contra_no_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=false
-    deps:
-    - onis/dynamics
-    - onis/nn
-    - onis/evaluate
-    - onis/envs
-    - results/data/index.json
-    - results/skills/labels_s_onis.h5
-    params:
-    - profile
-    - dynamics_encoder
-    - skill_transfer
-    - env
-    - dynamics
-    - evaluation.seed
-    - evaluation.tasks
-    - evaluation.batch
-    - profiles.quick.dynamics_encoder
-    - profiles.quick.skill_transfer
-    outs:
-    - results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt
-  evaluate_s_onis_language__no_contra_no_vq:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra_no_vq.log --stage evaluate_s_onis_language__no_contra_no_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt --out results/variants/no_contra_no_vq/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=false
-    deps:
-    - onis/evaluate
-    - onis/envs
-    - onis/dynamics
-    - onis/skills
-    - onis/nn
-    - results/data/index.json
-    - results/clip/backbone.json
-    - results/skills/s_onis.pt
-    - results/skills/decoder_s_onis.pt
-    - results/variants/no_contra_no_vq/dynamics/transfer_s_onis.pt
-    params:
-    - profile
-    - env
-    - dynamics
-    - evaluation
-    - skills.s_onis.sequence
-    - skills.s_onis.switch_penalty
-    - word_knowledge
-    - profiles.quick.evaluation
-    outs:
-    - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_recon:
     cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_recon.log --stage train_transfer_s_onis__no_recon --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_recon/dynamics/transfer_s_onis.pt --set dynamics_encoder.recon=false
     deps:
@@ -2940,9 +2940,9 @@ stages:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
-    - results/variants/no_vq/eval/onis_s_onis_language.json
+    - results/variants/with_vq/eval/onis_s_onis_language.json
+    - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
     - results/variants/no_contra/eval/onis_s_onis_language.json
-    - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/embedding_maps.json
@@ -3663,7 +3663,7 @@ stages:
     - results/seeds/spread.json
   report:
     cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery
-      paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/no_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_contra_no_vq/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
+      paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
       results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
       results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
@@ -3707,9 +3707,9 @@ stages:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
-    - results/variants/no_vq/eval/onis_s_onis_language.json
+    - results/variants/with_vq/eval/onis_s_onis_language.json
+    - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
     - results/variants/no_contra/eval/onis_s_onis_language.json
-    - results/variants/no_contra_no_vq/eval/onis_s_onis_language.json
     - results/variants/no_recon/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/onis_s_onis_language.json
     - results/variants/no_h/eval/embedding_maps.json

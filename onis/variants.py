@@ -11,7 +11,7 @@ Snakemake and DVC get the same copies.
 
 Adding a variant is one entry in :data:`VARIANTS` below, e.g.::
 
-    Variant("no_vq", {"dynamics_encoder.vq": False}, targets=ONIS_EVALS, group="ablations")
+    Variant("with_vq", {"dynamics_encoder.vq": True}, targets=ONIS_EVALS, group="ablations")
 
 ``group`` is the aggregate target the variant's results join (``ablations``, ``seeds``);
 ``profiles`` limits where it is expanded (e.g. not in the CI's ``tiny`` run).  An ablation
@@ -86,7 +86,9 @@ def seed_variant(seed: int) -> Variant:
 # column: Random+-T pairs, contrast, VQ and reconstruction on, pi_tr reads h)
 ABLATION_TABLES: dict[str, str] = {
     "temporal_contrastive": "Random±T",
-    "ablation_contrastive": "w/ Contra, w/ VQ",
+    # ours: the main model's h is continuous (dynamics_encoder.vq: false; README "A continuous h
+    # extrapolates"), so it is the paper's "w/ Contra, wo/ VQ" column and the paper's main model a variant
+    "ablation_contrastive": "w/ Contra, wo/ VQ",
     # rows are the variants here, columns the methods (onis.report.use_cases)
     "noisyvisual": "No noise",
     "novellanguage": "Seen instruction",
@@ -183,12 +185,12 @@ VARIANTS: tuple[Variant, ...] = (
     _pairs("pairs_fixed10", "fixed", 10, "Fixed±10"),
     _pairs("pairs_random10", "random", 10, "Random±10"),
     # tbl: ablation_contrastive -- the dynamics encoder's losses, and pi_tr without h
-    ablation("no_vq", {"dynamics_encoder.vq": False}, "ablation_contrastive", "w/ Contra, wo/ VQ", _LANGUAGE,
-             "h continuous (no vector quantization)"),
-    ablation("no_contra", {"dynamics_encoder.contrastive": False}, "ablation_contrastive", "wo/ Contra, w/ VQ",
-             _LANGUAGE, "no contrastive loss (equ:L_CON) on psi_enc"),
-    ablation("no_contra_no_vq", {"dynamics_encoder.contrastive": False, "dynamics_encoder.vq": False},
-             "ablation_contrastive", "wo/ Contra, wo/ VQ", _LANGUAGE, "neither contrast nor quantization"),
+    ablation("with_vq", {"dynamics_encoder.vq": True}, "ablation_contrastive", "w/ Contra, w/ VQ", _LANGUAGE,
+             "h vector-quantized (the paper's model)"),
+    ablation("no_contra_with_vq", {"dynamics_encoder.contrastive": False, "dynamics_encoder.vq": True},
+             "ablation_contrastive", "wo/ Contra, w/ VQ", _LANGUAGE, "quantization without the contrastive loss"),
+    ablation("no_contra", {"dynamics_encoder.contrastive": False}, "ablation_contrastive", "wo/ Contra, wo/ VQ",
+             _LANGUAGE, "no contrastive loss (equ:L_CON) on psi_enc, neither quantization"),
     ablation("no_recon", {"dynamics_encoder.recon": False}, "ablation_contrastive", "wo/ Recon", _LANGUAGE,
              "no inverse-dynamics reconstruction loss (equ:L_REC)"),
     ablation("no_h", {"skill_transfer.dynamics_embedding": False}, "ablation_contrastive", "OnIS wo/h",

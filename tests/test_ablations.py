@@ -27,7 +27,9 @@ def _pipe(profile="tiny"):
 def test_every_paper_column_is_a_variant():
     cols = {t: [v.label for v in VARIANTS if v.table == t] for t in ABLATION_TABLES}
     assert cols["temporal_contrastive"] == ["Fixed±1", "Fixed±10", "Random±10"]
-    assert cols["ablation_contrastive"] == ["w/ Contra, wo/ VQ", "wo/ Contra, w/ VQ", "wo/ Contra, wo/ VQ",
+    # the main model is the paper's "w/ Contra, wo/ VQ" (h continuous); the paper's model is a variant
+    assert ABLATION_TABLES["ablation_contrastive"] == "w/ Contra, wo/ VQ"
+    assert cols["ablation_contrastive"] == ["w/ Contra, w/ VQ", "wo/ Contra, w/ VQ", "wo/ Contra, wo/ VQ",
                                             "wo/ Recon", "OnIS wo/h"]
     assert cols["noisyvisual"] == ["Color jitter", "Gaussian noise", "Cutout"]
     with pytest.raises(ValueError, match="names both its table"):
@@ -93,13 +95,15 @@ def test_the_renderer_puts_each_artifact_in_its_cell(tmp_path, monkeypatch):
             _results(tmp_path / "results/eval/unseen_s_onis_language.json", "unseen_stationary", lambda K, lv, i: 1.0),
             _results(tmp_path / "results/eval/onis_u_onis_language.json", "oneshot", lambda K, lv, i: 0.0, "U-OnIS")]
     # Fixed+-1: half the non-stationary episodes fail, the unseen stationary ones all succeed;
-    # wo/ VQ: K = 2 medium all fail, everything else succeeds
+    # w/ VQ: K = 2 medium all fail, everything else succeeds; wo/ Contra, wo/ VQ: K = 4 high all fail
     abl = [_results(tmp_path / "results/variants/pairs_fixed1/eval/onis_s_onis_language.json", "oneshot",
                     lambda K, lv, i: 1.0 if lv == "stationary" or i % 2 else 0.0),
            _results(tmp_path / "results/variants/pairs_fixed1/eval/unseen_s_onis_language.json", "unseen_stationary",
                     lambda K, lv, i: 1.0),
-           _results(tmp_path / "results/variants/no_vq/eval/onis_s_onis_language.json", "oneshot",
-                    lambda K, lv, i: 0.0 if (K, lv) == (2, "medium") else 1.0)]
+           _results(tmp_path / "results/variants/with_vq/eval/onis_s_onis_language.json", "oneshot",
+                    lambda K, lv, i: 0.0 if (K, lv) == (2, "medium") else 1.0),
+           _results(tmp_path / "results/variants/no_contra/eval/onis_s_onis_language.json", "oneshot",
+                    lambda K, lv, i: 0.0 if (K, lv) == (4, "high") else 1.0)]
     text, m = write_ablations([f.replace(str(tmp_path) + "/", "") for f in main],
                               [f.replace(str(tmp_path) + "/", "") for f in abl], VARIANTS, ABLATION_TABLES)
     tc = m["pairs_fixed1"]
@@ -109,19 +113,26 @@ def test_the_renderer_puts_each_artifact_in_its_cell(tmp_path, monkeypatch):
     assert tc["paired_difference"]["episodes"] == 3 * 3 * 6 + 3 * 6
     assert tc["paired_difference"]["mean"] == pytest.approx(-100 * 27 / 72, abs=0.01)
     assert tc["paired_difference"]["paper_direction"] == "holds"
-    nv = m["no_vq"]
+    nv = m["with_vq"]
     assert nv["cells"]["2 | medium"]["percent"] == 0.0 and nv["cells"]["2 | high"]["percent"] == 100.0
+    # the paper's direction comes from the paper's table: its own model (w/ VQ) is above its wo/ VQ column,
+    # so losing 6 of 216 episodes is "reversed" there; wo/ Contra, wo/ VQ is below it, so the same loss "holds"
+    assert nv["paired_difference"]["paper_expects"] == "above"
+    assert nv["paired_difference"]["paper_direction"] == "reversed"
+    nc = m["no_contra"]["paired_difference"]
+    assert nc["paper_expects"] == "below" and nc["paper_direction"] == "holds"
+    assert tc["paired_difference"]["paper_expects"] == "below"
     assert m["main"]["ablation_contrastive"]["cells"]["4 | high"]["percent"] == 100.0
     assert "no_h" not in m                                           # no artifact, no column
     # the markdown: the paper's number beside ours, the right row, the main model's column first
-    assert "| 2 | medium | 100.0 [" in text and "(84.4) | 0.0 [0, " in text
+    assert "| 2 | medium | 100.0 [" in text and "(82.4) | 0.0 [0, " in text and "(84.4) | 100.0 [" in text
     assert "| Non-Stationary | 100.0 [100, 100] (62.5) | 50.0 [" in text
     full = collect("tiny", "x", [p.replace(str(tmp_path) + "/", "") for p in main])
     full["ablations"] = m
     check_schema(full)
     bad = json.loads(json.dumps(full))
-    bad["ablations"]["no_vq"]["cells"]["2 | medium"]["percent"] = 140.0
-    with pytest.raises(ValueError, match="ablations.no_vq"):
+    bad["ablations"]["with_vq"]["cells"]["2 | medium"]["percent"] = 140.0
+    with pytest.raises(ValueError, match="ablations.with_vq"):
         check_schema(bad)
 
 

@@ -131,7 +131,7 @@ def _rerun_after(repo, change=ALPHA, target="ablations") -> set:
 def test_alpha_change_reruns_exactly_its_ablation_stages_snakemake(tiny_run):
     repo, env, _ = tiny_run
     want = _rerun_after(repo)
-    assert {"train_transfer_s_onis", "train_transfer_s_onis__no_vq", "evaluate_s_onis_language__pairs_fixed1",
+    assert {"train_transfer_s_onis", "train_transfer_s_onis__with_vq", "evaluate_s_onis_language__pairs_fixed1",
             "ablations"} <= want and not {"train_s_onis", "train_u_onis", "generate_data"} & want
     orig = _param_changed(repo)
     try:

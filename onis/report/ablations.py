@@ -13,9 +13,12 @@ paired episode by episode (matched on task, K, level, episode index and seed).
   every K of ``evaluation.K`` with equal weight (the same number of episodes per K).
 * ``tbl: ablation_contrastive``: one row per (K, level) of Table 2, plus "OnIS wo/h".
 * Paired differences: variant minus main, per-episode score (subtasks completed in order / K),
-  mean over the table's episodes with mean +- 1.96 standard errors; the paper's direction is
-  that every ablation is below the main model.  "holds": the interval lies below 0;
-  "reversed": above 0; "unresolved": it contains 0.
+  mean over the table's episodes with mean +- 1.96 standard errors.  The paper's direction is the
+  sign of the same difference in the paper's table (its variant column minus the column of our main
+  model, averaged over the rows both have; "below" where the paper has no numbers, e.g. OnIS wo/h):
+  our main model is the paper's "w/ Contra, wo/ VQ" column (``dynamics_encoder.vq: false``), so the
+  paper's own model ("w/ Contra, w/ VQ") is expected above it.  "holds": the interval lies on the
+  paper's side of 0; "reversed": on the other side; "unresolved": it contains 0.
 
 Pooled cells (temporal contrast) use the same normal interval on the per-episode scores; the
 (K, level) cells use the Wilson interval of Tables 1/2 (``onis.evaluate.harness.mean_ci``).
@@ -114,8 +117,17 @@ def cell(run: dict, table: str, row) -> dict | None:
     return {"score": m, "ci": [lo, hi], "episodes": len(x)}
 
 
-def paired_difference(run: dict, main: dict, table: str, rows) -> dict | None:
-    """Variant minus main over the episodes both ran (every row of the table)."""
+def paper_expects(table: str, rows, label: str, main_label: str) -> str:
+    """"below" or "above": the sign of (variant - main) in the paper's table, averaged over the rows
+    where it has both columns; "below" without numbers (an ablation is expected to hurt)."""
+    d = [p - q for row in rows for p, q in [(_paper(table, row, label), _paper(table, row, main_label))]
+         if p is not None and q is not None]
+    return "above" if d and float(np.mean(d)) > 0 else "below"
+
+
+def paired_difference(run: dict, main: dict, table: str, rows, expects: str = "below") -> dict | None:
+    """Variant minus main over the episodes both ran (every row of the table); ``expects``: the
+    paper's direction (:func:`paper_expects`)."""
     d = []
     for row in rows:
         a, b = _row_episodes(run, table, row), _row_episodes(main, table, row)
@@ -123,8 +135,11 @@ def paired_difference(run: dict, main: dict, table: str, rows) -> dict | None:
     if len(d) < 2:
         return None
     m, lo, hi = _normal(np.array(d))
-    verdict = "holds" if hi < 0 else "reversed" if lo > 0 else "unresolved"
-    return {"mean": m, "ci": [lo, hi], "episodes": len(d), "paper_direction": verdict}
+    below, above = hi < 0, lo > 0
+    if expects == "above":
+        below, above = above, below
+    verdict = "holds" if below else "reversed" if above else "unresolved"
+    return {"mean": m, "ci": [lo, hi], "episodes": len(d), "paper_expects": expects, "paper_direction": verdict}
 
 
 def cell_text(c: dict | None, paper: float | None = None, show_paper: bool = True) -> str:
@@ -164,17 +179,18 @@ def ablation_tables(runs: dict, variants, tables: dict) -> tuple[str, dict]:
             cells = [cell_text(cell(runs[n], table, row), _paper(table, row, lab)) for lab, n in cols]
             lines.append(f"| {_row_label(table, row)} | " + " | ".join(cells) + " |")
         lines += ["", "| variant | vs the main model (percentage points) [95% interval] | episodes | "
-                      "the paper's direction (below the main model) |", "|---|---:|---:|---|"]
+                      "the paper's direction vs the main model | here |", "|---|---:|---:|---|---|"]
         for lab, n in cols[1:]:
-            d = paired_difference(runs[n], runs["main"], table, rows)
+            d = paired_difference(runs[n], runs["main"], table, rows, paper_expects(table, rows, lab, main_label))
             if d is not None:
                 lines.append(f"| {lab} | {100 * d['mean']:+.1f} [{100 * d['ci'][0]:+.1f}, {100 * d['ci'][1]:+.1f}] | "
-                             f"{d['episodes']} | {d['paper_direction']} |")
+                             f"{d['episodes']} | {d['paper_expects']} | {d['paper_direction']} |")
             metrics[n] = {"table": table, "label": lab,
                           "cells": {_row_label(table, r): cell_metric(cell(runs[n], table, r)) for r in rows},
                           "paired_difference": None if d is None else
                           {"mean": round(100 * d["mean"], 2), "ci": [round(100 * x, 2) for x in d["ci"]],
-                           "episodes": d["episodes"], "paper_direction": d["paper_direction"]}}
+                           "episodes": d["episodes"], "paper_expects": d["paper_expects"],
+                           "paper_direction": d["paper_direction"]}}
         metrics.setdefault("main", {})[table] = {"label": main_label, "cells": {
             _row_label(table, r): cell_metric(cell(runs["main"], table, r)) for r in rows}}
         text.append("\n".join(lines) + "\n")

@@ -11,13 +11,14 @@
      "paper":     {"oneshot": the same nesting, the paper's Tables 1/2 (Multi-DT from tbl:multi_dt)},
      "ablations": {VARIANT: {"table": PAPER_TABLE, "label": COLUMN,
                              "cells": {ROW: {"percent", "ci": [low, high], "episodes"} | null},
-                             "paired_difference": {"mean", "ci", "episodes", "paper_direction"} | null},
+                             "paired_difference": {"mean", "ci", "episodes", "paper_expects": "below" | "above",
+                                                   "paper_direction"} | null},
                    "main": {PAPER_TABLE: {"label": COLUMN, "cells": {ROW: ...}}},
                    "dynamics_robustness": {"table": "fig:dynamics_robustness",
                                            "methods": {METHOD: {"trained": CELL, "cells": {BIN: CELL},
                                                                 "relative": {BIN: ratio | null}}}}}}
 
-VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``no_vq``, ...); ROW: a
+VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``with_vq``, ...); ROW: a
 row of that table (``Unseen Stationary`` | ``Non-Stationary``, or ``K | LEVEL``); "ablations"
 is present once an ablation has results (``onis.report.ablations``).
 
