@@ -91,7 +91,7 @@ def test_legacy_checkpoints_load_with_their_hard_coded_architecture():
                       "hidden": de.hidden, "code_dim": de.codebook_dim, "n_codes": de.codebook_size,
                       "dec_layers": de.decoder.n_layers, "dec_hidden": de.decoder.hidden, "tr_layers": st.n_layers,
                       "tr_hidden": st.hidden, "lr_enc": de.lr, "lr_dec": de.decoder.lr, "lr_tr": st.lr,
-                      "contrastive": True, "vq": True, "recon": True, "pair_strategy": de.pair_strategy,
+                      "contrastive": de.contrastive, "vq": de.vq, "recon": de.recon, "pair_strategy": de.pair_strategy,
                       "pair_n": de.pair_n, "encoder_dims": de.input_dims, "alpha": de.contrastive_alpha, "seed": 0,
                       "log_every": 50}
     blob["encoder"] = {k.replace("rnn.", "lstm.", 1): v for k, v in blob["encoder"].items()}
