@@ -72,8 +72,10 @@ def test_imitate_trace_switches_skills_in_the_instructions_order(tmp_path):
     # the decoder's output, the dynamics code and the progress are per-step fields
     assert [t["decoder_p"] for t in trace[:FIRE_AT[-1] + 2]] == \
         [1.0 if i in FIRE_AT else 0.0 for i in range(FIRE_AT[-1] + 2)]
-    n_codes = agent.transfer.config.dynamics_encoder.codebook_size
-    assert all(isinstance(t["dynamics_code"], int) and 0 <= t["dynamics_code"] < n_codes for t in trace)
+    de = agent.transfer.config.dynamics_encoder
+    # the code of h where psi_enc quantizes it, -1 where h is continuous (dynamics_encoder.vq: false)
+    codes = range(de.codebook_size) if de.vq else (-1,)
+    assert all(isinstance(t["dynamics_code"], int) and t["dynamics_code"] in codes for t in trace)
     assert all(k in t for t in trace for k in ("n_completed", "stage", "w", "action"))
     done = [t["n_completed"] for t in trace]
     assert done == sorted(done) and done[-1] == res.completed

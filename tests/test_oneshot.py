@@ -133,7 +133,8 @@ def test_u_onis_policy_infers_the_skill_online_from_recent_states():
     assert [r.steps for r in res] == [12, 12]
     for tr in pol.trace:
         assert len(tr) == 12 and all(t["skill"] in (0, 1) for t in tr)
-        assert all(t["dynamics_code"] >= 0 for t in tr)
+        # a code of the book where psi_enc quantizes h, -1 where h is continuous (dynamics_encoder.vq: false)
+        assert all((t["dynamics_code"] >= 0) == model.config.dynamics_encoder.vq for t in tr)
     # video context: argmax over the candidate texts' codes
     pol_v = UOnISPolicy(model, fake, lambda sp: ("video", (np.zeros((2, 3), np.float32), np.zeros((4, 3), np.float32))))
     run_cell(pol_v, specs[:1], env_kwargs={"max_steps": 5})
