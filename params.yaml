@@ -143,8 +143,9 @@ dynamics_encoder:
   # ablation switches (Table tbl: ablation_contrastive)
   contrastive: true
   # ours: h continuous (the paper quantizes it, "w/ VQ"): chosen on the held-out-dynamics probe of the
-  # TRAIN tasks (scripts/probe_ensemble.py; README "A continuous h extrapolates"): pi_tr trained on
-  # |m| <= 0.2 completes 0.93-0.99 of K = 4 at the held-out |m| = 0.3 without VQ, 0.64-0.85 with it
+  # TRAIN tasks (scripts/probe_ensemble.py; README "Averaging does not extrapolate; a continuous h
+  # does"): pi_tr trained on |m| <= 0.2 completes 0.93-0.99 of K = 4 at the held-out |m| = 0.3 without
+  # VQ, 0.64-0.85 with it
   vq: false
   recon: true
   decoder:

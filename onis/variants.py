@@ -83,11 +83,11 @@ def seed_variant(seed: int) -> Variant:
 
 
 # the ablation tables: paper label -> the main model's column label there (the main run IS that
-# column: Random+-T pairs, contrast, VQ and reconstruction on, pi_tr reads h)
+# column: Random+-T pairs, contrast and reconstruction on, h continuous, pi_tr reads h)
 ABLATION_TABLES: dict[str, str] = {
     "temporal_contrastive": "Random±T",
-    # ours: the main model's h is continuous (dynamics_encoder.vq: false; README "A continuous h
-    # extrapolates"), so it is the paper's "w/ Contra, wo/ VQ" column and the paper's main model a variant
+    # ours: the main model's h is continuous (dynamics_encoder.vq: false; README "Averaging does
+    # not extrapolate; a continuous h does"), so it is the paper's "w/ Contra, wo/ VQ" column and the paper's main model a variant
     "ablation_contrastive": "w/ Contra, wo/ VQ",
     # rows are the variants here, columns the methods (onis.report.use_cases)
     "noisyvisual": "No noise",
@@ -141,7 +141,6 @@ def _rephrased(variant: str, label: str, word_knowledge: str = "none") -> Varian
     return ablation(name, over, "novellanguage", label, NOVEL_LANGUAGE_EVALS,
                     f"the eval instructions rephrased: {label.lower()} (onis.data.instructions.VARIANTS, never in "
                     f"training){doc}")
-
 
 
 # fig:prompt_sample_efficiency: S-OnIS's prompt from the first n annotated episodes, everything

@@ -80,7 +80,7 @@ def weight_average(models):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from probe_extrapolation import add_heldout_args, heldout_overrides, heldout_specs
+    from probe_extrapolation import add_heldout_args, heldout_overrides, heldout_specs, policy_score, train_with_true_skills
 
     add_heldout_args(ap)
     ap.add_argument("--from-step", type=int, default=1500, help="first checkpoint of the averages")
@@ -90,15 +90,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     import torch
 
-    from probe_dart_bc import episodes
-
     from onis.config import load_config
-    from onis.dynamics.train import TransferConfig, TransferModel, load_model, train_transfer
-    from onis.evaluate.harness import evaluate
+    from onis.dynamics.train import TransferModel, load_model
     from onis.evaluate.selection import rollout_validator, true_skills
-    from onis.evaluate.stage import env_kwargs
-    from onis.skills.s_onis import SOnIS
-    from onis.utils.seeding import derive_seed
 
     torch.set_num_threads(1)
     over = heldout_overrides(a)
@@ -109,9 +103,7 @@ def main(argv=None) -> int:
 
     def heldout(models) -> dict:
         pol = ensemble_policy(models, skill_set, skill_of)
-        return {f"|m|={m:g} K={K}": round(float(np.mean([r.score for r in evaluate(
-            pol, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)])), 3)
-            for (m, K), specs in held.items()}
+        return {f"|m|={m:g} K={K}": policy_score(cfg, pol, specs) for (m, K), specs in held.items()}
 
     rows = []
 
@@ -139,12 +131,7 @@ def main(argv=None) -> int:
             print(json.dumps({"val": vals[-1], "n": len(ckpts), "t": round(time.time() - t0)}), flush=True)
             return s
 
-        enc = SOnIS.load(a.s_onis)
-        eps = episodes(cfg, cfg.data.expert_noise, enc.z_L.astype(np.float32), list(enc.skill_names),
-                       rho=cfg.data.expert_noise_rho)
-        print(f"data: {len(eps)} episodes in {time.time() - t0:.0f} s", flush=True)
-        tc = TransferConfig.from_config(cfg, seed=derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis"))
-        model = train_transfer(eps, tc, progress=False, validate=validate)
+        model = train_with_true_skills(cfg, a.s_onis, validate, t0)
         steps = list(model.history["val_step"])
         if a.save:
             torch.save({"seed": cfg.skill_transfer.seed, "steps": steps, "val": vals,

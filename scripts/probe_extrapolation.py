@@ -72,15 +72,40 @@ def heldout_specs(test_m, Ks, episodes: int, seed: int = 2024) -> dict:
                      for e in range(episodes)] for m in test_m for K in Ks}
 
 
-def true_skill_score(cfg, model, skill_set, skill_of, specs) -> float:
-    """Mean score (subtasks completed in order / K) of pi_tr given the true skills."""
+def policy_score(cfg, policy, specs) -> float:
+    """Mean score (subtasks completed in order / K) of ``policy`` on ``specs``."""
     from onis.evaluate.harness import evaluate
-    from onis.evaluate.onis_policy import TrueSkillPolicy
     from onis.evaluate.stage import env_kwargs
 
-    res = evaluate(TrueSkillPolicy(model, skill_set, skill_of), specs, env_kwargs(cfg),
-                   batch=cfg.evaluation.batch, progress=False)
+    res = evaluate(policy, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
     return round(float(np.mean([r.score for r in res])), 3)
+
+
+def true_skill_score(cfg, model, skill_set, skill_of, specs) -> float:
+    """:func:`policy_score` of pi_tr given the true skills."""
+    from onis.evaluate.onis_policy import TrueSkillPolicy
+
+    return policy_score(cfg, TrueSkillPolicy(model, skill_set, skill_of), specs)
+
+
+def train_with_true_skills(cfg, s_onis_path: str, validate, t0: float):
+    """Algorithm 1 on the params' train episodes (collected in memory, the params' collection noise),
+    every step given the true subtask's z_L of the S-OnIS checkpoint; ``validate`` as in
+    :func:`onis.dynamics.train.train_transfer`."""
+    import time
+
+    from probe_dart_bc import episodes
+
+    from onis.dynamics.train import TransferConfig, train_transfer
+    from onis.skills.s_onis import SOnIS
+    from onis.utils.seeding import derive_seed
+
+    enc = SOnIS.load(s_onis_path)
+    eps = episodes(cfg, cfg.data.expert_noise, enc.z_L.astype(np.float32), list(enc.skill_names),
+                   rho=cfg.data.expert_noise_rho)
+    print(f"data: {len(eps)} episodes in {time.time() - t0:.0f} s", flush=True)
+    tc = TransferConfig.from_config(cfg, seed=derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis"))
+    return train_transfer(eps, tc, progress=False, validate=validate)
 
 
 def main(argv=None) -> int:

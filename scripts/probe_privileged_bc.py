@@ -85,7 +85,7 @@ def main(argv=None) -> int:
 
     over = {"skill_transfer.selection.K": a.K, "skill_transfer.selection.episodes": a.episodes}
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from probe_extrapolation import heldout_specs, reduced_range
+    from probe_extrapolation import heldout_specs, policy_score, reduced_range
 
     if a.train_max is not None:   # validation in the reduced range too
         over.update(reduced_range(load_config(a.params, a.profile), a.train_max))
@@ -111,10 +111,9 @@ def main(argv=None) -> int:
     policy = PrivilegedPolicy(net, mean, std, names, a.with_w)
     res = evaluate(policy, validation_specs(cfg), env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
     heldout = {}
-    if a.test_m:
+    if a.test_m:   # the held-out |m|
         for (m, K), specs in heldout_specs(a.test_m, a.K, a.heldout_episodes).items():
-            r = evaluate(policy, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
-            heldout[f"|m|={m:g} K={K}"] = round(float(np.mean([e.score for e in r])), 3)
+            heldout[f"|m|={m:g} K={K}"] = policy_score(cfg, policy, specs)
     out = {"with_w": a.with_w, "steps": a.steps, "train_steps_of_data": int(len(X)), "train_seconds": round(train_s, 1),
            "loss_first": float(np.mean(losses[:50])), "loss_last": float(np.mean(losses[-50:])),
            "validation": [{k: r[k] for k in ("K", "level", "episodes", "score", "full_completion")}

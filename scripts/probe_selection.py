@@ -21,13 +21,12 @@ import os
 import sys
 import time
 
-import numpy as np
-
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from probe_extrapolation import add_heldout_args, heldout_overrides, heldout_specs, true_skill_score
+    from probe_extrapolation import (add_heldout_args, heldout_overrides, heldout_specs, train_with_true_skills,
+                                     true_skill_score)
 
     add_heldout_args(ap)
     ap.add_argument("--val-episodes", type=int, default=64, help="episodes per K of the larger in-range score")
@@ -36,13 +35,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     import torch
 
-    from probe_dart_bc import episodes
-
     from onis.config import load_config
-    from onis.dynamics.train import TransferConfig, TransferModel, train_transfer
+    from onis.dynamics.train import TransferModel
     from onis.evaluate.selection import rollout_validator, true_skills, validation_specs
-    from onis.skills.s_onis import SOnIS
-    from onis.utils.seeding import derive_seed
 
     torch.set_num_threads(1)
     over = heldout_overrides(a)
@@ -50,7 +45,6 @@ def main(argv=None) -> int:
     if a.episodes_per_task is not None:
         over["data.episodes_per_task"] = a.episodes_per_task
     cfg = load_config(a.params, a.profile, overrides=over)
-    enc = SOnIS.load(a.s_onis)
     selector = rollout_validator(cfg, "s_onis", a.labels, a.index)
     skill_set, skill_of = true_skills(cfg, "s_onis", a.labels, a.index)
     big = load_config(a.params, a.profile, overrides={**over, "skill_transfer.selection.episodes": a.val_episodes,
@@ -74,11 +68,7 @@ def main(argv=None) -> int:
         return s
 
     t0 = time.time()
-    eps = episodes(cfg, cfg.data.expert_noise, enc.z_L.astype(np.float32), list(enc.skill_names),
-                   rho=cfg.data.expert_noise_rho)
-    print(f"data: {len(eps)} episodes in {time.time() - t0:.0f} s", flush=True)
-    tc = TransferConfig.from_config(cfg, seed=derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis"))
-    model = train_transfer(eps, tc, progress=False, validate=validate)
+    model = train_with_true_skills(cfg, a.s_onis, validate, t0)
     for row, step in zip(curve, model.history["val_step"]):
         row["step"] = step
     out = {"train_m": train_m, "seed": cfg.skill_transfer.seed, "episodes_per_task": cfg.data.episodes_per_task,
