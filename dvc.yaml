@@ -2919,6 +2919,305 @@ stages:
     - profiles.quick.evaluation
     outs:
     - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
+  generate_data__long_horizon:
+    foreach:
+    - 0
+    - 3
+    - 6
+    - 9
+    - 12
+    do:
+      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      deps:
+      - onis/envs
+      - onis/data
+      params:
+      - profile
+      - env
+      - dynamics
+      - data
+      - profiles.quick.data
+      outs:
+      - results/variants/long_horizon/data/cfg${item}.h5
+  generate_annotated__long_horizon:
+    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/envs
+    - onis/data
+    params:
+    - profile
+    - env
+    - dynamics
+    - data
+    - profiles.quick.data
+    outs:
+    - results/variants/long_horizon/data/annotated.h5
+  generate_eval_demos__long_horizon:
+    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/envs
+    - onis/data
+    params:
+    - profile
+    - env
+    - dynamics
+    - data
+    - profiles.quick.data
+    outs:
+    - results/variants/long_horizon/data/eval_demos.h5
+  generate_val_demos__long_horizon:
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/envs
+    - onis/data
+    params:
+    - profile
+    - env
+    - dynamics
+    - data
+    - profiles.quick.data
+    outs:
+    - results/variants/long_horizon/data/val_demos.h5
+  index_data__long_horizon:
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16
+      --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/data
+    - results/variants/long_horizon/data/cfg0.h5
+    - results/variants/long_horizon/data/cfg3.h5
+    - results/variants/long_horizon/data/cfg6.h5
+    - results/variants/long_horizon/data/cfg9.h5
+    - results/variants/long_horizon/data/cfg12.h5
+    - results/variants/long_horizon/data/annotated.h5
+    - results/variants/long_horizon/data/eval_demos.h5
+    - results/variants/long_horizon/data/val_demos.h5
+    params:
+    - profile
+    - data
+    - profiles.quick.data
+    outs:
+    - results/variants/long_horizon/data/index.json
+  domain_corpus__long_horizon:
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/clip
+    - onis/envs
+    - onis/data
+    params:
+    - profile
+    - env
+    - dynamics.train_m
+    - data.seed
+    - data.render_size
+    - clip.domain.clips_per_subtask
+    - clip.domain.heldout_fraction
+    - clip.domain.max_prefix
+    - clip.domain.frame_stride
+    - profiles.quick.data.render_size
+    - profiles.quick.clip.domain.clips_per_subtask
+    - profiles.quick.clip.domain.frame_stride
+    outs:
+    - results/variants/long_horizon/clip/domain_corpus.h5
+  train_domain_clip__long_horizon:
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/clip
+    - results/variants/long_horizon/clip/domain_corpus.h5
+    params:
+    - profile
+    - clip.domain
+    - skills.s_onis.clip_frames
+    - profiles.quick.clip.domain
+    outs:
+    - results/variants/long_horizon/clip/domain.pt
+    - results/variants/long_horizon/clip/domain_metrics.json
+  resolve_backbone__long_horizon:
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/clip
+    - results/variants/long_horizon/clip/domain.pt
+    params:
+    - profile
+    - clip
+    - profiles.quick.clip
+    outs:
+    - results/variants/long_horizon/clip/backbone.json
+  embed_annotated__long_horizon:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/clip
+    - results/variants/long_horizon/clip/backbone.json
+    - results/variants/long_horizon/data/annotated.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/variants/long_horizon/clip/emb_annotated.h5
+  train_s_onis__long_horizon:
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/clip/backbone.json
+    - results/variants/long_horizon/clip/emb_annotated.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
+    outs:
+    - results/variants/long_horizon/skills/s_onis.pt
+  embed_frames__long_horizon:
+    foreach:
+    - 0
+    - 3
+    - 6
+    - 9
+    - 12
+    do:
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      deps:
+      - onis/clip
+      - results/variants/long_horizon/clip/backbone.json
+      - results/variants/long_horizon/data/cfg${item}.h5
+      params:
+      - profile
+      - clip.precision
+      - clip.embed_batch
+      outs:
+      - results/variants/long_horizon/clip/emb_cfg${item}.h5
+  label_skills_s_onis__long_horizon:
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__long_horizon.log --stage label_skills_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --s-onis results/variants/long_horizon/skills/s_onis.pt --emb results/variants/long_horizon/clip/emb_cfg0.h5 results/variants/long_horizon/clip/emb_cfg3.h5 results/variants/long_horizon/clip/emb_cfg6.h5 results/variants/long_horizon/clip/emb_cfg9.h5 results/variants/long_horizon/clip/emb_cfg12.h5 --out results/variants/long_horizon/skills/labels_s_onis.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1
+      --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/skills/s_onis.pt
+    - results/variants/long_horizon/clip/emb_cfg0.h5
+    - results/variants/long_horizon/clip/emb_cfg3.h5
+    - results/variants/long_horizon/clip/emb_cfg6.h5
+    - results/variants/long_horizon/clip/emb_cfg9.h5
+    - results/variants/long_horizon/clip/emb_cfg12.h5
+    params:
+    - profile
+    - env.subtasks
+    - skills.seed
+    - skills.decoder.done_window
+    outs:
+    - results/variants/long_horizon/skills/labels_s_onis.h5
+  train_skill_decoder_s_onis__long_horizon:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/clip
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/skills/labels_s_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/variants/long_horizon/skills/decoder_s_onis.pt
+  train_transfer_s_onis__long_horizon:
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/dynamics
+    - onis/nn
+    - onis/evaluate
+    - onis/envs
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/skills/labels_s_onis.h5
+    params:
+    - profile
+    - dynamics_encoder
+    - skill_transfer
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.dynamics_encoder
+    - profiles.quick.skill_transfer
+    outs:
+    - results/variants/long_horizon/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_language__long_horizon:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__long_horizon.log --stage evaluate_s_onis_language__long_horizon --encoder s_onis --modality language --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_language.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1
+      --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/clip/backbone.json
+    - results/variants/long_horizon/skills/s_onis.pt
+    - results/variants/long_horizon/skills/decoder_s_onis.pt
+    - results/variants/long_horizon/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/long_horizon/eval/onis_s_onis_language.json
+  embed_eval_demos__long_horizon:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/clip
+    - onis/data/replay.py
+    - onis/envs/visual_shift.py
+    - results/variants/long_horizon/clip/backbone.json
+    - results/variants/long_horizon/data/eval_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    - video_noise
+    - domain_shift.kind
+    - domain_shift.camera_offset
+    - domain_shift.camera_tilt
+    - domain_shift.light_scale
+    - domain_shift.hue_shift
+    - domain_shift.saturation_scale
+    outs:
+    - results/variants/long_horizon/clip/emb_eval_demos.h5
+  evaluate_s_onis_video__long_horizon:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__long_horizon.log --stage evaluate_s_onis_video__long_horizon --encoder s_onis --modality video --index results/variants/long_horizon/data/index.json --emb results/variants/long_horizon/clip/emb_eval_demos.h5 --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_video.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set
+      data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/clip/emb_eval_demos.h5
+    - results/variants/long_horizon/skills/s_onis.pt
+    - results/variants/long_horizon/skills/decoder_s_onis.pt
+    - results/variants/long_horizon/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation
+    outs:
+    - results/variants/long_horizon/eval/onis_s_onis_video.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
@@ -2979,6 +3278,8 @@ stages:
     - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
     - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
     - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
+    - results/variants/long_horizon/eval/onis_s_onis_language.json
+    - results/variants/long_horizon/eval/onis_s_onis_video.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -3666,7 +3967,7 @@ stages:
       paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
       results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
-      results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
+      results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -3746,6 +4047,8 @@ stages:
     - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
     - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
     - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
+    - results/variants/long_horizon/eval/onis_s_onis_language.json
+    - results/variants/long_horizon/eval/onis_s_onis_video.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json

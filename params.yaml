@@ -18,6 +18,8 @@ env:
   w_scale: 0.8          # units of w_t in the action space (see onis/envs/dynamics.py)
   jitter: 0.02          # per-episode object position jitter (m)
   camera: scene
+  # scene: standard     # absent = standard (4 slots, the 24 orders); long_horizon: the 10-object scene of
+                        # tbl: long_horizon, which the variant long_horizon sets (onis/variants.py)
 
 # Hidden dynamics, paper eqn (nonstationarity): w_t = m + 0.25 b sin(rho_t).
 dynamics:

@@ -7,7 +7,7 @@ import logging
 import sys
 
 from onis.cli import _finish, _short, _stage, _tracked, arg, command, inputs
-from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS, VIDEO_NOISE_KINDS
+from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS, VIDEO_NOISE_KINDS, scene_of
 
 log = logging.getLogger("onis")
 
@@ -128,7 +128,7 @@ def cmd_imitate(args, cfg):
     try:
         agent = OnISAgent(args.encoder, paths["transfer"], evaluation=cfg.evaluation, skills=cfg.skills,
                           s_onis=paths["s_onis"], decoder=paths["decoder"], u_onis=paths["u_onis"],
-                          backbone=paths["backbone"])
+                          backbone=paths["backbone"], scene=scene_of(cfg))
         res = imitate(cfg, agent, instruction=args.instruction, video=args.video, task=args.task, level=args.level,
                       m=args.m, seed=args.seed, out=args.out, trace_path=args.trace, video_stride=args.video_stride,
                       render_size=args.size, noise=args.noise,

@@ -22,6 +22,8 @@ or a lower one, and no import cycle is allowed)::
 from __future__ import annotations
 
 import itertools
+from dataclasses import dataclass
+from typing import Mapping
 
 # non-stationarity levels of the evaluation (paper Table 1/2 columns), in this order
 LEVELS: tuple[str, ...] = ("stationary", "low", "medium", "high")
@@ -87,6 +89,72 @@ TASKS: list[tuple[str, ...]] = list(itertools.permutations(DEFAULT_SUBTASKS))
 # and written down here, so that it never changes with numpy versions
 EVAL_TASK_IDS: tuple[int, ...] = (1, 6, 8, 13, 14, 17, 20, 22)
 TRAIN_TASK_IDS: tuple[int, ...] = tuple(i for i in range(24) if i not in EVAL_TASK_IDS)
+
+# ------------------------------------------------------------------ scenes and their task universes
+# the environment's scenes (onis.envs.multistage.SCENES; params env.scene, absent = standard) and the
+# subtasks each offers, in order: the standard scene's 4 slots, the long-horizon scene's 10 objects
+# (tbl: long_horizon; onis.envs.long_horizon checks its objects against this table)
+SCENES: tuple[str, ...] = ("standard", "long_horizon")
+SCENE_SUBTASKS: dict[str, tuple[str, ...]] = {
+    "standard": DEFAULT_SUBTASKS,
+    "long_horizon": ("slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick",
+                     "turn dial", "open faucet", "press coffee button", "open window"),
+}
+
+# the long-horizon tasks: 24 orders of its 10 subtasks (digit i = SCENE_SUBTASKS["long_horizon"][i]),
+# 16 train and 8 eval; task id = LONG_HORIZON_TASK_BASE + position, so that a task id names one order
+# in either scene.  Drawn once with numpy.random.default_rng(2023).permutation(10) (duplicates
+# skipped; an eval order skipped where its first two subtasks begin a train or an earlier eval
+# order, so that every eval task with K >= 2 is an order no training episode begins with) and
+# written down here.  A K-stage task is the first K subtasks of an order (K = 1..10).
+LONG_HORIZON_TASK_BASE = 100
+_LONG_HORIZON_TRAIN = ("7160294853", "1594872630", "7326584901", "7129630458", "4182307956", "2706849315",
+                       "9745286103", "1456870239", "6705234819", "7038465219", "7849356102", "3482157609",
+                       "4806512973", "0394862157", "2403695871", "6879534021")
+_LONG_HORIZON_EVAL = ("5197046328", "3859041627", "4356082971", "5392706814", "8731920465", "2954713086",
+                      "7524318096", "6349820571")
+
+
+@dataclass(frozen=True)
+class TaskSet:
+    """A scene's task universe: its subtasks, every task (id -> the ordered subtasks) and the
+    fixed train / eval split of the ids."""
+    scene: str
+    subtasks: tuple[str, ...]
+    tasks: Mapping[int, tuple[str, ...]]
+    train_ids: tuple[int, ...]
+    eval_ids: tuple[int, ...]
+
+    @property
+    def max_K(self) -> int:
+        return len(self.subtasks)
+
+
+def _long_horizon_tasks() -> TaskSet:
+    names = SCENE_SUBTASKS["long_horizon"]
+    orders = [tuple(names[int(c)] for c in o) for o in _LONG_HORIZON_TRAIN + _LONG_HORIZON_EVAL]
+    ids = tuple(LONG_HORIZON_TASK_BASE + i for i in range(len(orders)))
+    n = len(_LONG_HORIZON_TRAIN)
+    return TaskSet("long_horizon", names, dict(zip(ids, orders)), ids[:n], ids[n:])
+
+
+TASK_SETS: dict[str, TaskSet] = {
+    "standard": TaskSet("standard", DEFAULT_SUBTASKS, dict(enumerate(TASKS)), TRAIN_TASK_IDS, EVAL_TASK_IDS),
+    "long_horizon": _long_horizon_tasks(),
+}
+# every task of every scene by id (EpisodeSpec.subtasks, the reports)
+TASK_ORDERS: dict[int, tuple[str, ...]] = {i: t for ts in TASK_SETS.values() for i, t in ts.tasks.items()}
+
+
+def scene_of(cfg) -> str:
+    """The scene of a config (``env.scene``; absent: ``standard``)."""
+    return getattr(cfg.env, "scene", None) or "standard"
+
+
+def task_set(cfg_or_scene) -> TaskSet:
+    """The task universe of a scene name or of a config's ``env.scene``."""
+    return TASK_SETS[cfg_or_scene if isinstance(cfg_or_scene, str) else scene_of(cfg_or_scene)]
+
 
 # positive-pair sampling of the dynamics contrast (paper table:temporal_contrastive)
 PAIR_STRATEGIES: tuple[str, ...] = ("fixed", "random", "episode")

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 
-from onis.constants import (CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SUBTASKS,
-                            VIDEO_NOISE_KINDS, WORD_KNOWLEDGE_KINDS)
+from onis.constants import (CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SCENE_SUBTASKS,
+                            SCENES, SUBTASKS, TASK_SETS, VIDEO_NOISE_KINDS, WORD_KNOWLEDGE_KINDS)
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
 RENDER_SIZES = (64, 96, 112, 128, 224)
@@ -47,6 +47,13 @@ class Env(Params):
     w_scale: float = param(Float(0.0, 1.0))
     jitter: float = param(Float(0.0, 0.2))
     camera: str = param(Str(CAMERAS))
+    # the scene (onis.constants.SCENES); absent: standard.  long_horizon (tbl: long_horizon) takes its
+    # 10 subtasks in subtasks, in onis.constants.SCENE_SUBTASKS' order
+    scene: str | None = param(Opt(Str(SCENES)))
+
+    def validate(self):
+        if self.scene not in (None, "standard") and tuple(self.subtasks) != SCENE_SUBTASKS[self.scene]:
+            fail("subtasks", self.subtasks, f"scene {self.scene} has the subtasks {list(SCENE_SUBTASKS[self.scene])}")
 
 
 class _Levels(Params):
@@ -83,8 +90,8 @@ class Data(Params):
     config_ids: list = param(List(Int(0, 63), min_len=1, unique=True))
     expert_noise: float = param(Float(0.0, 1.0))   # DART: std of the noise on the executed arm action (train data)
     expert_noise_rho: float = param(Float(0.0, 0.99))  # AR(1) coefficient of that noise per step (0: white)
-    # optional: restrict the train tasks (ids into onis.envs.TASKS, subset of TRAIN_TASK_IDS)
-    task_ids: list | None = param(Opt(List(Int(0, 23), min_len=1, unique=True)))
+    # optional: restrict the train tasks (ids of the scene's train tasks, onis.constants.task_set)
+    task_ids: list | None = param(Opt(List(Int(0, 10_000), min_len=1, unique=True)))
 
 
 # --------------------------------------------------------------------------- clip
@@ -399,6 +406,11 @@ class OnisParams(Params):
         for i, c in enumerate(self.data.config_ids):
             if c >= n:
                 fail(f"data.config_ids[{i}]", c, f"must be in [0, {n - 1}] (index into dynamics.train_m)")
+        scene = self.env.scene or "standard"
+        train = TASK_SETS[scene].train_ids
+        for i, t in enumerate(self.data.task_ids or ()):
+            if t not in train:
+                fail(f"data.task_ids[{i}]", t, f"must be a train task of the scene {scene}: one of {list(train)}")
 
 
 SCHEMA = OnisParams.schema()

@@ -499,6 +499,7 @@ def expand_variants(stages: tuple[Stage, ...], variants, profile: str | None = N
     for v in variants:
         if profile is not None and not v.in_profile(profile):
             continue
+        v = v.for_profile(profile)
         for t in v.targets:
             if t not in by_name:
                 raise ValueError(f"variant {v.name}: unknown target stage {t!r}")
@@ -650,18 +651,25 @@ class Pipeline:
         return [s for s in self.stages if s.group == group]
 
     # -- paths
-    def expand(self, path: str, cfg_token: str | int | None = None) -> list[str]:
-        """``{cfg}`` -> cfg_token, or (token None) expanded over all config ids."""
+    def stage_config_ids(self, st: Stage) -> tuple[int, ...]:
+        """The dynamics configs of a stage: ``data.config_ids`` of its config (a variant may set its own)."""
+        if not st.sets:
+            return self.config_ids
+        return tuple(self.variant_config(st.sets).data.config_ids) if self.cfg is not None else self.config_ids
+
+    def expand(self, path: str, cfg_token: str | int | None = None, config_ids: tuple[int, ...] | None = None) -> list[str]:
+        """``{cfg}`` -> cfg_token, or (token None) expanded over ``config_ids`` (default: the profile's)."""
         if "{cfg}" not in path:
             return [path]
         if cfg_token is None:
-            return [path.replace("{cfg}", str(c)) for c in self.config_ids]
+            return [path.replace("{cfg}", str(c)) for c in (self.config_ids if config_ids is None else config_ids)]
         return [path.replace("{cfg}", str(cfg_token))]
 
     def named_inputs(self, st: Stage, cfg_token=None) -> dict[str, list[str]]:
         """{input name: its paths}, ``{cfg}`` resolved (wildcard stage) or expanded (aggregation)."""
         tok = cfg_token if st.wildcard else None
-        return {k: [q for p in _paths(v) for q in self.expand(p, tok)] for k, v in st.inputs.items()}
+        ids = self.stage_config_ids(st)
+        return {k: [q for p in _paths(v) for q in self.expand(p, tok, ids)] for k, v in st.inputs.items()}
 
     def inputs(self, st: Stage, cfg_token=None) -> list[str]:
         return [p for v in self.named_inputs(st, cfg_token).values() for p in v]
@@ -712,7 +720,7 @@ class Pipeline:
     def jobs(self) -> list[Job]:
         jobs: list[Job] = []
         for st in self.stages:
-            for c in (self.config_ids if st.wildcard else (None,)):
+            for c in (self.stage_config_ids(st) if st.wildcard else (None,)):
                 jobs.append(Job(
                     stage=st.name, cfg=c, cmd=self.command(st, c),
                     inputs=tuple(self.inputs(st, c)), outs=tuple(self.outputs(st, c)),
@@ -829,7 +837,7 @@ def dvc_stages(pipe: Pipeline, raw_params: dict | None = None) -> dict:
                             for o in outs]
         if len(outs) < len(st.outs):
             body["metrics"] = [{o.path: {"cache": o.cache}} for o in st.outs if o.metric]
-        stages[st.name] = {"foreach": list(pipe.config_ids), "do": body} if st.wildcard else body
+        stages[st.name] = {"foreach": list(pipe.stage_config_ids(st)), "do": body} if st.wildcard else body
     return stages
 
 

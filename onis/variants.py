@@ -21,10 +21,10 @@ model, paired episode by episode (same evaluation seeds).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
-from onis.constants import ENCODERS, MODALITIES
+from onis.constants import ENCODERS, MODALITIES, SCENE_SUBTASKS
 
 # the training seeds of the headline chain (domain CLIP -> skills -> transfer)
 SEED_KEYS: tuple[str, ...] = ("clip.domain.seed", "skills.seed", "skill_transfer.seed")
@@ -43,6 +43,8 @@ class Variant:
     doc: str = ""
     table: str | None = None                 # ablations: the table it is a column of (ABLATION_TABLES)
     label: str | None = None                 # ablations: its column label there
+    # overrides of one profile on top of ``overrides`` (sizes that differ between tiny, quick and paper)
+    profile_overrides: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     sets: tuple[str, ...] = field(init=False, default=())
 
     def __post_init__(self):
@@ -61,6 +63,13 @@ class Variant:
 
     def in_profile(self, profile: str) -> bool:
         return self.profiles is None or profile in self.profiles
+
+    def for_profile(self, profile: str | None) -> "Variant":
+        """The variant with ``profile``'s own overrides merged in (itself where it has none)."""
+        extra = self.profile_overrides.get(profile or "", {})
+        if not extra:
+            return self
+        return replace(self, overrides={**self.overrides, **extra}, profile_overrides={})
 
 
 def _yaml_value(v: Any) -> str:
@@ -96,6 +105,8 @@ ABLATION_TABLES: dict[str, str] = {
     "prompt_sample_efficiency": "all annotated",
     # rows: the render domain x noise level; columns: S-OnIS without / with the prompt fine-tune
     "realworld_noisy_finetune": "No shift",
+    # rows: the modality; columns: K = 1..10 -- the variant's own scene, so no column of the main model
+    "long_horizon": "",
 }
 # S-OnIS from language instructions: Tables 1/2's episodes, and table:language_stationary's
 _LANGUAGE = ("evaluate_s_onis_language",)
@@ -173,6 +184,25 @@ def _shifted(level: str, label: str) -> Variant:
                     "without and with the prompt fine-tuned on one annotated demonstration in that domain")
 
 
+# tbl: long_horizon: the 10-object scene (onis.envs.long_horizon) as its own chain -- a variant whose
+# overrides (env.scene, ...) reach every stage, so its data, domain CLIP corpus and model, embeddings,
+# S-OnIS, labels, Phi_dec, psi_enc / pi_tr and the two evaluations are its own; what it shares with the
+# 4-object chain is the code, every hyperparameter it does not override and the evaluation protocol.
+LONG_HORIZON_EVALS: tuple[str, ...] = ("evaluate_s_onis_language", "evaluate_s_onis_video")
+_LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASKS["long_horizon"]),
+                 "env.max_steps_per_subtask": 250,                # its slowest subtasks ~180 steps, + a transit across the scene
+                 "evaluation.K": list(range(1, 11)), "evaluation.levels": ["stationary"]}
+# the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits issue 14's
+# part-2 budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
+# order and config, 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K
+_LONG_HORIZON_SIZES = {
+    "tiny": {"data.config_ids": [0, 12], "data.task_ids": [100, 101, 102, 103], "data.annotated_episodes": 4,
+             "evaluation.K": [1, 2, 10]},
+    "quick": {"data.config_ids": [0, 3, 6, 9, 12], "data.episodes_per_task": 1, "data.annotated_episodes": 16,
+              "data.eval_demos_per_task": 2, "data.val_demos_per_task": 1, "clip.domain.clips_per_subtask": 24},
+}
+
+
 # --------------------------------------------------------------------------- the table
 VARIANTS: tuple[Variant, ...] = (
     # training-seed replicates of Tables 1/2 (the main run is seed 0); each ~48 min on quick
@@ -216,4 +246,9 @@ VARIANTS: tuple[Variant, ...] = (
     _shifted("clean", "Shifted"),
     _shifted("noisy", "Shifted, noisy"),
     _shifted("very_noisy", "Shifted, very noisy"),
+    # tbl: long_horizon -- its own chain on the 10-object scene, K = 1..10
+    Variant("long_horizon", _LONG_HORIZON, targets=LONG_HORIZON_EVALS, group="ablations", table="long_horizon",
+            label="10 objects", profile_overrides=_LONG_HORIZON_SIZES,
+            doc="the long-horizon scene (10 objects): data, domain CLIP, S-OnIS, Phi_dec, psi_enc / pi_tr of its own; "
+                "S-OnIS from language and video at K = 1..10"),
 )

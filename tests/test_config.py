@@ -9,6 +9,7 @@ import yaml
 
 from conftest import ROOT
 from onis import params
+from onis.constants import SCENE_SUBTASKS
 from onis.config import ConfigError, config_hash, load_config, read_params, resolve
 
 RAW = read_params(ROOT / "params.yaml")
@@ -145,10 +146,19 @@ def test_profile_error_mentions_profile():
 
 def test_optional_key_task_ids():
     assert resolve(RAW).data.task_ids is None
-    cfg = resolve(raw(profiles__tiny__data__task_ids=[0, 1]), profile="tiny")
-    assert cfg.data.task_ids == [0, 1]
-    with pytest.raises(ConfigError, match=r"data\.task_ids\[0\] = 30: must be in \[0, 23\]"):
-        resolve(raw(profiles__tiny__data__task_ids=[30]), profile="tiny")
+    cfg = resolve(raw(profiles__tiny__data__task_ids=[0, 2]), profile="tiny")
+    assert cfg.data.task_ids == [0, 2]
+    with pytest.raises(ConfigError, match=r"data\.task_ids\[0\] = 1: must be a train task of the scene standard: "
+                                          r"one of \[0, 2, 3,"):
+        resolve(raw(profiles__tiny__data__task_ids=[1]), profile="tiny")   # an eval task
+    with pytest.raises(ConfigError, match=r"data\.task_ids\[0\] = 3: must be a train task of the scene long_horizon"):
+        resolve(raw(env__scene="long_horizon", env__subtasks=list(SCENE_SUBTASKS["long_horizon"]),
+                    profiles__tiny__data__task_ids=[3]), profile="tiny")
+    with pytest.raises(ConfigError, match=r"env\.subtasks = .*: scene long_horizon has the subtasks"):
+        resolve(raw(env__scene="long_horizon"), profile="tiny")   # the 4 standard subtasks
+    cfg = resolve(raw(env__scene="long_horizon", env__subtasks=list(SCENE_SUBTASKS["long_horizon"]),
+                      profiles__tiny__data__task_ids=[100, 115]), profile="tiny")
+    assert cfg.data.task_ids == [100, 115]
 
 
 def test_bad_files(tmp_path):
@@ -193,7 +203,7 @@ def test_typed_sections_are_named_as_the_params_keys():
     nothing else is (no renaming on the way from the file to the code)."""
     cfg = resolve(RAW, profile="quick")
     file_keys = _keys({k: v for k, v in RAW.items() if k != "profiles"})
-    optional = {"data.task_ids", "clip.openai_path", "skills.s_onis.annotations"}   # optional keys params.yaml leaves out
+    optional = {"data.task_ids", "clip.openai_path", "skills.s_onis.annotations", "env.scene"}   # optional keys params.yaml leaves out
     assert _fields(cfg._params) - optional == file_keys
     assert set(params.SCHEMA.fields) == {f.name for f in __import__("dataclasses").fields(params.OnisParams)}
 

@@ -358,7 +358,7 @@ def _tamper(src, dst, fn):
     (lambda f: f["data/demo_0"].attrs.__delitem__("seed"), "missing attribute 'seed'"),
     (lambda f: (f["data/demo_0"].__delitem__("states"),
                 f["data/demo_0"].create_dataset("states", data=np.zeros((5, 139), np.float32))),
-     r"'states' has shape \(5, 139\), expected \(\?, 140\)"),
+     r"'states' has 139 columns; a scene's state has one of \[140, 208\]"),
     (lambda f: (f["data/demo_0"].__delitem__("w"),
                 f["data/demo_0"].create_dataset("w", data=np.zeros(3, np.float64))),
      "'w' has dtype float64"),

@@ -87,6 +87,18 @@ def test_tiny_pipeline_outputs(tiny_run):
         assert (repo / "paper_figures" / f).stat().st_size > 1000
     maps = json.loads((repo / "results" / "variants" / "no_h" / "eval" / "embedding_maps.json").read_text())
     assert maps["kind"] == "embedding_maps" and maps["tasks"] and maps["skills"]["points"]
+    # tbl: long_horizon (issue 14): its own chain on the 10-object scene, K up to 10, the scene's eval orders
+    from onis.constants import TASK_SETS
+
+    lh = TASK_SETS["long_horizon"]
+    for mod in ("language", "video"):
+        r = json.loads((repo / "results" / "variants" / "long_horizon" / "eval" / f"onis_s_onis_{mod}.json").read_text())
+        assert {e["K"] for e in r["episodes"]} == {1, 2, 10} and {e["task_id"] for e in r["episodes"]} <= set(lh.eval_ids)
+        assert max(e["steps"] for e in r["episodes"]) > 150
+    index = json.loads((repo / "results" / "variants" / "long_horizon" / "data" / "index.json").read_text())
+    assert len(index["files"]) == 5   # 2 configs + annotated + eval demos + validation demos
+    assert "### `tbl: long_horizon`" in tables and "| OnIS (Video Demonstration) |" in tables
+    assert set(metrics["ablations"]["long_horizon"]["cells"]) == {"language", "video"}
 
 
 ALPHA = ("dynamics_encoder", "contrastive_alpha", 0.5)

@@ -109,6 +109,29 @@ GRAMMAR: dict[str, dict[str, Any]] = {
         "nouns": ["stick", "peg", "rod"],
         "suffixes": ["", " all the way", " carefully"],
     },
+    # the long-horizon scene's own objects (onis.envs.long_horizon)
+    "turn dial": {
+        "verbs": [("turn", "turns", "turning", "turned", ""), ("rotate", "rotates", "rotating", "rotated", ""),
+                  ("twist", "twists", "twisting", "twisted", "")],
+        "nouns": ["dial", "round dial", "knob dial", "dial in front"],
+        "suffixes": ["", " a quarter turn", " clockwise", " with the gripper"],
+    },
+    "open faucet": {
+        "verbs": [("open", "opens", "opening", "opened", ""), ("turn", "turns", "turning", "turned", " on"),
+                  ("swing", "swings", "swinging", "swung", " open")],
+        "nouns": ["faucet", "tap", "faucet handle", "water faucet"],
+        "suffixes": ["", " all the way", " to the side", " with the gripper"],
+    },
+    "press coffee button": {
+        "verbs": [("press", "presses", "pressing", "pressed", ""), ("push", "pushes", "pushing", "pushed", " in")],
+        "nouns": ["coffee button", "button of the coffee machine", "coffee machine button", "coffee maker's button"],
+        "suffixes": ["", " once", " firmly", " to make coffee"],
+    },
+    "open window": {
+        "verbs": [("open", "opens", "opening", "opened", ""), ("slide", "slides", "sliding", "slid", " open")],
+        "nouns": ["window", "sliding window", "window at the back", "window pane"],
+        "suffixes": ["", " all the way", " sideways", " with the gripper"],
+    },
 }
 TEMPLATES = (
     "{V} the {N}{P}{S}",
@@ -201,15 +224,15 @@ def _make_captions(subtask: str) -> list[str]:
 # --------------------------------------------------------------------------- corpus
 def train_prefixes(cfg, max_prefix: int) -> dict[str, list[tuple[tuple[str, ...], int]]]:
     """Per subtask, the (prefix, train task id) pairs a corpus clip may follow: the prefix is
-    the part of a TRAIN task (``onis.envs.TRAIN_TASK_IDS``) before that subtask, at most
+    the part of a TRAIN task (the scene's train ids, ``onis.data.generate.scene_task_ids``) before that subtask, at most
     ``max_prefix`` long; the task is the first train task (by id) with that prefix and subtask.
     So no clip follows an eval-task order beyond the prefixes that train tasks share."""
     import onis.envs as api
-    from onis.data.generate import task_list
+    from onis.data.generate import scene_task_ids, task_list
 
     tasks = task_list(cfg, api)
     out: dict[str, dict[tuple[str, ...], int]] = {}
-    for tid in sorted(int(i) for i in api.TRAIN_TASK_IDS):
+    for tid in sorted(scene_task_ids(cfg, "train", api)):
         t = tasks[tid]
         for k, s in enumerate(t):
             if k <= max_prefix:

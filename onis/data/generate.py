@@ -52,12 +52,14 @@ import numpy as np
 
 import h5py
 
+from onis.constants import scene_of, task_set
+
 from . import schema
 from .instructions import episode_instruction, subtask_instruction
 
 __all__ = [
     "generate_config_dataset", "generate_annotated", "generate_eval_demos", "derive_seed",
-    "train_dynamics", "task_list", "train_task_ids", "config_ids", "run_episode",
+    "train_dynamics", "task_list", "train_task_ids", "scene_task_ids", "config_ids", "run_episode",
     "EpisodeRecord", "make_env", "params_hash",
 ]
 
@@ -156,11 +158,15 @@ def config_ids(cfg: Any, api: Any = None) -> List[int]:
     return ids
 
 
-def task_list(cfg: Any, api: Any = None) -> List[Tuple[str, ...]]:
-    """``onis.envs.TASKS``, with the names renamed when ``env.subtasks`` replaces
-    ``DEFAULT_SUBTASKS`` position-wise (task ids stay the same orders)."""
+def task_list(cfg: Any, api: Any = None) -> Dict[int, Tuple[str, ...]]:
+    """The scene's tasks, id -> ordered subtasks (``onis.constants.task_set``; the standard
+    scene: ``onis.envs.TASKS``, with the names renamed when ``env.subtasks`` replaces
+    ``DEFAULT_SUBTASKS`` position-wise -- task ids stay the same orders)."""
     api = _env_api(api)
-    tasks = [tuple(t) for t in api.TASKS]
+    ts = task_set(cfg)
+    if ts.scene != "standard":
+        return dict(ts.tasks)
+    tasks = {i: tuple(t) for i, t in enumerate(api.TASKS)}
     names = cfg.env.subtasks
     default = tuple(getattr(api, "DEFAULT_SUBTASKS", ()))
     if tuple(names) == default or not default:
@@ -169,12 +175,12 @@ def task_list(cfg: Any, api: Any = None) -> List[Tuple[str, ...]]:
     if len(names) != len(default):
         raise ValueError(f"env.subtasks has {len(names)} names, DEFAULT_SUBTASKS {len(default)}")
     ren = dict(zip(default, names))
-    return [tuple(ren.get(s, s) for s in t) for t in tasks]
+    return {i: tuple(ren.get(s, s) for s in t) for i, t in tasks.items()}
 
 
 def train_task_ids(cfg: Any, api: Any = None) -> List[int]:
-    api = _env_api(api)
-    allowed = [int(i) for i in api.TRAIN_TASK_IDS]
+    """The scene's train task ids (``data.task_ids``: a subset of them)."""
+    allowed = scene_task_ids(cfg, "train", api)
     sel = cfg.data.task_ids
     if sel is None:
         return allowed
@@ -183,6 +189,16 @@ def train_task_ids(cfg: Any, api: Any = None) -> List[int]:
     if bad:
         raise ValueError(f"data.task_ids {bad} are not train tasks {allowed}")
     return sel
+
+
+def scene_task_ids(cfg: Any, split: str, api: Any = None) -> List[int]:
+    """Every ``split`` ("train" | "eval") task id of the config's scene (the standard scene's from
+    ``api``, which tests may replace)."""
+    if scene_of(cfg) != "standard":
+        ts = task_set(cfg)
+        return list(ts.train_ids if split == "train" else ts.eval_ids)
+    api = _env_api(api)
+    return [int(i) for i in (api.TRAIN_TASK_IDS if split == "train" else api.EVAL_TASK_IDS)]
 
 
 def make_env(api: Any, cfg: Any, subtasks: Sequence[str], dynamics: Any, seed: int,
@@ -289,7 +305,7 @@ def run_episode(env: Any, expert_cls: Any, seed: int, frame_stride: int,
                           else schema.compress_frame(fr))
             fidx.append(t)
         a = np.asarray(expert.act(obs, info), dtype=np.float32).reshape(schema.ACTION_DIM)
-        states.append(np.asarray(obs, dtype=np.float32).reshape(schema.STATE_DIM))
+        states.append(np.asarray(obs, dtype=np.float32).reshape(-1))
         actions.append(a)
         sids.append(min(max(nc, 0), K - 1))
         w_next = info.get("w", 0.0)
@@ -487,7 +503,7 @@ def generate_eval_demos(cfg: Any, out_path: str, *, _env_api_override: Any = Non
         _Spec(task_id=int(tid), subtasks=tasks[int(tid)], dynamics=dyn,
               seed=derive_seed(base, "eval_demos", -1, int(tid), e),
               env_seed=derive_seed(base, "eval_demos", -1, int(tid), -1), key=(int(tid),))
-        for tid in api.EVAL_TASK_IDS for e in range(n)
+        for tid in scene_task_ids(cfg, "eval", api) for e in range(n)
     ]
     return _write(cfg, api, out_path, "eval_demos", specs, -1, _dyn_dict(dyn), False,
                   desc="eval demos")

@@ -42,14 +42,15 @@ import h5py
 from onis.utils.errors import BadInput
 
 __all__ = [
-    "SCHEMA_VERSION", "KINDS", "STATE_DIM", "ACTION_DIM", "GZIP_LEVEL", "ROOT_ATTRS",
+    "SCHEMA_VERSION", "KINDS", "STATE_DIM", "STATE_DIMS", "ACTION_DIM", "GZIP_LEVEL", "ROOT_ATTRS",
     "EPISODE_ATTRS", "SchemaError", "validate_file", "write_root_attrs", "write_episode",
     "finalize_file", "demo_key", "demo_keys", "compress_frame", "read_episode",
 ]
 
 SCHEMA_VERSION = 1
 KINDS = ("train", "annotated", "eval_demos", "val_demos")
-STATE_DIM = 140
+STATE_DIM = 140                 # the standard scene's state (onis.envs.MultiStageMetaWorld.state_dim)
+STATE_DIMS = (STATE_DIM, 208)   # ... and the long-horizon scene's (10 objects: 12 object blocks)
 ACTION_DIM = 4
 GZIP_LEVEL = 4  # fixed: changing it changes file bytes
 
@@ -131,7 +132,7 @@ def write_episode(data: h5py.Group, index: int, *, task_id: int, subtasks: Seque
     a["n_completed"] = np.int64(n_completed)
     a["num_samples"] = np.int64(T)
     kw = dict(track_times=False)
-    g.create_dataset("states", data=np.asarray(states, np.float32).reshape(T, STATE_DIM), **kw)
+    g.create_dataset("states", data=np.asarray(states, np.float32).reshape(T, -1), **kw)
     g.create_dataset("actions", data=np.asarray(actions, np.float32).reshape(T, ACTION_DIM),
                      **kw)
     if executed_actions is not None:   # DART train episodes: the action sent to the env
@@ -298,7 +299,9 @@ def _validate_episode(path: str, g: h5py.Group, where: str, kind: str, S: int,
     if bool(succ) != (nc == K):
         _fail(path, where, f"success={bool(succ)} disagrees with n_completed={nc}, K={K}")
 
-    states = _dset(path, g, where, "states", np.float32, (None, STATE_DIM))
+    states = _dset(path, g, where, "states", np.float32, (None, None))
+    if states.shape[1] not in STATE_DIMS:
+        _fail(path, where, f"'states' has {states.shape[1]} columns; a scene's state has one of {list(STATE_DIMS)}")
     actions = _dset(path, g, where, "actions", np.float32, (None, ACTION_DIM))
     sid = _dset(path, g, where, "subtask_ids", np.int8, (None,))
     sb = _dset(path, g, where, "skill_boundaries", np.int32, (None,))

@@ -7,10 +7,12 @@ policies, whose tests assert that they are stateless:
 
 * ``release``: the previous subtask carried its object (box lid, stick) and the hand is still
   at it with the fingers closed: hold still and open the gripper,
-* ``retreat``: the hand is low and deep in the scene (y > RETREAT_Y), away from the current
-  object's way point: back away in -y,
+* ``retreat``: the hand is low and deep in the scene (y > RETREAT_Y, or in front of the scene's
+  ``overhangs``, raised objects above it), away from the current object's way point: back away in -y,
 * ``approach``: go to the current object's way point (in front of it or above it, at a safe
-  height: lift first, then travel, then descend),
+  height: lift first, then travel, then descend; in a scene with ``descend_first`` (raised
+  objects, the long-horizon one), a hand above the travel height first backs away to RETREAT_Y
+  at its height and comes down),
 * ``skill``: the hand is engaged with the current object -- inside the box spanned by the way
   point and the object, widened by ENGAGE -- run the object's Meta-world scripted policy (same
   way points and gains).
@@ -49,6 +51,14 @@ class Expert:
     def __init__(self, env, compensate: bool = True):
         self.env = env
         self.compensate = compensate
+        # the scene's raised objects a low hand must back out from under before it lifts: ((x_lo, x_hi), y)
+        self.overhangs = tuple(getattr(env, "overhangs", None) or ())
+        # scenes with raised objects: a hand above the travel height comes down before it travels
+        self.descend_first = bool(getattr(env, "descend_first", False))
+
+    def retreat_y(self, hand) -> float:
+        """Where a low hand backs off to before it lifts: RETREAT_Y, or in front of a raised object above it."""
+        return min([RETREAT_Y] + [y for (lo, hi), y in self.overhangs if lo <= hand[0] <= hi])
 
     def reset(self):
         """Nothing to reset (the expert keeps no state); kept for the policy interface."""
@@ -76,7 +86,7 @@ class Expert:
         wp = self._waypoint(spec)
         travel_z = max(SAFE_Z, wp[2])
         far = np.linalg.norm(hand[:2] - wp[:2]) > 0.04
-        if far and hand[1] > RETREAT_Y + 0.02 and hand[2] < travel_z - 0.03:
+        if far and hand[1] > self.retreat_y(hand) + 0.02 and hand[2] < travel_z - 0.03:
             return "retreat"
         return "approach"
 
@@ -105,11 +115,15 @@ class Expert:
 
     def _transit_target(self, spec, hand, phase):
         if phase == "retreat":
-            return np.array([hand[0], RETREAT_Y, hand[2]])
+            return np.array([hand[0], self.retreat_y(hand), hand[2]])
         wp = self._waypoint(spec)
         travel_z = max(SAFE_Z, wp[2])
         if np.linalg.norm(hand[:2] - wp[:2]) > 0.04:
             if hand[2] < travel_z - 0.03:      # lift first, then travel at a safe height
+                return np.array([hand[0], hand[1], travel_z])
+            if self.descend_first and hand[2] > travel_z + 0.05:   # off a raised object: back away, then down
+                if hand[1] > RETREAT_Y + 0.02:
+                    return np.array([hand[0], RETREAT_Y, hand[2]])
                 return np.array([hand[0], hand[1], travel_z])
             return np.array([wp[0], wp[1], travel_z])
         return wp

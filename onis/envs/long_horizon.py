@@ -14,16 +14,29 @@ own: no door (its quarter-circle sweep takes the whole front-left); slot objects
 and are moved by the scene's ``shift``; raised objects stand on fixed boxes (``_pedestal``):
 
 * right:  drawer (0.36, 0.85) with the button box on top (standard places),
-* centre: puck (0.10, 0.60) -> goal (0.10, 0.85) (standard); window raised (0.0, 0.98, z 0.62)
-  on two posts behind and above the puck goal, handle slides +x at y 0.885,
-* front centre: faucet (0.0, 0.57) turned by 180 deg (handle starts towards +y, opens to -x);
+* centre: puck (0.10, 0.60) -> goal (0.10, 0.85) (standard); window raised (0.0, 0.96, z 0.62)
+  on two posts behind and above the puck goal, handle slides +x at y 0.865,
+* front centre: faucet (0.0, 0.55) turned by 180 deg (handle starts towards +y, opens to -x);
   dial (0.21, 0.47) between the puck and the drawer,
 * left back: handle press (-0.12, 0.92); lever (-0.38, 0.86) raised 0.10 on a block,
-* far left: peg block (-0.45, 0.56) with the stick (-0.21, 0.50) in front of it; the coffee
+* far left: peg block (-0.45, 0.56) with the stick (-0.26, 0.50) in front of it; the coffee
   machine raised 0.33 (-0.44, 0.70) on a pillar behind the peg block, button at y 0.48, z 0.63.
 
-Step budget: ``max_steps_per_subtask = 200`` (used when the caller passes none; the slowest
-subtasks alone take up to ~180 steps: insert stick at m = +0.3, pull lever).
+Where the objects got in each other's way (session 15; ``scripts/probe_long_horizon_expert.py``:
+the scripted expert on all 24 orders of ``onis.constants.TASK_SETS["long_horizon"]``, 17 of 24
+complete at m = 0 before): the faucet handle's tip touched the puck goal's net (faucet y 0.57 ->
+0.55: alone it failed 6 of 20 seeds, then 0 of 36); the open faucet's handle lay over the stick
+(stick 5 cm further left); a hand that had inserted the stick lifted into the coffee machine above
+it (the scene's ``overhangs``: under the machine a low hand backs off to y 0.42 before it lifts);
+a hand leaving the coffee button or the window travelled down and across into the machine or
+the objects under the window (``descend_first``: off a raised object the hand backs away at its
+height, comes down, then travels); the window's handle at y 0.895 was beyond the arm's reach at
+its height for some jitters (window y 0.98 -> 0.96).  After: 21 / 23 / 21 of 24 orders complete
+at m = 0 / -0.3 / +0.3 (the rest mostly the lever, which a hand arriving from an odd side loses).
+
+Step budget: ``max_steps_per_subtask = 250`` (used when the caller passes none; the slowest
+subtasks alone take up to ~180 steps: insert stick at m = +0.3, pull lever; a transit across the
+scene takes up to ~70 more).
 """
 from __future__ import annotations
 
@@ -180,7 +193,7 @@ LONG_HORIZON_OBJECTS: dict[str, ObjectSpec] = {
     ),
     "faucet": ObjectSpec(
         name="faucet", subtask=subtask_of("faucet"), slot=-1,
-        parts=(BodyPart("faucetBase", "faucet.xml", (0.0, 0.57, 0.0), quat=_FAUCET_QUAT),),
+        parts=(BodyPart("faucetBase", "faucet.xml", (0.0, 0.55, 0.0), quat=_FAUCET_QUAT),),
         dependencies=("faucet_dependencies.xml",),
         renames={"knob_Joint_1": "faucet_joint", "handleStartOpen": "faucet_handleStartOpen",
                  "handleStartClose": "faucet_handleStartClose"},
@@ -223,7 +236,7 @@ LONG_HORIZON_OBJECTS["coffee"] = replace(
                     extra=_pedestal((0.075, 0.05, _COFFEE_Z / 2), (-0.025, 0.05, -_COFFEE_Z / 2))),))
 LONG_HORIZON_OBJECTS["window"] = replace(
     LONG_HORIZON_OBJECTS["window"],
-    parts=(BodyPart("window", "window_horiz.xml", (0.0, 0.98, _WINDOW_Z),
+    parts=(BodyPart("window", "window_horiz.xml", (0.0, 0.96, _WINDOW_Z),
                     extra=_pedestal((0.015, 0.03, (_WINDOW_Z - 0.2) / 2), (-0.216, 0.03, -(_WINDOW_Z + 0.2) / 2))
                     + _pedestal((0.015, 0.03, (_WINDOW_Z - 0.2) / 2), (0.216, 0.03, -(_WINDOW_Z + 0.2) / 2))),))
 LONG_HORIZON_OBJECTS["dial"] = replace(
@@ -235,10 +248,13 @@ LONG_HORIZON_SCENES: dict[str, dict] = {
         "objects": ("puck", "drawer", "button", "handle", "lever", "stick", "dial", "faucet", "coffee", "window"),
         # shifts of the slot objects from their standard-scene places
         "shift": {"handle": (-0.48, 0.04, 0.0), "lever": (-0.64, 0.11, _LEVER_Z - 0.168),
-                  "stick": (-0.07, -0.06, 0.0)},
+                  "stick": (-0.12, -0.06, 0.0)},
         # stands added to slot objects' root bodies (relative to the root)
         "extra": {"lever": _pedestal((0.04, 0.08, _LEVER_Z / 2), (-0.0125, 0.0, -_LEVER_Z / 2))},
         "stack": False,
-        "max_steps_per_subtask": 200,
+        # a low hand under the raised coffee machine (x -0.56..-0.32) backs off to y 0.42 before it lifts
+        "descend_first": True,   # off a raised object: back away at its height, come down, then travel
+        "overhangs": (((-0.56, -0.32), 0.42),),
+        "max_steps_per_subtask": 250,
     },
 }

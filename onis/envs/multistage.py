@@ -156,6 +156,8 @@ class MultiStageMetaWorld(gym.Env):
         self.w_scale = float(w_scale)
         self.jitter = float(jitter)
         self.render_mode = render_mode
+        self.overhangs = layout.get("overhangs", ())   # raised objects the expert backs out from under (x range, y)
+        self.descend_first = bool(layout.get("descend_first", False))   # the expert comes down before it travels
 
         parts, deps = [], []
         shift = placement_shifts(objects, layout)   # per object (dx, dy, dz), objects_extra.py

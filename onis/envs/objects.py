@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from onis.constants import DEFAULT_OBJECTS, SUBTASK_OBJECTS, subtask_of
+from onis.constants import DEFAULT_OBJECTS, SCENE_SUBTASKS, SCENES as _SCENE_NAMES, SUBTASK_OBJECTS, subtask_of
 
 from .long_horizon import LONG_HORIZON_OBJECTS, LONG_HORIZON_SCENES
 from .object_spec import SLOTS, ObjectSpec, body_quat, geom_quat, site_pos  # noqa: F401  (SLOTS re-exported)
@@ -186,3 +186,6 @@ SCENES.update(LONG_HORIZON_SCENES)
 if {spec.subtask: name for name, spec in OBJECTS.items()} != SUBTASK_OBJECTS or \
         list(OBJECTS) != list(SUBTASK_OBJECTS.values()):  # pragma: no cover - a programming error
     raise RuntimeError("onis.envs.objects: the object registry does not match onis.constants.SUBTASK_OBJECTS")
+if tuple(SCENES) != _SCENE_NAMES or any(tuple(OBJECTS[o].subtask for o in SCENES[n]["objects"]) != SCENE_SUBTASKS[n]
+                                        for n in SCENES):  # pragma: no cover - a programming error
+    raise RuntimeError("onis.envs.objects: the scenes do not match onis.constants.SCENES / SCENE_SUBTASKS")

@@ -15,8 +15,7 @@ import numpy as np
 import torch
 
 from onis.clip.text import TextEmbedder
-from onis.constants import ENCODERS
-from onis.envs import TASKS
+from onis.constants import ENCODERS, TASK_SETS, scene_of
 from onis.utils.device import current as current_device
 from onis.utils.errors import ModelNotTrained, need
 
@@ -48,12 +47,13 @@ class OnISAgent:
 
     def __init__(self, encoder: str, transfer: str, *, evaluation: "params.Evaluation", skills: "params.Skills",
                  s_onis: str | None = None, decoder: str | None = None, u_onis: str | None = None,
-                 backbone: str | None = None):
+                 backbone: str | None = None, scene: str = "standard"):
         from onis.dynamics.train import load_model
 
         if encoder not in ENCODERS:
             raise ValueError(f"unknown encoder {encoder!r} (allowed: {list(ENCODERS)})")
         self.encoder = encoder
+        self.tasks = tuple(TASK_SETS[scene].tasks.values())   # the scene's orders (U-OnIS's candidate instructions)
         self.transfer = load_model(torch.load(need(transfer, "skill transfer model"), map_location=current_device(),
                                               weights_only=False))
         self.text_embedding = TextEmbedder(backbone)
@@ -79,7 +79,7 @@ class OnISAgent:
     def from_inputs(cls, cfg, encoder: str, inputs) -> "OnISAgent":
         return cls(encoder, transfer=(inputs.transfer or {}).get(encoder), evaluation=cfg.evaluation, skills=cfg.skills,
                    s_onis=inputs.s_onis, decoder=(inputs.decoders or {}).get(encoder), u_onis=inputs.u_onis,
-                   backbone=inputs.backbone)
+                   backbone=inputs.backbone, scene=scene_of(cfg))
 
     @property
     def backbone(self):
@@ -96,7 +96,7 @@ class OnISAgent:
         from onis.data.instructions import episode_instruction
 
         if self._candidates is None:
-            instr = sorted({episode_instruction(t[:k]) for t in TASKS for k in range(1, len(t) + 1)})
+            instr = sorted({episode_instruction(t[:k]) for t in self.tasks for k in range(1, len(t) + 1)})
             self._candidates = np.stack([self.text_embedding(s) for s in instr])
         return self._candidates
 

@@ -20,7 +20,8 @@ import numpy as np
 from tqdm import tqdm
 
 from onis.constants import LEVELS
-from onis.envs import EVAL_TASK_IDS, TASKS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
+from onis.constants import TASK_ORDERS
+from onis.envs import EVAL_TASK_IDS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
 __all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
            "summarise", "mean_ci", "wilson_interval"]
@@ -38,7 +39,7 @@ class EpisodeSpec:
 
     @property
     def subtasks(self) -> tuple[str, ...]:
-        return TASKS[self.task_id][: self.K]
+        return TASK_ORDERS[self.task_id][: self.K]
 
 
 @dataclass(frozen=True)

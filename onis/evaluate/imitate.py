@@ -132,9 +132,10 @@ def imitate(cfg, agent, *, instruction: str | None = None, video: str | None = N
                                levels={k: list(v) for k, v in cfg.dynamics.levels.items()})
     if m is not None:
         dyn = DynamicsParams(m=float(m), b=dyn.b, l=float(m))
+    from .stage import env_kwargs
+
     env = MultiStageMetaWorld(subtasks=tuple(subtasks), render_size=render_size, camera=camera or cfg.env.camera,
-                              max_steps_per_subtask=int(cfg.env.max_steps_per_subtask),
-                              w_scale=float(cfg.env.w_scale), jitter=float(cfg.env.jitter))
+                              **env_kwargs(cfg))
     spec = EpisodeSpec(task_id=-1, K=len(subtasks), level=level, episode=0, seed=seed, m=dyn.m, b=dyn.b)
     policy = agent.policy(lambda sp: demo)
     obs, info = env.reset(seed=seed, options={"dynamics": dyn})

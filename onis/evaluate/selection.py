@@ -1,5 +1,5 @@
 """Model selection of Algorithm 1 by closed-loop rollouts on the VALIDATION split: the TRAIN
-tasks (the first ``evaluation.tasks`` of ``TRAIN_TASK_IDS``), their own seeds
+tasks (the first ``evaluation.tasks`` of the scene's train tasks, ``onis.constants.task_set``), their own seeds
 (``evaluation.seed + 2``), the training dynamics (b = 0, m ~ U[min, max] of
 ``dynamics.train_m``) -- never the eval tasks or the eval dynamics.  The rollouts run pi_tr
 with the true skills (:class:`~onis.evaluate.onis_policy.TrueSkillPolicy`): the controller is
@@ -22,7 +22,7 @@ from __future__ import annotations
 import json
 import math
 
-from onis.constants import TRAIN_TASK_IDS
+from onis.constants import task_set
 
 
 def validation_specs(cfg, sel=None):
@@ -31,7 +31,7 @@ def validation_specs(cfg, sel=None):
     from .harness import episode_specs
 
     sel = cfg.skill_transfer.selection if sel is None else sel
-    tasks = list(TRAIN_TASK_IDS[: cfg.evaluation.tasks])
+    tasks = list(task_set(cfg).train_ids[: cfg.evaluation.tasks])
     m = cfg.dynamics.train_m
     return episode_specs(task_ids=tasks, Ks=list(sel.K), levels=["stationary"],
                          episodes=max(1, math.ceil(sel.episodes / len(tasks))), seed=cfg.evaluation.seed + 2,

@@ -25,7 +25,7 @@ import logging
 import math
 import time
 
-from onis.constants import CEILING_MODALITY, METHOD_NAMES, method_name
+from onis.constants import CEILING_MODALITY, METHOD_NAMES, method_name, scene_of, task_set
 
 log = logging.getLogger(__name__)
 
@@ -33,9 +33,8 @@ log = logging.getLogger(__name__)
 def _tasks(cfg, seen: bool = False) -> tuple[list, int]:
     """The first ``evaluation.tasks`` eval tasks (``seen``: train tasks) and the episodes per
     task of one cell."""
-    from onis.envs import EVAL_TASK_IDS, TRAIN_TASK_IDS
-
-    tasks = list((TRAIN_TASK_IDS if seen else EVAL_TASK_IDS)[: int(cfg.evaluation.tasks)])
+    ts = task_set(cfg)
+    tasks = list((ts.train_ids if seen else ts.eval_ids)[: int(cfg.evaluation.tasks)])
     return tasks, max(1, math.ceil(int(cfg.evaluation.episodes_per_cell) / len(tasks)))
 
 
@@ -82,8 +81,12 @@ SPEC_SETS = {"oneshot": specs_from_config, "unseen_stationary": unseen_stationar
 
 
 def env_kwargs(cfg) -> dict:
-    return {"max_steps_per_subtask": int(cfg.env.max_steps_per_subtask), "w_scale": float(cfg.env.w_scale),
-            "jitter": float(cfg.env.jitter)}
+    """The environment's constructor arguments from ``env.*`` (the scene only where it is not the standard one)."""
+    kw = {"max_steps_per_subtask": int(cfg.env.max_steps_per_subtask), "w_scale": float(cfg.env.w_scale),
+          "jitter": float(cfg.env.jitter)}
+    if scene_of(cfg) != "standard":
+        kw["scene"] = scene_of(cfg)
+    return kw
 
 
 def evaluate_policy(cfg, policy, specs: str = "oneshot") -> tuple[list, dict]:

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from onis.constants import CEILING_MODALITY, ENCODERS, LEVELS, METHOD_NAMES, MODALITIES, SUBTASKS, TASKS
+from onis.constants import CEILING_MODALITY, ENCODERS, LEVELS, METHOD_NAMES, MODALITIES, SUBTASKS, TASK_ORDERS
 from onis.report.oneshot import _cell, load_results
 
 _COLUMNS = ((CEILING_MODALITY, "true skills"), ("video", "video demo"), ("language", "language demo"))
@@ -52,7 +52,7 @@ def failures(episodes: Sequence[dict]) -> dict[str, tuple[int, int]]:
     reached = {s: 0 for s in SUBTASKS}
     stopped = {s: 0 for s in SUBTASKS}
     for e in episodes:
-        task = TASKS[int(e["task_id"])][: int(e["K"])]
+        task = TASK_ORDERS[int(e["task_id"])][: int(e["K"])]
         done = int(e["completed"])
         for s in task[: done + 1]:
             reached[s] += 1

@@ -98,3 +98,9 @@ PAPER_NOVELLANGUAGE = {row: dict(zip(("U-OnIS", "S-OnIS"), vals)) for row, vals 
     "Modifier extension": [70.01, 93.50],
     "Verbose instruction": [40.74, 54.25],
 }.items()}
+
+# tbl: long_horizon: OnIS on the 10-object tasks, success rate (%) per K = 1..10, per modality
+PAPER_LONG_HORIZON = {
+    "language": dict(zip(range(1, 11), (99.33, 76.0, 74.66, 69.33, 65.33, 58.0, 50.66, 44.0, 36.0, 26.0))),
+    "video": dict(zip(range(1, 11), (99.33, 72.0, 64.0, 60.33, 42.0, 29.0, 10.03, 4.0, 1.33, 0.0))),
+}

@@ -162,6 +162,12 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
             figs += f
             ablations.update({k: v for k, v in cases.items() if k != "main"})
             ablations.setdefault("main", {}).update(cases.get("main", {}))
+        from onis.report.long_horizon import write_long_horizon
+
+        t, lh = write_long_horizon(ablation_paths, variants)
+        if t:
+            text += "\n## Long-horizon tasks\n\n" + t
+            ablations.update(lh)
     if robustness_paths:
         from onis.report.robustness import ENTRY, write_robustness
 

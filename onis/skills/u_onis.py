@@ -261,7 +261,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     instructions only (never subtask labels)."""
     from onis.data.index import DatasetIndex
     from onis.data.instructions import episode_instruction
-    from onis.envs import TASKS
+    from onis.constants import task_set
     from onis.skills.train import log_curves
     from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
@@ -297,7 +297,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     data = TrainData(eps, H)
     with torch.no_grad():
         texts = bb.encode_text(instr_list).float()
-        all_instr = [episode_instruction(t) for t in TASKS]
+        all_instr = [episode_instruction(t) for t in task_set(cfg).tasks.values()]
         texts_all = bb.encode_text(all_instr).float()
     video_dim = int(data.video.shape[-1])
     torch.manual_seed(seed)
