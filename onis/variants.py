@@ -195,7 +195,10 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  # DART noise: its transitions are tighter than the 4-object scene's; with the noise of
                  # data.expert_noise (0.2) the expert completed 6.4 of 10 subtasks of the first 8 train
                  # orders at m = 0.3, with 0.1 8.3 (noise-free 9.5; session 15, train orders only)
-                 "data.expert_noise": 0.1}
+                 "data.expert_noise": 0.1,
+                 # the domain CLIP corpus's clips follow train-order prefixes of up to 9 subtasks (the
+                 # 4-object scene: 3), so that its frames show late-episode scenes, most objects moved
+                 "clip.domain.max_prefix": 9}
 # the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits issue 14's
 # part-2 budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
 # order and config, 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K
