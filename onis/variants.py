@@ -204,7 +204,7 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
 # order and config, 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K
 _LONG_HORIZON_SIZES = {
     "tiny": {"data.config_ids": [0, 12], "data.task_ids": [100, 101, 102, 103], "data.annotated_episodes": 4,
-             "evaluation.K": [1, 2, 10]},
+             "evaluation.K": [1, 2, 10], "clip.domain.max_prefix": 3},
     "quick": {"data.config_ids": [0, 3, 6, 9, 12], "data.episodes_per_task": 1, "data.annotated_episodes": 16,
               "data.eval_demos_per_task": 2, "data.val_demos_per_task": 1, "clip.domain.clips_per_subtask": 24},
 }

@@ -154,7 +154,8 @@ def test_report_table_has_every_K_beside_the_paper(tmp_path, monkeypatch):
     paths = [_results(root / "onis_s_onis_language.json", "language", range(1, 11), lambda K, e: 1.0 if K < 3 else 0.5),
              _results(root / "onis_s_onis_video.json", "video", (1, 2, 10), lambda K, e: 0.0)]
     rel = [p.replace(str(tmp_path) + "/", "") for p in paths]
-    text, metrics = write_long_horizon(rel, VARIANTS)
+    text, metrics = write_long_horizon(rel, VARIANTS, "quick")
+    assert "`data.config_ids=[0, 3, 6, 9, 12]`" in text and "`env.scene=long_horizon`" in text   # the profile's sizes
     head = next(line for line in text.splitlines() if line.startswith("| | K = 1"))
     assert head.count("K = ") == 10
     lang = next(line for line in text.splitlines() if line.startswith("| OnIS (Language Instruction)"))

@@ -50,20 +50,21 @@ def _cell(scores: list | None, K: int) -> dict | None:
     return {"score": m, "ci": [lo, hi], "episodes": len(scores)}
 
 
-def write_long_horizon(ablation_paths: Sequence[str], variants) -> tuple[str, dict]:
-    """(markdown, {variant: metrics}); empty without results."""
+def write_long_horizon(ablation_paths: Sequence[str], variants, profile: str | None = None) -> tuple[str, dict]:
+    """(markdown, {variant: metrics}); empty without results.  ``profile``: the run's (its sizes are named)."""
     runs = collect(ablation_paths, variants)
     if not runs:
         return "", {}
     text, metrics = [], {}
-    for v in (v for v in variants if v.name in runs):
+    for v in (v.for_profile(profile) for v in variants if v.name in runs):
         run = runs[v.name]
         ks = sorted({k for by_k in run.values() for k in by_k} | set(PAPER_LONG_HORIZON["language"]))
         lines = [f"### `tbl: long_horizon` ({v.label}; variant `{v.name}`)", "",
                  "S-OnIS on the long-horizon scene (`onis.envs.long_horizon`: 10 objects; tasks = the first K "
                  "subtasks of 24 fixed orders of its 10 subtasks, 16 train / 8 eval, `onis.constants.TASK_SETS`), "
                  "its own chain in the DAG: data, domain CLIP, S-OnIS, labels, Phi_dec, psi_enc / pi_tr trained on "
-                 "that scene (the variant's overrides: " + ", ".join(f"`{s}`" for s in v.sets) + "). The eval "
+                 "that scene (the variant's overrides: " + ", ".join(f"`{s}`" for s in v.sets if not s.startswith("env.subtasks="))
+                 + ", and its 10 subtasks as `env.subtasks`). The eval "
                  "orders' first two subtasks begin no train order, so every K >= 2 task is unseen. Cells: "
                  "**ours [95% interval] (paper)**, subtasks completed in order / K; \"–\": not run in this profile.",
                  "", "| | " + " | ".join(f"K = {k}" for k in ks) + " |", "|---|" + "---:|" * len(ks)]

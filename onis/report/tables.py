@@ -164,7 +164,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
             ablations.setdefault("main", {}).update(cases.get("main", {}))
         from onis.report.long_horizon import write_long_horizon
 
-        t, lh = write_long_horizon(ablation_paths, variants)
+        t, lh = write_long_horizon(ablation_paths, variants, cfg.profile)
         if t:
             text += "\n## Long-horizon tasks\n\n" + t
             ablations.update(lh)
