@@ -19,8 +19,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 from tqdm import tqdm
 
-from onis.constants import LEVELS
-from onis.constants import TASK_ORDERS
+from onis.constants import LEVELS, TASK_ORDERS
 from onis.envs import EVAL_TASK_IDS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
 __all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
