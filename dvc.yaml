@@ -283,6 +283,8 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/skills/labels_s_onis.h5
   label_skills_u_onis:
@@ -2377,6 +2379,8 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/variants/annot4/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__annot4:
@@ -2482,6 +2486,8 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/variants/annot8/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__annot8:
@@ -2587,6 +2593,8 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/variants/annot16/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__annot16:
@@ -2927,7 +2935,7 @@ stages:
     - 9
     - 12
     do:
-      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
       deps:
       - onis/envs
       - onis/data
@@ -2940,7 +2948,7 @@ stages:
       outs:
       - results/variants/long_horizon/data/cfg${item}.h5
   generate_annotated__long_horizon:
-    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -2953,7 +2961,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/annotated.h5
   generate_eval_demos__long_horizon:
-    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -2966,7 +2974,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/eval_demos.h5
   generate_val_demos__long_horizon:
-    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -2979,8 +2987,8 @@ stages:
     outs:
     - results/variants/long_horizon/data/val_demos.h5
   index_data__long_horizon:
-    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3,
-      6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true
+      --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/data
     - results/variants/long_horizon/data/cfg0.h5
@@ -2998,7 +3006,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/index.json
   domain_corpus__long_horizon:
-    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - onis/envs
@@ -3019,7 +3027,7 @@ stages:
     outs:
     - results/variants/long_horizon/clip/domain_corpus.h5
   train_domain_clip__long_horizon:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/domain_corpus.h5
@@ -3032,7 +3040,7 @@ stages:
     - results/variants/long_horizon/clip/domain.pt
     - results/variants/long_horizon/clip/domain_metrics.json
   resolve_backbone__long_horizon:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/domain.pt
@@ -3043,7 +3051,7 @@ stages:
     outs:
     - results/variants/long_horizon/clip/backbone.json
   embed_annotated__long_horizon:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/backbone.json
@@ -3055,7 +3063,7 @@ stages:
     outs:
     - results/variants/long_horizon/clip/emb_annotated.h5
   train_s_onis__long_horizon:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -3079,7 +3087,7 @@ stages:
     - 9
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
       deps:
       - onis/clip
       - results/variants/long_horizon/clip/backbone.json
@@ -3092,7 +3100,7 @@ stages:
       - results/variants/long_horizon/clip/emb_cfg${item}.h5
   label_skills_s_onis__long_horizon:
     cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__long_horizon.log --stage label_skills_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --s-onis results/variants/long_horizon/skills/s_onis.pt --emb results/variants/long_horizon/clip/emb_cfg0.h5 results/variants/long_horizon/clip/emb_cfg3.h5 results/variants/long_horizon/clip/emb_cfg6.h5 results/variants/long_horizon/clip/emb_cfg9.h5 results/variants/long_horizon/clip/emb_cfg12.h5 --out results/variants/long_horizon/skills/labels_s_onis.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set
-      'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -3109,10 +3117,13 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/variants/long_horizon/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__long_horizon:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1
+      --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -3127,7 +3138,7 @@ stages:
     outs:
     - results/variants/long_horizon/skills/decoder_s_onis.pt
   train_transfer_s_onis__long_horizon:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/dynamics
     - onis/nn
@@ -3150,7 +3161,7 @@ stages:
     - results/variants/long_horizon/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__long_horizon:
     cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__long_horizon.log --stage evaluate_s_onis_language__long_horizon --encoder s_onis --modality language --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_language.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set
-      'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -3174,7 +3185,7 @@ stages:
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_language.json
   embed_eval_demos__long_horizon:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -3195,8 +3206,8 @@ stages:
     outs:
     - results/variants/long_horizon/clip/emb_eval_demos.h5
   evaluate_s_onis_video__long_horizon:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__long_horizon.log --stage evaluate_s_onis_video__long_horizon --encoder s_onis --modality video --index results/variants/long_horizon/data/index.json --emb results/variants/long_horizon/clip/emb_eval_demos.h5 --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_video.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set 'data.config_ids=[0,
-      3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__long_horizon.log --stage evaluate_s_onis_video__long_horizon --encoder s_onis --modality video --index results/variants/long_horizon/data/index.json --emb results/variants/long_horizon/clip/emb_eval_demos.h5 --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_video.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true
+      --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -3407,6 +3418,8 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/seeds/seed1/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__seed1:
@@ -3733,6 +3746,8 @@ stages:
     - env.subtasks
     - skills.seed
     - skills.decoder.done_window
+    - skills.s_onis
+    - profiles.quick.skills.s_onis
     outs:
     - results/seeds/seed2/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__seed2:

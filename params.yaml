@@ -95,6 +95,7 @@ skills:
     label_at: middle          # the step a window v_{t:t+H} shows, in the prompt pairs AND the labels: start = l_t (the paper; labels then run ~H/2 steps ahead: 8.4% of quick steps wrong, 94% of them the next subtask) | middle (3.6% wrong; issue 12)
     sequence: segment         # skill sequence of a video: segment (each subtask one run) | sticky | argmax (onis/skills/sequence.py)
     switch_penalty: 0.05      # cosine units per skill switch (segment, sticky)
+    # label_in_order: false    # optional, ours: the train labels take their skills' ORDER from the episode's instruction and decode only where each begins (absent: false, labels from the video alone, the paper; the variant long_horizon sets it)
     # annotations: 24          # optional: loss:prompt reads the first n annotated episodes (absent: all data.annotated_episodes; fig:prompt_sample_efficiency's variants set 4 / 8 / 16)
   u_onis:                     # Table "Hyperparameters for U-OnIS"
     batch_size: 1024

@@ -149,6 +149,9 @@ class SOnIS(Params):
     lr: float = param(_lr)
     steps: int = param(_steps)
     label_at: str = param(Str(("start", "middle")))
+    # ours, optional (absent: false, the paper): the train labels decode only where each skill begins,
+    # their order being the episode's instruction's (the long-horizon chain sets it)
+    label_in_order: bool | None = param(Opt(Bool()))
     sequence: str = param(Str(SEQUENCES))
     switch_penalty: float = param(Float(0.0, 1000.0))
     annotations: int | None = param(Opt(Int(1, 10_000)))   # the first n annotated episodes (None: all)

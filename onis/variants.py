@@ -198,7 +198,12 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  "data.expert_noise": 0.1,
                  # the domain CLIP corpus's clips follow train-order prefixes of up to 9 subtasks (the
                  # 4-object scene: 3), so that its frames show late-episode scenes, most objects moved
-                 "clip.domain.max_prefix": 9}
+                 "clip.domain.max_prefix": 9,
+                 # ours: a train episode's instruction fixes the order of its skills; the video decodes
+                 # where each begins (S-OnIS's labels of the long-horizon train data: 58% of the steps
+                 # right from the video alone, 94.6% in the 4-object scene; pi_tr with the true labels
+                 # scored 0.48 on the validation rollouts vs 0.11 with those)
+                 "skills.s_onis.label_in_order": True}
 # the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits issue 14's
 # part-2 budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
 # order and config, 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K

@@ -167,3 +167,24 @@ def test_report_table_has_every_K_beside_the_paper(tmp_path, monkeypatch):
     assert m["cells"]["language"]["K = 10"]["percent"] == 50.0 and m["cells"]["language"]["K = 10"]["episodes"] == 6
     assert set(m["cells"]["video"]) == {"K = 1", "K = 2", "K = 10"}
     assert write_long_horizon([], VARIANTS) == ("", {})
+
+
+# --------------------------------------------------------------------------- labels in the instruction's order
+def test_ordered_alignment_finds_where_each_known_skill_begins():
+    from onis.skills.sequence import ordered
+
+    rng = np.random.default_rng(0)
+    truth = np.repeat(np.arange(4), [50, 100, 60, 90])
+    score = rng.normal(0.0, 1.0, (len(truth), 4))
+    score[np.arange(len(truth)), truth] += 1.5      # per step the argmax is right only ~70% of the time
+    assert (score.argmax(1) == truth).mean() < 0.8
+    out = ordered(score, 0.5)
+    assert (out == truth).mean() > 0.97 and out[0] == 0 and np.all(np.diff(out) >= 0) and np.all(np.diff(out) <= 1)
+    early = np.repeat(np.arange(2), [150, 150])      # an episode that stopped after its second skill
+    score = rng.normal(0.0, 0.3, (300, 4))
+    score[np.arange(300), early] += 1.0
+    assert (ordered(score, 0.1) == early).mean() > 0.97
+    assert LH_VARIANT.overrides["skills.s_onis.label_in_order"] is True
+    pipe = Pipeline.from_params(PARAMS, profile="tiny", params_arg="params.yaml")
+    lab = pipe.stage("label_skills_s_onis__long_horizon")
+    assert pipe.params_hash(lab) != pipe.params_hash(pipe.stage("label_skills_s_onis"))   # the labeller reads it

@@ -36,8 +36,9 @@ log = logging.getLogger(__name__)
 
 class _Labeller:
     def __init__(self, encoder: str, path: str, sequence: str = "argmax", penalty: float = 0.0,
-                 label_at: str = "start"):
+                 label_at: str = "start", in_order: bool = False):
         self.encoder, self.sequence, self.penalty, self.label_at = encoder, sequence, penalty, label_at
+        self.in_order = in_order   # S-OnIS: the episode's subtask order (its instruction) fixes its skills' order
         if encoder == "s_onis":
             from onis.skills.s_onis import SOnIS
 
@@ -62,6 +63,8 @@ class _Labeller:
             fe, fi = emb.frames(ep.key)
             phi = common.clip_window_embeddings(fe, fi, ep.length, self.H)
             phi = phi[common.window_of_step(ep.length, self.H, self.label_at)]   # step j <- the window describing j
+            if self.in_order:
+                return self.enc.encode_video_in_order(phi, [self.names.index(s) for s in ep.subtasks], self.penalty)
             return self.enc.encode_video(phi, self.sequence, self.penalty)
         text = self.text_of.get(ep.instruction)
         if text is None:
@@ -80,7 +83,8 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
     common.setup_torch(threads, derive_seed(cfg.skills.seed, "label_skills", encoder))
     model_path = inputs.s_onis if encoder == "s_onis" else inputs.u_onis
     so = cfg.skills.s_onis
-    lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty), str(so.label_at))
+    lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty), str(so.label_at),
+                    bool(so.label_in_order))
     w = int(cfg.skills.decoder.done_window)
     idx = DatasetIndex(inputs.index)
     embs: dict[str, common.Embeddings] = {}

@@ -75,6 +75,14 @@ class SOnIS:
 
         return decode(self.scores(phi), method, penalty)
 
+    def encode_video_in_order(self, phi: np.ndarray, order: list[int], penalty: float = 0.0) -> np.ndarray:
+        """Skill index per step of a demonstration whose skills' ORDER is known (``order``: indices into
+        z_L): only where each begins is decoded from the video (:func:`onis.skills.sequence.ordered`)."""
+        from onis.skills.sequence import ordered
+
+        order = np.asarray(order, np.int64)
+        return order[ordered(self.scores(phi)[:, order], penalty)]
+
     def prompt_learner(self, backbone):
         """``Phi_L(.; theta_p)`` on ``backbone``'s text tower with the learned context."""
         from onis.clip.prompt import PromptLearner

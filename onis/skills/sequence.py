@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segment", "decode"]
+__all__ = ["segment", "decode", "ordered"]
 
 
 def _sticky(score: np.ndarray, penalty: float) -> np.ndarray:
@@ -79,6 +79,31 @@ def segment(score: np.ndarray, penalty: float, unique: bool = True) -> np.ndarra
     if penalty < 0:
         raise ValueError(f"switch penalty must be >= 0, got {penalty}")
     return _unique(score, penalty) if unique else _sticky(score, penalty)
+
+
+def ordered(score: np.ndarray, penalty: float = 0.0) -> np.ndarray:
+    """Position per step, (T,) int64 in 0..K-1, non-decreasing from 0 in steps of one, maximising
+    ``sum_t score[t, k_t] - penalty * #switches`` -- the alignment of a demonstration to a KNOWN
+    order of K skills (``score``'s columns, in that order); it may end before the last one (an
+    episode whose expert stopped early)."""
+    score = np.asarray(score, np.float64)
+    if score.ndim != 2 or score.shape[0] == 0 or score.shape[1] == 0:
+        raise ValueError(f"score must be (T > 0, K > 0), got {score.shape}")
+    T, K = score.shape
+    V = np.full(K, -np.inf)
+    V[0] = score[0, 0]
+    adv = np.zeros((T, K), bool)   # adv[t, k]: step t entered position k from k - 1
+    for t in range(1, T):
+        move = np.concatenate([[-np.inf], V[:-1] - penalty])
+        adv[t] = move > V
+        V = np.maximum(V, move) + score[t]
+    out = np.zeros(T, np.int64)
+    k = int(np.argmax(V))
+    for t in range(T - 1, -1, -1):
+        out[t] = k
+        if adv[t, k]:
+            k -= 1
+    return out
 
 
 def decode(score: np.ndarray, method: str, penalty: float) -> np.ndarray:
