@@ -98,7 +98,7 @@ def test_tiny_pipeline_outputs(tiny_run):
     index = json.loads((repo / "results" / "variants" / "long_horizon" / "data" / "index.json").read_text())
     assert len(index["files"]) == 5   # 2 configs + annotated + eval demos + validation demos
     assert "### `tbl: long_horizon`" in tables and "| OnIS (Video Demonstration) |" in tables
-    assert set(metrics["ablations"]["long_horizon"]["cells"]) == {"language", "video"}
+    assert {k.split(" | ")[0] for k in metrics["ablations"]["long_horizon"]["cells"]} == {"language", "video"}
 
 
 ALPHA = ("dynamics_encoder", "contrastive_alpha", 0.5)

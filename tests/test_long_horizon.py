@@ -163,9 +163,15 @@ def test_report_table_has_every_K_beside_the_paper(tmp_path, monkeypatch):
     assert "100.0" in lang and "(99.3)" in lang and "(26.0)" in lang and "50.0" in lang
     assert vid.count("–") == 7 and "(0.0)" in vid   # K = 3..9 not run: no number of ours, the paper's shown
     m = metrics["long_horizon"]
-    assert m["table"] == "long_horizon" and set(m["cells"]) == {"language", "video"}
-    assert m["cells"]["language"]["K = 10"]["percent"] == 50.0 and m["cells"]["language"]["K = 10"]["episodes"] == 6
-    assert set(m["cells"]["video"]) == {"K = 1", "K = 2", "K = 10"}
+    assert m["table"] == "long_horizon" and len(m["cells"]) == 10 + 3
+    assert m["cells"]["language | K = 10"]["percent"] == 50.0 and m["cells"]["language | K = 10"]["episodes"] == 6
+    assert {k for k in m["cells"] if k.startswith("video")} == {"video | K = 1", "video | K = 2", "video | K = 10"}
+    assert text.index("| OnIS (Language Instruction)") < text.index("| OnIS (Video Demonstration)")   # the paper's order
+    from onis.report.metrics import check_schema
+
+    check_schema({"profile": "quick", "backbone": "domain", "intervals": {}, "episodes": {}, "paper": {},
+                  **{s: {} for s in __import__("onis.report.metrics", fromlist=["SECTIONS"]).SECTIONS},
+                  "ablations": metrics})   # metrics.json's schema holds the table
     assert write_long_horizon([], VARIANTS) == ("", {})
 
 

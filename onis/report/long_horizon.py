@@ -14,12 +14,16 @@ from typing import Sequence
 
 import numpy as np
 
-from onis.constants import MODALITIES
 from onis.report.ablations import cell_metric, cell_text, variant_of
 from onis.report.paper import PAPER_LONG_HORIZON
 
 TABLE = "long_horizon"
 ROW_NAMES = {"language": "OnIS (Language Instruction)", "video": "OnIS (Video Demonstration)"}
+
+
+def row_key(modality: str, K: int) -> str:
+    """A cell's key in ``metrics.json`` (``ablations.long_horizon.cells``): ``"language | K = 3"``."""
+    return f"{modality} | K = {K}"
 
 
 def collect(ablation_paths: Sequence[str], variants) -> dict:
@@ -69,12 +73,12 @@ def write_long_horizon(ablation_paths: Sequence[str], variants, profile: str | N
                  "**ours [95% interval] (paper)**, subtasks completed in order / K; \"–\": not run in this profile.",
                  "", "| | " + " | ".join(f"K = {k}" for k in ks) + " |", "|---|" + "---:|" * len(ks)]
         entry: dict = {"table": TABLE, "label": v.label, "cells": {}}
-        for mod in MODALITIES:
+        for mod in ROW_NAMES:   # the paper's row order: language, then video
             by_k = run.get(mod, {})
             cells = {k: _cell(by_k.get(k), k) for k in ks}
             lines.append(f"| {ROW_NAMES[mod]} | " + " | ".join(
                 cell_text(cells[k], PAPER_LONG_HORIZON[mod].get(k)) for k in ks) + " |")
-            entry["cells"][mod] = {f"K = {k}": cell_metric(cells[k]) for k in ks if cells[k] is not None}
+            entry["cells"].update({row_key(mod, k): cell_metric(cells[k]) for k in ks if cells[k] is not None})
         text.append("\n".join(lines) + "\n")
         metrics[v.name] = entry
     return "\n".join(text), metrics

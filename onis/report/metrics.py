@@ -19,7 +19,8 @@
                                                                 "relative": {BIN: ratio | null}}}}}}
 
 VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``with_vq``, ...); ROW: a
-row of that table (``Unseen Stationary`` | ``Non-Stationary``, or ``K | LEVEL``); "ablations"
+row of that table (``Unseen Stationary`` | ``Non-Stationary``, ``K | LEVEL``, or for ``long_horizon``
+``MODALITY | K = k``); "ablations"
 is present once an ablation has results (``onis.report.ablations``).
 
 METHOD: the tables' column names (``S-OnIS``, ``U-OnIS``, ``BC-Z``, ``V-DT``, ``L-DT``,
