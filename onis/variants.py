@@ -201,8 +201,8 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  "clip.domain.max_prefix": 9,
                  # ours: a train episode's instruction fixes the order of its skills; the video decodes
                  # where each begins (S-OnIS's labels of the long-horizon train data: 58% of the steps
-                 # right from the video alone, 94.6% in the 4-object scene; pi_tr with the true labels
-                 # scored 0.48 on the validation rollouts vs 0.11 with those)
+                 # right from the video alone, 63% with it, 94.6% in the 4-object scene; pi_tr's validation
+                 # score 0.11 -> 0.27 with it, 0.48 with the true labels; README "tbl: long_horizon")
                  "skills.s_onis.label_in_order": True}
 # the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits issue 14's
 # part-2 budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
