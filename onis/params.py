@@ -13,7 +13,7 @@ from __future__ import annotations
 import dataclasses
 
 from onis.constants import (CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SCENE_SUBTASKS,
-                            SCENES, SUBTASKS, TASK_SETS, VIDEO_NOISE_KINDS, WORD_KNOWLEDGE_KINDS)
+                            SCENES, SUBTASKS, TASK_SETS, VIDEO_NOISE_KINDS, WORD_KNOWLEDGE_KINDS, scene_of)
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
 RENDER_SIZES = (64, 96, 112, 128, 224)
@@ -409,7 +409,7 @@ class OnisParams(Params):
         for i, c in enumerate(self.data.config_ids):
             if c >= n:
                 fail(f"data.config_ids[{i}]", c, f"must be in [0, {n - 1}] (index into dynamics.train_m)")
-        scene = self.env.scene or "standard"
+        scene = scene_of(self)
         train = TASK_SETS[scene].train_ids
         for i, t in enumerate(self.data.task_ids or ()):
             if t not in train:

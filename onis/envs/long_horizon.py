@@ -252,8 +252,8 @@ LONG_HORIZON_SCENES: dict[str, dict] = {
         # stands added to slot objects' root bodies (relative to the root)
         "extra": {"lever": _pedestal((0.04, 0.08, _LEVER_Z / 2), (-0.0125, 0.0, -_LEVER_Z / 2))},
         "stack": False,
-        # a low hand under the raised coffee machine (x -0.56..-0.32) backs off to y 0.42 before it lifts
         "descend_first": True,   # off a raised object: back away at its height, come down, then travel
+        # a low hand under the raised coffee machine (x -0.56..-0.32) backs off to y 0.42 before it lifts
         "overhangs": (((-0.56, -0.32), 0.42),),
         "max_steps_per_subtask": 250,
     },

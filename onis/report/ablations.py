@@ -101,20 +101,27 @@ def _rows(table: str, runs: dict) -> list:
     return [(K, lv) for K in ks for lv in LEVELS]
 
 
+def score_cell(scores, Ks) -> dict | None:
+    """Tables 1/2's cell of per-episode scores (``Ks``: each episode's K, or one K for all):
+    {"score", "ci": [lo, hi], "episodes"} with :func:`onis.evaluate.harness.mean_ci`; None without episodes."""
+    if len(scores) == 0:
+        return None
+    from onis.evaluate.harness import mean_ci
+
+    m, lo, hi = mean_ci(np.asarray(scores, dtype=float), Ks)
+    return {"score": m, "ci": [lo, hi], "episodes": len(scores)}
+
+
 def cell(run: dict, table: str, row) -> dict | None:
     """{"score", "ci": [lo, hi], "episodes"} of one cell (fractions), or None without results."""
     eps = _row_episodes(run, table, row)
     if not eps:
         return None
     x = np.array(list(eps.values()))
-    if table == "temporal_contrastive":
-        m, lo, hi = _normal(x)
-        lo, hi = max(lo, 0.0), min(hi, 1.0)        # a success rate's interval stays in [0, 1]
-    else:
-        from onis.evaluate.harness import mean_ci
-
-        m, lo, hi = mean_ci(x, row[0])
-    return {"score": m, "ci": [lo, hi], "episodes": len(x)}
+    if table != "temporal_contrastive":
+        return score_cell(x, row[0])
+    m, lo, hi = _normal(x)
+    return {"score": m, "ci": [max(lo, 0.0), min(hi, 1.0)], "episodes": len(x)}   # a rate's interval stays in [0, 1]
 
 
 def paper_expects(table: str, rows, label: str, main_label: str) -> str:

@@ -12,9 +12,7 @@ import json
 import os
 from typing import Sequence
 
-import numpy as np
-
-from onis.report.ablations import cell_metric, cell_text, variant_of
+from onis.report.ablations import cell_metric, cell_text, score_cell, variant_of
 from onis.report.paper import PAPER_LONG_HORIZON
 
 TABLE = "long_horizon"
@@ -45,15 +43,6 @@ def collect(ablation_paths: Sequence[str], variants) -> dict:
     return out
 
 
-def _cell(scores: list | None, K: int) -> dict | None:
-    if not scores:
-        return None
-    from onis.evaluate.harness import mean_ci
-
-    m, lo, hi = mean_ci(np.asarray(scores), K)
-    return {"score": m, "ci": [lo, hi], "episodes": len(scores)}
-
-
 def write_long_horizon(ablation_paths: Sequence[str], variants, profile: str | None = None) -> tuple[str, dict]:
     """(markdown, {variant: metrics}); empty without results.  ``profile``: the run's (its sizes are named)."""
     runs = collect(ablation_paths, variants)
@@ -75,7 +64,7 @@ def write_long_horizon(ablation_paths: Sequence[str], variants, profile: str | N
         entry: dict = {"table": TABLE, "label": v.label, "cells": {}}
         for mod in ROW_NAMES:   # the paper's row order: language, then video
             by_k = run.get(mod, {})
-            cells = {k: _cell(by_k.get(k), k) for k in ks}
+            cells = {k: score_cell(by_k.get(k, []), k) for k in ks}
             lines.append(f"| {ROW_NAMES[mod]} | " + " | ".join(
                 cell_text(cells[k], PAPER_LONG_HORIZON[mod].get(k)) for k in ks) + " |")
             entry["cells"].update({row_key(mod, k): cell_metric(cells[k]) for k in ks if cells[k] is not None})

@@ -29,7 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
-from onis.report.ablations import _KEY, _normal, cell_metric, cell_text, variant_of
+from onis.report.ablations import _KEY, _normal, cell_metric, cell_text, score_cell, variant_of
 from onis.report.paper import PAPER_NOISYVISUAL, PAPER_NOVELLANGUAGE, PAPER_REALWORLD, PAPER_REALWORLD_MATCH
 
 
@@ -152,11 +152,8 @@ def collect(tb: UseCaseTable, main_paths: Sequence[str], ablation_paths: Sequenc
 def _cell(eps: dict | None) -> dict | None:
     if not eps:
         return None
-    from onis.evaluate.harness import mean_ci
-
     x, k = (np.array(v) for v in zip(*eps.values()))
-    m, lo, hi = mean_ci(x, k)
-    return {"score": m, "ci": [lo, hi], "episodes": len(eps)}
+    return score_cell(x, k)
 
 
 def _paired(noisy: dict | None, clean: dict | None) -> dict | None:
