@@ -217,6 +217,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/clip/backbone.json
@@ -234,6 +236,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/clip/backbone.json
@@ -262,6 +266,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/skills/s_onis.pt
@@ -292,6 +298,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/skills/u_onis.pt
@@ -307,6 +315,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/skills/labels_s_onis.h5
@@ -322,6 +332,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/skills/labels_u_onis.h5
@@ -337,6 +349,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/clip/emb_val_demos.h5
@@ -363,6 +377,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/data/replay.py
     - onis/envs/visual_shift.py
@@ -435,6 +451,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -458,6 +475,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -482,6 +500,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/clip/backbone.json
@@ -505,6 +524,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -528,6 +548,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/skills/s_onis_finetuned.pt
@@ -551,6 +572,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -575,6 +597,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -598,6 +621,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/dynamics/transfer_s_onis.pt
     - results/skills/s_onis.pt
@@ -618,6 +642,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/dynamics/transfer_u_onis.pt
     - results/skills/u_onis.pt
@@ -638,6 +663,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -663,6 +689,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - onis/clip
     - results/data/index.json
     - results/skills/s_onis.pt
@@ -690,7 +717,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -729,7 +757,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -768,7 +797,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -807,7 +837,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -846,7 +877,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -885,7 +917,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -924,7 +957,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -944,7 +978,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -965,7 +1000,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -985,7 +1021,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1006,7 +1043,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1027,7 +1065,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1047,7 +1086,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1068,7 +1108,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1089,7 +1130,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1110,7 +1152,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1134,6 +1177,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1159,6 +1203,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -1180,7 +1225,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1202,7 +1248,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1224,7 +1271,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1246,7 +1294,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1293,6 +1342,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1317,6 +1367,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1363,6 +1414,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1387,6 +1439,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1433,6 +1486,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1457,6 +1511,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1503,6 +1558,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1549,6 +1605,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1595,6 +1652,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1641,6 +1699,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1687,6 +1746,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -1711,6 +1771,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - onis/clip
     - results/data/index.json
     - results/skills/s_onis.pt
@@ -1759,7 +1820,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1779,7 +1841,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1802,6 +1865,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
     - results/clip/backbone.json
@@ -1825,6 +1889,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -1866,7 +1931,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1886,7 +1952,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1909,6 +1976,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
     - results/clip/backbone.json
@@ -1932,6 +2000,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -1973,7 +2042,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -1993,7 +2063,8 @@ stages:
     deps:
     - onis/baselines
     - onis/nn
-    - onis/skills/common.py
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/evaluate
     - onis/envs
@@ -2016,6 +2087,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/noisy_cutout/clip/emb_eval_demos.h5
     - results/clip/backbone.json
@@ -2039,6 +2111,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/noisy_cutout/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -2062,6 +2135,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -2085,6 +2159,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -2109,6 +2184,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -2132,6 +2208,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -2156,6 +2233,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -2179,6 +2257,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -2203,6 +2282,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -2226,6 +2306,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -2250,6 +2331,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -2273,6 +2355,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -2297,6 +2380,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
@@ -2320,6 +2404,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/s_onis.pt
@@ -2341,6 +2426,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/clip/backbone.json
@@ -2358,6 +2445,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/variants/annot4/skills/s_onis.pt
@@ -2388,6 +2477,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/variants/annot4/skills/labels_s_onis.h5
@@ -2428,6 +2519,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/variants/annot4/skills/s_onis.pt
@@ -2448,6 +2540,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/clip/backbone.json
@@ -2465,6 +2559,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/variants/annot8/skills/s_onis.pt
@@ -2495,6 +2591,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/variants/annot8/skills/labels_s_onis.h5
@@ -2535,6 +2633,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/variants/annot8/skills/s_onis.pt
@@ -2555,6 +2654,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/clip/backbone.json
@@ -2572,6 +2673,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/variants/annot16/skills/s_onis.pt
@@ -2602,6 +2705,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/variants/annot16/skills/labels_s_onis.h5
@@ -2642,6 +2747,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/clip/emb_eval_demos.h5
     - results/variants/annot16/skills/s_onis.pt
@@ -2686,6 +2792,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/shift_clean/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -2706,6 +2813,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/data/replay.py
     - onis/envs/visual_shift.py
@@ -2732,6 +2841,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/shift_clean/clip/emb_eval_demos.h5
     - results/variants/shift_clean/skills/s_onis_finetuned.pt
@@ -2776,6 +2886,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/shift_noisy/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -2796,6 +2907,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/data/replay.py
     - onis/envs/visual_shift.py
@@ -2822,6 +2935,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/shift_noisy/clip/emb_eval_demos.h5
     - results/variants/shift_noisy/skills/s_onis_finetuned.pt
@@ -2866,6 +2980,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/shift_very_noisy/clip/emb_eval_demos.h5
     - results/skills/s_onis.pt
@@ -2886,6 +3001,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - onis/data/replay.py
     - onis/envs/visual_shift.py
@@ -2912,6 +3029,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/variants/shift_very_noisy/clip/emb_eval_demos.h5
     - results/variants/shift_very_noisy/skills/s_onis_finetuned.pt
@@ -3067,6 +3185,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/clip/backbone.json
@@ -3104,6 +3224,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/skills/s_onis.pt
@@ -3127,6 +3249,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/skills/labels_s_onis.h5
@@ -3168,6 +3292,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/clip/backbone.json
     - results/variants/long_horizon/skills/s_onis.pt
@@ -3214,6 +3339,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/clip/emb_eval_demos.h5
     - results/variants/long_horizon/skills/s_onis.pt
@@ -3353,6 +3479,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed1/clip/backbone.json
@@ -3397,6 +3525,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed1/skills/s_onis.pt
@@ -3427,6 +3557,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed1/skills/labels_s_onis.h5
@@ -3467,6 +3599,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed1/clip/emb_eval_demos.h5
     - results/seeds/seed1/skills/s_onis.pt
@@ -3490,6 +3623,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed1/clip/backbone.json
     - results/seeds/seed1/skills/s_onis.pt
@@ -3511,6 +3645,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed1/clip/backbone.json
@@ -3539,6 +3675,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed1/skills/u_onis.pt
@@ -3581,6 +3719,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed1/clip/emb_eval_demos.h5
     - results/seeds/seed1/clip/backbone.json
@@ -3604,6 +3743,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed1/clip/backbone.json
     - results/seeds/seed1/skills/u_onis.pt
@@ -3681,6 +3821,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed2/clip/backbone.json
@@ -3725,6 +3867,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed2/skills/s_onis.pt
@@ -3755,6 +3899,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed2/skills/labels_s_onis.h5
@@ -3795,6 +3941,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed2/clip/emb_eval_demos.h5
     - results/seeds/seed2/skills/s_onis.pt
@@ -3818,6 +3965,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed2/clip/backbone.json
     - results/seeds/seed2/skills/s_onis.pt
@@ -3839,6 +3987,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed2/clip/backbone.json
@@ -3867,6 +4017,8 @@ stages:
     deps:
     - onis/skills
     - onis/nn
+    - onis/train
+    - onis/stage_io.py
     - onis/clip
     - results/data/index.json
     - results/seeds/seed2/skills/u_onis.pt
@@ -3909,6 +4061,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed2/clip/emb_eval_demos.h5
     - results/seeds/seed2/clip/backbone.json
@@ -3932,6 +4085,7 @@ stages:
     - onis/dynamics
     - onis/skills
     - onis/nn
+    - onis/train
     - results/data/index.json
     - results/seeds/seed2/clip/backbone.json
     - results/seeds/seed2/skills/u_onis.pt

@@ -5,9 +5,11 @@ takes these names from here.  Pure data: importing it imports nothing else of ``
 Layering (checked by ``tests/test_layers.py``; a module may import only from its own layer
 or a lower one, and no import cycle is allowed)::
 
-    0 constants, utils, tracking       vocabulary, I/O helpers, seeding, MLflow
-    1 spec, params, config             params.yaml: value specs, typed sections (the schema), loading
-    2 nn                               shared torch blocks (MLP, VQ, contrastive loss)
+    0 constants, utils, tracking       vocabulary, I/O helpers, seeding, progress bars, MLflow
+    1 spec, params, config, stage_io   params.yaml: value specs, typed sections (the schema), loading;
+                                       the named inputs of a stage command
+    2 nn, train                        shared torch blocks (MLP, VQ, contrastive loss); the training
+                                       loop, EMA + rollout selection, checkpoints
     3 envs                             multi-stage Meta-world with hidden dynamics
     4 data                             datasets (HDF5), instructions, index
     5 clip                             CLIP backbones, prompts, text embedding, frame embedding
@@ -16,8 +18,8 @@ or a lower one, and no import cycle is allowed)::
     8 evaluate                         harness, agents, one-shot evaluation (Algorithm 2)
     9 baselines                        BC-Z, DT, Multi-DT, SPiRL (evaluated by layer 8's harness)
    10 report                           tables.md and figures
-   11 pipeline, variants, seeds        the stage graph, its variants, replicate driver
-   12 cli, cli_*, __main__             the ``onis`` command line
+   11 pipeline, variants               the stage graph and its variants (ablations, use cases, seeds)
+   12 cli, __main__                    the ``onis`` command line (``onis/cli/``: one module per group)
 """
 from __future__ import annotations
 

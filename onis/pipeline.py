@@ -28,7 +28,7 @@ a command means the same under Snakemake, DVC and by hand.  ``dvc.yaml`` is rend
 profile named in params.yaml (``onis dvc-yaml --profile tiny`` renders another).
 
 Adding a stage: append a ``Stage(...)`` to ``STAGES`` below, implement its ``onis``
-subcommand (its input flags from ``onis.cli.INPUTS``), add its params to ``params.yaml`` and
+subcommand (its input flags from ``onis.cli.base.INPUTS``), add its params to ``params.yaml`` and
 the schema in ``onis/config.py``, then run ``onis dvc-yaml --out dvc.yaml``.  Adding a
 variant: one entry in ``onis.variants.VARIANTS``.
 """
@@ -146,14 +146,14 @@ U_ONIS_PT = "results/skills/u_onis.pt"
 SKILL_LABELS_H5 = "results/skills/labels_{enc}.h5"
 SKILL_DECODER_PT = "results/skills/decoder_{enc}.pt"
 SEMANTIC_EVAL_JSON = "results/skills/semantic_eval.json"
-_SKILLS_CODE = ("onis/skills", "onis/nn", "onis/clip")
+_SKILLS_CODE = ("onis/skills", "onis/nn", "onis/train", "onis/stage_io.py", "onis/clip")
 TRANSFER_PT = "results/dynamics/transfer_{enc}.pt"
 ONESHOT_JSON = "results/eval/onis_{enc}_{mod}.json"
 FINETUNED_JSON = "results/eval/onis_s_onis_video_finetuned.json"
 CEILING_JSON = "results/eval/ceiling_{enc}.json"
 GALLERY_JSON = "paper_figures/gallery.json"
 SEED_SPREAD_JSON = "results/seeds/spread.json"
-_EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn")
+_EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn", "onis/train")
 _EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
 # what the model selection's validation rollouts read of evaluation.* (onis.evaluate.selection): the
 # train tasks' count, the seed and the lockstep batch -- not how S-OnIS switches skills at deployment
@@ -191,7 +191,7 @@ def _ceiling_inputs(enc: str) -> dict:
 BASELINE_PT = "results/baselines/{name}.pt"
 BASELINE_EVAL_JSON = "results/eval/{name}_{mod}.json"
 UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stationary
-_BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/skills/common.py", "onis/clip")
+_BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/train", "onis/stage_io.py", "onis/clip")
 UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
 ROBUST_JSON = "results/eval/robust_{name}_language.json"   # fig:dynamics_robustness
 EMBEDDING_MAPS_JSON = "results/eval/embedding_maps.json"   # fig:an1, fig:tsne-feat-appendix

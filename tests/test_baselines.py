@@ -12,7 +12,12 @@ import pytest
 from conftest import ROOT
 import torch
 
-from onis.baselines import BASELINES, bcz, common, dt, spirl  # noqa: F401
+from onis.baselines import BASELINES, common
+from onis.baselines.bcz import BCZFamily
+from onis.baselines.dt import DTFamily
+from onis.baselines.spirl import SPiRLFamily
+
+bcz, dt, spirl = BCZFamily(), DTFamily(), SPiRLFamily()
 
 S_DIM, D_TXT, D_VID = 140, 8, 6
 
@@ -63,8 +68,8 @@ def test_each_baseline_loss_falls(name):
     ts, cfg = _trainset(), _Cfg()
     spec = BASELINES[{"dt": "dt_language", "mgdt": "mgdt_language"}.get(name, name)]
     batch, lr = (16, 1e-3) if spec.family == "dt" else (32, 3e-3)
-    model = spec.module.build(cfg, ts, spec)
-    curves = spec.module.train(model, ts, spec, batch, 120, lr, 0)
+    model = spec.impl.build(cfg, ts, spec)
+    curves = spec.impl.train(model, ts, spec, batch, 120, lr, 0)
     first, last = _first_last(curves)
     assert last < 0.8 * first, (name, first, last)
     if name.startswith("spirl"):   # the reconstruction by the primitive policy
@@ -77,7 +82,7 @@ def test_each_baseline_loss_falls(name):
 def test_each_baseline_deploys_the_ema_and_the_best_validated_weights(name):
     """The baselines train with the same step policy as pi_tr (issue 12 item 5): the deployed
     weights are the EMA's, and with selection those validated best (= a run of that length)."""
-    from onis.nn.averaging import Selection
+    from onis.train import Selection
 
     torch.set_num_threads(1)
     ts, cfg, spec = _trainset(), _Cfg(), BASELINES[name]
@@ -85,9 +90,9 @@ def test_each_baseline_deploys_the_ema_and_the_best_validated_weights(name):
 
     def run(steps, ema, every=0, validate=None):
         torch.manual_seed(0)
-        model = spec.module.build(cfg, ts, spec)
+        model = spec.impl.build(cfg, ts, spec)
         sel = Selection((model,), steps, ema=ema, every=every, validate=validate)
-        curves = spec.module.train(model, ts, spec, batch, steps, lr, 0, select=sel)
+        curves = spec.impl.train(model, ts, spec, batch, steps, lr, 0, select=sel)
         return model, curves, sel.finish()
 
     plain, c0, _ = run(30, 0.0)
@@ -163,7 +168,7 @@ def test_each_baseline_acts_through_the_harness(name):
 
     torch.set_num_threads(1)
     v, ts, cfg = baseline(name), _trainset(2), _Cfg()
-    mod = v.module
+    mod = v.impl
     model = mod.build(cfg, ts, v)
     model.set_norm(*ts.state_stats())
     specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(2,), levels=("high",), episodes=2)
@@ -202,7 +207,7 @@ def test_checkpoint_roundtrip(tmp_path):
     model = dt.build(_Cfg(), ts, BASELINES["mgdt_language"])
     model.set_norm(*ts.state_stats())
     p = tmp_path / "mgdt_language.pt"
-    common.save_checkpoint(str(p), dt.KIND, model, model.arch, variant="mgdt_language")
+    common.save_checkpoint(str(p), dt.name, model, model.arch, variant="mgdt_language")
     m2, ck = dt.load(str(p))
     assert m2.multigame and ck["variant"] == "mgdt_language"
     assert torch.equal(m2.state_mean, model.state_mean)
@@ -241,13 +246,34 @@ def test_unseen_stationary_specs_and_extra_tables(tmp_path):
 
 
 def test_each_family_reads_its_own_section_of_the_real_params():
-    from onis.baselines.registry import BASELINES
-    from onis.baselines.stage import _steps
+    """Every registered family is a BaselineFamily named as its registry key, owns the params
+    section of that name, and every trained baseline names a registered family."""
+    from onis.baselines.family import BaselineFamily
+    from onis.baselines.registry import BASELINES, FAMILIES, family
+    from onis.config import load_config
 
-    cfg = _Cfg()
-    for spec in BASELINES.values():
-        sec = getattr(cfg.baselines, spec.family)
-        assert _steps(cfg, spec.family) == (sec.batch_size, sec.steps, sec.lr)
+    cfg = load_config(ROOT / "params.yaml", "tiny")
+    for name in FAMILIES:
+        fam = family(name)
+        assert isinstance(fam, BaselineFamily) and fam.name == name
+        assert fam.params(cfg) is getattr(cfg.baselines, name)
+        assert {"batch_size", "steps", "lr"} <= set(fam.params(cfg).to_dict())
+    assert {spec.family for spec in BASELINES.values()} <= set(FAMILIES)
+    with pytest.raises(ValueError, match="unknown baseline family"):
+        family("nope")
+
+
+def test_a_family_must_implement_the_interface():
+    from onis.baselines.family import BaselineFamily
+
+    class Half(BaselineFamily):
+        name = "half"
+
+        def build(self, cfg, ts, spec):
+            return None
+
+    with pytest.raises(TypeError, match="abstract"):
+        Half()
 
 
 def test_action_histories_read_the_executed_actions_labels_the_recorded():

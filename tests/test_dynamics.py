@@ -131,7 +131,7 @@ def test_the_model_is_the_ema_of_the_weights():
     assert plain.history["bc"] == ema.history["bc"]
     w0, w1 = plain.policy.net.net[0].weight, ema.policy.net.net[0].weight
     assert not torch.allclose(w0, w1)
-    from onis.nn.averaging import ema_update
+    from onis.train import ema_update
 
     f = ema_update(0.999)   # warm-up: early updates move the average most of the way (decay 0.1 at n = 0)
     assert torch.equal(f(torch.zeros(2), torch.ones(2), 0), torch.full((2,), 0.9))

@@ -11,10 +11,10 @@ from conftest import ROOT
 
 PKG = ROOT / "onis"
 # lower number = lower layer; a module may import its own layer or a lower one (onis/constants.py)
-LAYERS = {"constants": 0, "utils": 0, "tracking": 0, "spec": 1, "params": 1, "config": 1, "nn": 2, "envs": 3,
+LAYERS = {"constants": 0, "utils": 0, "tracking": 0, "spec": 1, "params": 1, "config": 1, "stage_io": 1, "nn": 2, "train": 2, "envs": 3,
           "data": 4, "clip": 5,
           "skills": 6, "dynamics": 7, "evaluate": 8, "baselines": 9, "report": 10, "pipeline": 11,
-          "variants": 11, "cli": 12, "cli_clip": 12, "cli_skills": 12, "cli_eval": 12, "cli_baselines": 12,
+          "variants": 11, "cli": 12,
           "__main__": 12}
 
 
@@ -105,9 +105,9 @@ def test_imports_run_one_way_without_cycles():
 def test_the_check_bites(tmp_path):
     """A wrong-way import and a cycle, planted in a copy of two modules, are found."""
     edges = imports(modules())
-    edges["onis.envs.scene"] = edges["onis.envs.scene"] | {"onis.skills.common"}
+    edges["onis.envs.scene"] = edges["onis.envs.scene"] | {"onis.skills.windows"}
     edges["onis.envs.object_spec"] = edges["onis.envs.object_spec"] | {"onis.envs.objects"}
-    assert any("onis.envs.scene (layer 3) imports onis.skills.common" in v for v in violations(edges))
+    assert any("onis.envs.scene (layer 3) imports onis.skills.windows" in v for v in violations(edges))
     assert any("onis.envs.objects" in c and "onis.envs.object_spec" in c for c in cycles(edges))
 
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from onis.skills.common import collapse
+from onis.skills.windows import collapse
 from onis.skills.sequence import decode, segment
 
 

@@ -73,9 +73,9 @@ def test_list_rules_are_the_stages(tmp_path):
 
 
 def test_every_stage_has_a_cli_subcommand_and_explicit_paths():
-    from onis.cli import _load_command_modules
+    from onis.cli import load_command_modules
 
-    _load_command_modules()  # subcommands of onis.cli_clip, onis.cli_skills, ...
+    load_command_modules()  # the subcommands of every module of onis.cli
     for profile in ("tiny", "quick"):
         _explicit_paths(Pipeline.from_params(str(ROOT / "params.yaml"), profile=profile, params_arg="params.yaml"))
 

@@ -7,7 +7,9 @@ import pytest
 import torch
 
 from onis.nn import VectorQuantizer
-from onis.skills import common
+from onis.skills import evaluate as skills_eval
+from onis.skills import windows
+from onis.utils.seeding import setup_torch
 from onis.skills.decoder import SkillDecoder
 from onis.skills.decoder import train as train_decoder
 from onis.skills.u_onis import TrainData, UOnISModel
@@ -30,31 +32,31 @@ def _first_last(curve, k=5):
 # --------------------------------------------------------------------------- labels
 def test_done_labels_on_a_hand_made_sequence():
     z = np.array([0] * 20 + [1] * 20 + [2] * 10)
-    done = common.done_labels(z, 5)
+    done = windows.done_labels(z, 5)
     # changes between i and i+1 at i = 19 and i = 39 -> done on [14, 24] and [34, 44]
     want = np.zeros(50, np.uint8)
     want[14:25] = 1
     want[34:45] = 1
     np.testing.assert_array_equal(done, want)
     # a change near the ends is clipped to the episode
-    np.testing.assert_array_equal(common.done_labels(np.array([0, 1, 1, 1, 1, 1, 1, 1]), 2),
+    np.testing.assert_array_equal(windows.done_labels(np.array([0, 1, 1, 1, 1, 1, 1, 1]), 2),
                                   [1, 1, 1, 0, 0, 0, 0, 0])
-    assert common.done_labels(np.zeros(7), 5).sum() == 0
-    np.testing.assert_array_equal(common.segment_starts(np.array([3, 3, 1, 1, 1, 3])), [0, 0, 2, 2, 2, 5])
-    assert common.collapse([0, 0, 1, 1, 0]) == [0, 1, 0]
+    assert windows.done_labels(np.zeros(7), 5).sum() == 0
+    np.testing.assert_array_equal(windows.segment_starts(np.array([3, 3, 1, 1, 1, 3])), [0, 0, 2, 2, 2, 5])
+    assert windows.collapse([0, 0, 1, 1, 0]) == [0, 1, 0]
 
 
 def test_ground_truth_windows_and_boundary_matching():
     sid = np.array([0] * 10 + [1] * 10)
     # S-OnIS: middle step of v_{t:t+H}, H = 4 -> t + 1 (truncated at the end)
-    gt = common.ground_truth(sid, ["b", "a"], ["a", "b"], "s_onis", 4)
+    gt = windows.ground_truth(sid, ["b", "a"], ["a", "b"], "s_onis", 4)
     assert gt[8] == 1 and gt[9] == 0 and gt[19] == 0  # subtask "b" is skill 1, "a" skill 0
-    assert common.true_boundaries(gt) == [8]
-    np.testing.assert_array_equal(common.ground_truth(sid, ["b", "a"], ["a", "b"], "u_onis", 4), [1] * 10 + [0] * 10)
-    assert common.predicted_boundaries(np.array([0, 1, 1, 1, 0, 0, 1, 0], bool)) == [2, 6]
-    assert common.match_boundaries([2, 6, 30], [3, 20], 5) == 1
-    assert common.match_boundaries([2, 4], [3], 5) == 1  # one to one
-    w = common.state_windows(np.arange(5, dtype=np.float32)[:, None], 3)
+    assert skills_eval.true_boundaries(gt) == [8]
+    np.testing.assert_array_equal(windows.ground_truth(sid, ["b", "a"], ["a", "b"], "u_onis", 4), [1] * 10 + [0] * 10)
+    assert skills_eval.predicted_boundaries(np.array([0, 1, 1, 1, 0, 0, 1, 0], bool)) == [2, 6]
+    assert skills_eval.match_boundaries([2, 6, 30], [3, 20], 5) == 1
+    assert skills_eval.match_boundaries([2, 4], [3], 5) == 1  # one to one
+    w = windows.state_windows(np.arange(5, dtype=np.float32)[:, None], 3)
     np.testing.assert_array_equal(w[0, :, 0], [0, 0, 0])
     np.testing.assert_array_equal(w[4, :, 0], [2, 3, 4])
 
@@ -63,9 +65,9 @@ def test_centred_labels_switch_where_the_windows_middle_switches():
     """label_at: middle -- step j is labelled by the window centred on it, so a label switches
     where the video does, not H/2 steps early (issue 12); start is the identity (the paper)."""
     T, H = 20, 6
-    np.testing.assert_array_equal(common.window_of_step(T, H, "start"), np.arange(T))
-    d = common.described_step(T, H, "middle")
-    w = common.window_of_step(T, H, "middle")
+    np.testing.assert_array_equal(windows.window_of_step(T, H, "start"), np.arange(T))
+    d = windows.described_step(T, H, "middle")
+    w = windows.window_of_step(T, H, "middle")
     assert d[0] == 2 and d[-1] == T - 1 and (np.diff(d) >= 0).all()
     # every step from the first described one on is labelled by a window that describes it
     for j in range(d[0], T):
@@ -78,7 +80,7 @@ def test_centred_labels_switch_where_the_windows_middle_switches():
     assert np.flatnonzero(np.diff(shown))[0] + 1 == 8
     np.testing.assert_array_equal(shown[w], sid)
     with pytest.raises(ValueError, match="label_at"):
-        common.described_step(T, H, "end")
+        windows.described_step(T, H, "end")
 
 
 # --------------------------------------------------------------------------- VQ
@@ -223,7 +225,7 @@ def test_same_seed_same_numbers():
     threads = torch.get_num_threads()
     try:
         for _ in range(2):
-            common.setup_torch(1, 123)
+            setup_torch(1, 123)
             model = _toy_model()
             runs.append(train_u(model, TrainData(eps, H=5), texts, batch=32, steps=10, lr=1e-3, alpha=1.0, seed=1,
                                 desc="det", negatives=1)["loss"])

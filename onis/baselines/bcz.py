@@ -26,8 +26,7 @@ from onis.nn import MLP
 from onis.utils.device import generator as torch_generator
 
 from . import common
-
-KIND = "bcz"
+from .family import BaselineFamily
 
 
 class BCZ(common.StateNorm):
@@ -59,42 +58,6 @@ class BCZ(common.StateNorm):
         return {"total": reg + bc, "reg": reg, "bc": bc}
 
 
-def build(cfg, ts: common.TrainSet, spec=None) -> BCZ:
-    """``spec``: the registry entry (BC-Z is trained with both conditionings: unused)."""
-    p = cfg.baselines.bcz
-    return BCZ(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1], video_dim=ts.video.shape[1],
-               text_dim=ts.texts.shape[1], history=int(p.subtraj_len), reg_layers=int(p.n_layers),
-               reg_hidden=int(p.hidden), policy_layers=int(p.policy_layers), policy_hidden=int(p.policy_hidden),
-               action_history_dropout=float(p.action_history_dropout))
-
-
-def train(model: BCZ, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
-          select=None):
-    desc = spec.name if spec is not None else "BC-Z"
-    from onis.skills.train import fit
-
-    mean, std = ts.state_stats()
-    model.set_norm(mean, std)
-    L = model.history
-    data = common.Steps(ts, L, mean, std)
-    draw = data.sampler(batch, seed)
-    gen = torch_generator(seed + 1)
-    video, text = torch.as_tensor(ts.video), torch.as_tensor(ts.texts[ts.instr])
-    offsets = torch.arange(-L, 1)
-    model.train()
-
-    def step(i):
-        idx = draw()
-        w = data.window(idx, offsets)
-        e = data.ep[idx]
-        out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["x"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
-        return out["total"], {"reg": float(out["reg"].detach()), "bc": float(out["bc"].detach())}
-
-    curves = fit(model.parameters(), step, steps, lr, desc, select=select)
-    model.eval()
-    return curves
-
-
 class BCZPolicy(common.BaselinePolicy):
     def _reset(self, n):
         with torch.no_grad():
@@ -108,9 +71,33 @@ class BCZPolicy(common.BaselinePolicy):
         return self.model(torch.as_tensor(s[rows]), hs, ha, self.e[torch.as_tensor(rows)]).cpu().numpy()
 
 
-def load(path: str):
-    return common.load_checkpoint(path, KIND, BCZ)
 
+class BCZFamily(BaselineFamily):
+    name, model_cls, policy_cls = "bcz", BCZ, BCZPolicy
 
-def policy(model: BCZ, modality: str, demo_of, text_embed=None) -> BCZPolicy:
-    return BCZPolicy(model, modality, demo_of, text_embed)
+    def build(self, cfg, ts: common.TrainSet, spec=None) -> BCZ:
+        """``spec``: the registry entry (BC-Z is trained with both conditionings: unused)."""
+        p = self.params(cfg)
+        return BCZ(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1], video_dim=ts.video.shape[1],
+                   text_dim=ts.texts.shape[1], history=int(p.subtraj_len), reg_layers=int(p.n_layers),
+                   reg_hidden=int(p.hidden), policy_layers=int(p.policy_layers), policy_hidden=int(p.policy_hidden),
+                   action_history_dropout=float(p.action_history_dropout))
+
+    def window(self, model: BCZ) -> int:
+        return model.history
+
+    def step_fn(self, model: BCZ, ts: common.TrainSet, spec, data: common.Steps, draw, seed: int):
+        """Each row: its last ``history`` steps (padded at the episode start) and the episode's
+        video and instruction embeddings."""
+        gen = torch_generator(seed + 1)
+        video, text = torch.as_tensor(ts.video), torch.as_tensor(ts.texts[ts.instr])
+        offsets = torch.arange(-model.history, 1)
+
+        def step(i):
+            idx = draw()
+            w = data.window(idx, offsets)
+            e = data.ep[idx]
+            out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["x"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
+            return out["total"], {"reg": float(out["reg"].detach()), "bc": float(out["bc"].detach())}
+
+        return step

@@ -36,7 +36,7 @@ log = logging.getLogger(__name__)
 
 def video_embedding(frame_emb: np.ndarray) -> np.ndarray:
     """Phi_V(v): the normalised mean of a video's frame embeddings (D,)."""
-    from onis.skills.common import video_tokens
+    from onis.clip.embed import video_tokens
 
     return video_tokens(np.asarray(frame_emb, np.float32), 1)[0]
 
@@ -77,19 +77,21 @@ class TrainSet:
 
 def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int | None = None) -> TrainSet:
     """Every train episode of the index with its instruction embedding and video embedding."""
+    from onis.clip.backbone import backbone_name
+    from onis.clip.embed import Embeddings
     from onis.data.index import DatasetIndex
-    from onis.skills import common
+    from onis.stage_io import emb_key
 
     idx = DatasetIndex(index_path)
     embs: dict = {}
     S, A, X, R, names, V = [], [], [], [], [], []
     try:
         for ep in idx:  # TRAIN episodes only
-            key = common.emb_key(ep.kind, ep.config_id)
+            key = emb_key(ep.kind, ep.config_id)
             if key not in embs:
                 if key not in emb_paths:
                     raise ValueError(f"no embedding file for {key} among the inputs")
-                embs[key] = common.Embeddings(emb_paths[key])
+                embs[key] = Embeddings(emb_paths[key])
             d = ep.load(["states", "actions", "executed_actions", "subtask_ids"])
             fe, _ = embs[key].frames(ep.key)
             S.append(d["states"].astype(np.float32))
@@ -110,7 +112,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
     with torch.no_grad():
         texts = backbone.encode_text(instructions).float().cpu().numpy().astype(np.float32)
     return TrainSet(S, A, R, np.array([instructions.index(n) for n in names]), np.stack(V), instructions, texts,
-                    common.backbone_name(backbone), X)
+                    backbone_name(backbone), X)
 
 
 class Steps:
@@ -238,10 +240,10 @@ class BaselinePolicy(BatchPolicy):
 
 
 def save_checkpoint(path: str, kind: str, model, arch: dict, **extra) -> None:
-    from onis.utils.io import atomic_path
+    """A baseline's checkpoint: its family (``kind``), constructor arguments, weights and ``extra``."""
+    from onis.train import save_checkpoint as save
 
-    with atomic_path(path) as tmp:
-        torch.save({"kind": kind, "arch": arch, "state_dict": model.state_dict(), **extra}, tmp)
+    save(path, {"kind": kind, "arch": arch, "state_dict": model.state_dict(), **extra})
 
 
 def load_checkpoint(path: str, kind: str, cls):

@@ -28,8 +28,7 @@ import torch.nn.functional as F
 from torch import nn
 
 from . import common
-
-KIND = "dt"
+from .family import BaselineFamily
 
 
 class DecisionTransformer(common.StateNorm):
@@ -87,45 +86,6 @@ class DecisionTransformer(common.StateNorm):
         return {"total": bc + ret, "bc": bc, "ret": ret}
 
 
-def build(cfg, ts: common.TrainSet, spec) -> DecisionTransformer:
-    """``spec``: the registry entry (its ``train_modality`` conditions the model; ``multigame``: Multi-DT)."""
-    modality, multigame = spec.train_modality, spec.multigame
-    p = cfg.baselines.dt
-    ctx = ts.context(modality)
-    return DecisionTransformer(state_dim=ts.states[0].shape[1], ctx_dim=ctx.shape[1], action_dim=ts.actions[0].shape[1],
-                               embed_dim=int(p.embed_dim), n_layers=int(p.n_layers), n_heads=int(p.n_heads),
-                               dropout=float(p.dropout), context_len=int(p.context_len),
-                               max_timestep=max(len(x) for x in ts.states) + 4 * int(cfg.env.max_steps_per_subtask),
-                               multigame=multigame, return_bins=int(p.return_bins),
-                               expert_kappa=float(p.expert_kappa))
-
-
-def train(model: DecisionTransformer, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
-          select=None):
-    """Windows of ``context_len`` steps starting at a uniformly drawn train step (right-padded
-    and masked past the episode end; causal attention keeps the pads out of real steps)."""
-    modality, desc = spec.train_modality, spec.name
-    from onis.skills.train import fit
-
-    mean, std = ts.state_stats()
-    model.set_norm(mean, std)
-    L = model.context_len
-    data = common.Steps(ts, L, mean, std)
-    draw = data.sampler(batch, seed)
-    ctx = torch.as_tensor(ts.context(modality))
-    offsets = torch.arange(L)
-    model.train()
-
-    def step(i):
-        idx = draw()
-        out = model.losses(data.window(idx, offsets), ctx[data.ep[idx]])
-        return out["total"], {"bc": float(out["bc"].detach()), "ret": float(out["ret"].detach())}
-
-    curves = fit(model.parameters(), step, steps, lr, desc, select=select)
-    model.eval()
-    return curves
-
-
 class DTPolicy(common.BaselinePolicy):
     """The last ``context_len`` steps of each env (all envs of a batch step in lockstep, so
     the windows share one length)."""
@@ -151,9 +111,35 @@ class DTPolicy(common.BaselinePolicy):
         return m(S, ctx, A, R, T)["action"][:, -1].cpu().numpy()
 
 
-def load(path: str):
-    return common.load_checkpoint(path, KIND, DecisionTransformer)
 
+class DTFamily(BaselineFamily):
+    name, model_cls, policy_cls = "dt", DecisionTransformer, DTPolicy
 
-def policy(model: DecisionTransformer, modality: str, demo_of, text_embed=None) -> DTPolicy:
-    return DTPolicy(model, modality, demo_of, text_embed)
+    def build(self, cfg, ts: common.TrainSet, spec) -> DecisionTransformer:
+        """``spec``: the registry entry (its ``train_modality`` conditions the model; ``multigame``: Multi-DT)."""
+        modality, multigame = spec.train_modality, spec.multigame
+        p = self.params(cfg)
+        ctx = ts.context(modality)
+        return DecisionTransformer(state_dim=ts.states[0].shape[1], ctx_dim=ctx.shape[1],
+                                   action_dim=ts.actions[0].shape[1], embed_dim=int(p.embed_dim),
+                                   n_layers=int(p.n_layers), n_heads=int(p.n_heads), dropout=float(p.dropout),
+                                   context_len=int(p.context_len),
+                                   max_timestep=max(len(x) for x in ts.states) + 4 * int(cfg.env.max_steps_per_subtask),
+                                   multigame=multigame, return_bins=int(p.return_bins),
+                                   expert_kappa=float(p.expert_kappa))
+
+    def window(self, model: DecisionTransformer) -> int:
+        return model.context_len
+
+    def step_fn(self, model: DecisionTransformer, ts: common.TrainSet, spec, data: common.Steps, draw, seed: int):
+        """Windows of ``context_len`` steps starting at a uniformly drawn train step (right-padded
+        and masked past the episode end; causal attention keeps the pads out of real steps)."""
+        ctx = torch.as_tensor(ts.context(spec.train_modality))
+        offsets = torch.arange(model.context_len)
+
+        def step(i):
+            idx = draw()
+            out = model.losses(data.window(idx, offsets), ctx[data.ep[idx]])
+            return out["total"], {"bc": float(out["bc"].detach()), "ret": float(out["ret"].detach())}
+
+        return step

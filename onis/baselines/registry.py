@@ -1,28 +1,40 @@
-"""The registry of the paper's baselines: one entry per trained model, one interface per
-family.  Names only at import (no torch): the pipeline reads it to build its stages.
+"""The registry of the paper's baselines: the families (:data:`FAMILIES`, one line each: the
+class, a :class:`onis.baselines.family.BaselineFamily`, that builds, trains, loads and runs
+its models, with its params section ``baselines.<family>``) and the trained models of the
+paper's columns (:data:`BASELINES`, one entry each; ``spec`` in the family's methods: what
+the model is conditioned on).  Names only at import (no torch): the pipeline reads it to
+build its stages.
 
-A family module (``onis.baselines.<family>``: ``bcz``, ``dt``, ``spirl``) provides
-
-    KIND                                   checkpoint kind
-    build(cfg, ts, spec) -> model          from params.yaml's ``baselines.<family>`` and the train set
-    train(model, ts, spec, batch, steps, lr, seed) -> curves
-    load(path) -> (model, checkpoint)
-    policy(model, modality, demo_of, text_embed) -> BatchPolicy   (acts through the harness)
-
-and ``spec`` (a :class:`Baseline`) says what the model is conditioned on.
+Adding a family: its module (a ``BaselineFamily`` subclass), its line in ``FAMILIES``, its
+params section (``onis.params.Baselines`` and params.yaml) and its models in ``BASELINES``.
 """
 from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
 
-__all__ = ["Baseline", "BASELINES", "baseline"]
+__all__ = ["Baseline", "BASELINES", "FAMILIES", "baseline", "family"]
+
+# family name (= params section baselines.<name>, checkpoint kind) -> "module:class"
+FAMILIES: dict[str, str] = {
+    "bcz": "onis.baselines.bcz:BCZFamily",
+    "dt": "onis.baselines.dt:DTFamily",
+    "spirl": "onis.baselines.spirl:SPiRLFamily",
+}
+
+
+def family(name: str):
+    """The family's :class:`onis.baselines.family.BaselineFamily` (imports torch)."""
+    if name not in FAMILIES:
+        raise ValueError(f"unknown baseline family {name!r} (allowed: {list(FAMILIES)})")
+    mod, cls = FAMILIES[name].split(":")
+    return getattr(importlib.import_module(mod), cls)()
 
 
 @dataclass(frozen=True)
 class Baseline:
     name: str               # checkpoint results/baselines/<name>.pt
-    family: str             # module onis.baselines.<family>: bcz | dt | spirl
+    family: str             # a key of FAMILIES: bcz | dt | spirl
     modalities: tuple       # modalities it is evaluated in
     train_modality: str | None  # conditioning it is trained with (None: both, BC-Z)
     methods: tuple          # the paper's column name per modality (same order)
@@ -37,9 +49,9 @@ class Baseline:
         return self.name if self.train_modality is None else self.name[: -len(self.train_modality) - 1]
 
     @property
-    def module(self):
-        """The family module (imports torch)."""
-        return importlib.import_module(f"onis.baselines.{self.family}")
+    def impl(self):
+        """The family's :class:`onis.baselines.family.BaselineFamily` (imports torch)."""
+        return family(self.family)
 
 
 BASELINES: dict[str, Baseline] = {b.name: b for b in (

@@ -24,8 +24,7 @@ from onis.nn import MLP
 from onis.utils.device import generator as torch_generator
 
 from . import common
-
-KIND = "spirl"
+from .family import BaselineFamily
 
 
 def _kl(mu_q, lv_q, mu_p, lv_p) -> torch.Tensor:
@@ -75,44 +74,6 @@ class SPiRL(common.StateNorm):
         return {"total": rec + self.beta * kl + prior, "rec": rec, "kl": kl, "prior": prior, "prior_kl": prior_kl}
 
 
-def build(cfg, ts: common.TrainSet, spec) -> SPiRL:
-    """``spec``: the registry entry (its ``train_modality`` conditions the skill prior)."""
-    modality = spec.train_modality
-    p = cfg.baselines.spirl
-    return SPiRL(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1],
-                 ctx_dim=ts.context(modality).shape[1], H=int(p.subtraj_len), skill_dim=int(p.skill_dim),
-                 enc_fc_layers=int(p.encoder_fc_layers), enc_hidden=int(p.hidden), dec_layers=int(p.n_layers),
-                 dec_hidden=int(p.hidden), prior_layers=int(p.prior_layers), prior_hidden=int(p.prior_hidden),
-                 beta=float(p.beta), recurrent=str(p.encoder))
-
-
-def train(model: SPiRL, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
-          select=None):
-    """Chunks of H steps starting at a uniformly drawn train step (past the episode end: the
-    last state, zero actions, i.e. the expert at rest)."""
-    modality, desc = spec.train_modality, spec.name
-    from onis.skills.train import fit
-
-    mean, std = ts.state_stats()
-    model.set_norm(mean, std)
-    data = common.Steps(ts, model.H, mean, std)
-    draw = data.sampler(batch, seed)
-    gen = torch_generator(seed + 1)
-    ctx = torch.as_tensor(ts.context(modality))
-    offsets = torch.arange(model.H)
-    model.train()
-
-    def step(i):
-        idx = draw()
-        w = data.window(idx, offsets)
-        out = model.losses(w["s"], w["a"], ctx[data.ep[idx]], gen)
-        return out["total"], {k: float(out[k].detach()) for k in ("rec", "kl", "prior", "prior_kl")}
-
-    curves = fit(model.parameters(), step, steps, lr, desc, select=select)
-    model.eval()
-    return curves
-
-
 class SPiRLPolicy(common.BaselinePolicy):
     def _reset(self, n):
         self.z = torch.zeros(n, self.model.skill_dim)
@@ -128,9 +89,33 @@ class SPiRLPolicy(common.BaselinePolicy):
         return m.decode(torch.as_tensor(s[rows]), self.z[torch.as_tensor(rows)]).cpu().numpy()
 
 
-def load(path: str):
-    return common.load_checkpoint(path, KIND, SPiRL)
 
+class SPiRLFamily(BaselineFamily):
+    name, model_cls, policy_cls = "spirl", SPiRL, SPiRLPolicy
 
-def policy(model: SPiRL, modality: str, demo_of, text_embed=None) -> SPiRLPolicy:
-    return SPiRLPolicy(model, modality, demo_of, text_embed)
+    def build(self, cfg, ts: common.TrainSet, spec) -> SPiRL:
+        """``spec``: the registry entry (its ``train_modality`` conditions the skill prior)."""
+        p = self.params(cfg)
+        return SPiRL(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1],
+                     ctx_dim=ts.context(spec.train_modality).shape[1], H=int(p.subtraj_len), skill_dim=int(p.skill_dim),
+                     enc_fc_layers=int(p.encoder_fc_layers), enc_hidden=int(p.hidden), dec_layers=int(p.n_layers),
+                     dec_hidden=int(p.hidden), prior_layers=int(p.prior_layers), prior_hidden=int(p.prior_hidden),
+                     beta=float(p.beta), recurrent=str(p.encoder))
+
+    def window(self, model: SPiRL) -> int:
+        return model.H
+
+    def step_fn(self, model: SPiRL, ts: common.TrainSet, spec, data: common.Steps, draw, seed: int):
+        """Chunks of H steps starting at a uniformly drawn train step (past the episode end: the
+        last state, zero actions, i.e. the expert at rest)."""
+        gen = torch_generator(seed + 1)
+        ctx = torch.as_tensor(ts.context(spec.train_modality))
+        offsets = torch.arange(model.H)
+
+        def step(i):
+            idx = draw()
+            w = data.window(idx, offsets)
+            out = model.losses(w["s"], w["a"], ctx[data.ep[idx]], gen)
+            return out["total"], {k: float(out[k].detach()) for k in ("rec", "kl", "prior", "prior_kl")}
+
+        return step

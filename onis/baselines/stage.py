@@ -15,7 +15,7 @@ import time
 import numpy as np
 import torch
 
-from onis.nn.averaging import Selection
+from onis.train import Selection, log_curves
 
 from . import common
 from .registry import baseline
@@ -23,28 +23,23 @@ from .registry import baseline
 log = logging.getLogger(__name__)
 
 
-def _steps(cfg, family: str) -> tuple[int, int, float]:
-    p = getattr(cfg.baselines, family)
-    return int(p.batch_size), int(p.steps), float(p.lr)
-
-
 def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
-    from onis.skills import common as sc
-    from onis.skills.train import log_curves
-    from onis.utils.seeding import derive_seed
+    from onis.clip import load_backbone
+    from onis.utils.seeding import derive_seed, setup_torch
 
     v = baseline(name)
+    fam = v.impl
     t0 = time.time()
     seed = derive_seed(int(cfg.baselines.seed), "train", name)
-    sc.setup_torch(threads, seed)
+    setup_torch(threads, seed)
     if not inputs.index or not inputs.backbone:
         raise SystemExit(f"train {name}: needs index.json, backbone.json and the emb_cfg<c>.h5 files")
-    bb = sc.load_backbone(inputs.backbone)
+    bb = load_backbone(inputs.backbone)
     ts = common.load_train_set(inputs.index, inputs.emb or {}, bb)
-    family = v.family
-    batch, steps, lr = _steps(cfg, family)
+    p = fam.params(cfg)
+    batch, steps, lr = int(p.batch_size), int(p.steps), float(p.lr)
     torch.manual_seed(seed)
-    model = v.module.build(cfg, ts, v)
+    model = fam.build(cfg, ts, v)
     b = cfg.baselines
 
     def on_score(step, score, best):
@@ -53,10 +48,10 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
 
     select = Selection((model,), steps, ema=float(b.ema), every=int(b.selection.every), on_score=on_score,
                        validate=rollout_validator(cfg, v, inputs) if b.selection.every else None)
-    curves = v.module.train(model, ts, v, batch, steps, lr, seed, select=select)
+    curves = fam.train(model, ts, v, batch, steps, lr, seed, select=select)
     selection = select.finish()
-    common.save_checkpoint(out, v.module.KIND, model, model.arch, variant=name, train_modality=v.train_modality,
-                           backbone=ts.backbone, seed=seed, params=cfg.get(f"baselines.{family}"),
+    common.save_checkpoint(out, fam.name, model, model.arch, variant=name, train_modality=v.train_modality,
+                           backbone=ts.backbone, seed=seed, params=cfg.get(f"baselines.{fam.name}"),
                            curves=curves, selection=selection, train_instructions=ts.instructions)
     log_curves(rec, name, curves)
     k = max(1, len(curves["loss"]) // 20)
@@ -87,7 +82,7 @@ def rollout_validator(cfg, v, inputs):
     def validate(snap) -> float:
         scores = []
         for modality in v.modalities:
-            pol = v.module.policy(snap[0], modality, eval_demo_source(demos, modality), text_embed)
+            pol = v.impl.policy(snap[0], modality, eval_demo_source(demos, modality), text_embed)
             res = evaluate(pol, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
             scores.append(sum(r.score for r in res) / len(res))
         return float(np.mean(scores))
@@ -97,7 +92,7 @@ def rollout_validator(cfg, v, inputs):
 
 def load_baseline(name: str, path: str):
     v = baseline(name)
-    model, ck = v.module.load(path)
+    model, ck = v.impl.load(path)
     if ck.get("variant") != name:
         raise ValueError(f"{path}: a checkpoint of {ck.get('variant')!r}, not {name!r}")
     return model, ck
@@ -110,8 +105,7 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
     from onis.utils.errors import ModelNotTrained
     from onis.evaluate.demos import Demonstrations
     from onis.evaluate.stage import evaluate_policy, language_rewriter, log_stats, write_results
-    from onis.skills import common as sc
-    from onis.utils.seeding import derive_seed
+    from onis.utils.seeding import derive_seed, setup_torch
 
     v = baseline(name)
     if modality not in v.modalities:
@@ -119,7 +113,7 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
     path = (inputs.baselines or {}).get(name)
     if not path:
         raise ModelNotTrained(f"evaluate {name}: results/baselines/{name}.pt not among the inputs")
-    sc.setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", name, modality))
+    setup_torch(threads, derive_seed(int(cfg.evaluation.seed), "evaluate", name, modality))
     model, ck = load_baseline(name, path)
     text_embed = None
     if modality == "language":
@@ -128,7 +122,7 @@ def run_evaluate(cfg, name: str, modality: str, specs: str, inputs, out: str, th
         text_embed = TextEmbedder(inputs.backbone)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("eval_demos"))
     rewrite = language_rewriter(cfg, modality, inputs)
-    pol = v.module.policy(model, modality, eval_demo_source(demos, modality, cfg.evaluation.instruction_variant, rewrite),
+    pol = v.impl.policy(model, modality, eval_demo_source(demos, modality, cfg.evaluation.instruction_variant, rewrite),
                           text_embed)
     results, thr = evaluate_policy(cfg, pol, specs=specs)
     demos.close()

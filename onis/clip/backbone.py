@@ -28,7 +28,7 @@ Image preprocessing (:meth:`Backbone.preprocess`): uint8 NHWC -> float, bicubic 
 resize to the model's input size (frames are square, so no crop), open_clip's mean/std
 normalisation -- the same function in training (domain) and inference.  On CPU the image
 tower runs in bfloat16 where it pays (``precision: auto`` = bf16 for ``openai``: ~5x faster
-than fp32 on 2 cores, ``scripts/bench_clip.py``); the text tower always runs in fp32.
+than fp32 on 2 cores, ``benchmarks/bench_clip.py``); the text tower always runs in fp32.
 """
 from __future__ import annotations
 
@@ -144,9 +144,6 @@ def text_features(model, tokens, truncate: bool = True, normalize: bool = True):
     """open_clip's ``encode_text`` (token + positional embedding, causal transformer, ln_final,
     EOT (argmax) pooling, projection), on ``tokens[:, :L]`` with L the longest sequence when
     ``truncate`` (exact: the causal mask means padding never reaches the EOT token)."""
-    import torch
-    import torch.nn.functional as F
-
     if truncate:
         L = int(tokens.argmax(dim=-1).max().item()) + 1
         tokens = tokens[:, :L]
@@ -527,6 +524,14 @@ def resolve_backbone(choice: str, openai_path: str | None = None, domain_path: s
         bb = load_random(0)
         bb.resolved_from = "random (tests only)"
     return bb.describe()
+
+
+def backbone_name(bb) -> str:
+    """``bb.label()`` (e.g. ``openai (ViT-B-32, weights sha256 ...)``), else its name."""
+    lab = getattr(bb, "label", None)
+    if callable(lab):
+        return str(lab())
+    return str(getattr(bb, "name", type(bb).__name__))
 
 
 def record_label(record: str | os.PathLike | Mapping[str, Any]) -> str:

@@ -50,6 +50,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 import numpy as np
 
 from onis.utils.device import generator as torch_generator
+from onis.utils.progress import progress as progress_bar
 
 if TYPE_CHECKING:  # pragma: no cover
     from onis import params
@@ -317,11 +318,7 @@ def generate_corpus(cfg, out_path: str, progress: bool = True) -> dict:
     seq = lambda sp: tuple(tasks[sp["task_id"]])  # noqa: E731  (the train task the clip's prefix belongs to)
     order = sorted(range(len(specs)), key=lambda j: (seq(specs[j]), j))
     results: dict[int, tuple] = {}
-    bar = None
-    if progress and os.environ.get("ONIS_NO_PROGRESS") != "1":
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(specs), desc="domain corpus", unit="clip", mininterval=2.0, dynamic_ncols=True)
+    bar = progress_bar(total=len(specs), desc="domain corpus", unit="clip", enabled=progress)
     env, key = None, None
     try:
         for j in order:
@@ -520,13 +517,10 @@ def evaluate_retrieval(model, tokenizer, corpus: dict, size: int, H: int, mask=N
 
 def save_domain_checkpoint(path: str, model, model_cfg: dict, model_name: str, meta: dict | None = None) -> None:
     """The ``domain`` checkpoint format (``onis.clip.backbone.load_domain`` reads it), atomic."""
-    import torch
+    from onis.train import save_checkpoint
 
-    from onis.utils.io import atomic_path
-
-    with atomic_path(path) as tmp:
-        torch.save({"model_cfg": model_cfg, "model_name": model_name, "state_dict": model.state_dict(),
-                    "meta": meta or {}}, tmp)
+    save_checkpoint(path, {"model_cfg": model_cfg, "model_name": model_name, "state_dict": model.state_dict(),
+                           "meta": meta or {}})
 
 
 def train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, rec=None,
@@ -558,7 +552,7 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     import torch
 
     from onis.clip.backbone import build_model, run_text_tower
-    from onis.utils.io import atomic_path, atomic_write_json
+    from onis.utils.io import atomic_write_json
     from open_clip.constants import OPENAI_DATASET_MEAN, OPENAI_DATASET_STD
 
     d = cfg.clip.domain
@@ -604,11 +598,7 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     lr_at = lambda s: d.lr * (min(1.0, (s + 1) / warm) * 0.5 * (1 + math.cos(math.pi * min(1.0, s / total))))  # noqa: E731
     shift = max(0, size // 16)
     losses, epoch_losses = [], []
-    bar = None
-    if progress and os.environ.get("ONIS_NO_PROGRESS") != "1":
-        from tqdm import tqdm
-
-        bar = tqdm(total=total, desc="train domain CLIP", unit="step", mininterval=2.0, dynamic_ncols=True)
+    bar = progress_bar(total=total, desc="train domain CLIP", unit="step", enabled=progress)
     step = 0
     for ep in range(d.epochs):
         model.train()

@@ -147,6 +147,49 @@ def embed_dataset(backbone, data_path: str, out_path: str, batch: int = 256, pro
     return {"episodes": len(keys), "frames": n_frames, "seconds": dt, "frames_per_s": n_frames / max(dt, 1e-9)}
 
 
+# --------------------------------------------------------------------------- reading
+class Embeddings:
+    """Frame embeddings of one dataset file (``results/clip/emb_*.h5``), lazily opened."""
+
+    def __init__(self, path: str):
+        import h5py
+
+        self.path = path
+        self._f = h5py.File(path, "r")
+
+    def frames(self, key: str) -> tuple[np.ndarray, np.ndarray]:
+        g = self._f["data"][key]
+        return g["frame_emb"][()].astype(np.float32), g["frame_index"][()].astype(np.int64)
+
+    @property
+    def attrs(self) -> dict:
+        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in self._f.attrs.items()}
+
+    def close(self):
+        try:
+            self._f.close()
+        except Exception:  # pragma: no cover
+            pass
+
+
+def clip_window_embeddings(frame_emb: np.ndarray, frame_index: np.ndarray, T: int, H: int) -> np.ndarray:
+    """Phi_V(v_{t:t+H}) for every step (onis.clip.embed), float32 (T, D)."""
+    out = clip_embeddings_all(frame_emb, frame_index, T, H)
+    out = out.detach().cpu().numpy() if hasattr(out, "detach") else np.asarray(out)
+    return out.astype(np.float32)
+
+
+def video_tokens(frame_emb: np.ndarray, n_tokens: int) -> np.ndarray:
+    """Phi_V(v_{0:T'}) as ``n_tokens`` ordered tokens: the frames cut into n_tokens
+    contiguous chunks, each the normalised mean of its frame embeddings (n_tokens, D).
+    (One token would lose the order of the subtasks, which is all that tells the 24
+    orders of the same four subtasks apart.)"""
+    F = frame_emb.shape[0]
+    chunks = np.array_split(np.arange(F), n_tokens) if F >= n_tokens else [np.arange(F)] * n_tokens
+    toks = np.stack([frame_emb[c].mean(0) if len(c) else frame_emb.mean(0) for c in chunks])
+    return (toks / np.maximum(np.linalg.norm(toks, axis=1, keepdims=True), 1e-8)).astype(np.float32)
+
+
 def read_embeddings(path: str, keys=None) -> Iterator[tuple[str, np.ndarray, np.ndarray, int]]:
     """Yield ``(episode_key, frame_emb float32 (F, D), frame_index int32 (F,), T)``."""
     import h5py
@@ -168,11 +211,6 @@ def embedding_info(path: str) -> dict:
 
 
 def _bar(total: int, desc: str, enabled: bool):
-    if not enabled or os.environ.get("ONIS_NO_PROGRESS") == "1":
-        return None
-    try:
-        from tqdm import tqdm
+    from onis.utils.progress import progress
 
-        return tqdm(total=total, desc=desc, unit="ep", mininterval=2.0, dynamic_ncols=True)
-    except Exception:  # pragma: no cover
-        return None
+    return progress(total=total, desc=desc, unit="ep", enabled=enabled)

@@ -363,13 +363,9 @@ def _dyn_dict(d: Any) -> Dict[str, float]:
 
 
 def _progress(total: int, desc: str):
-    try:
-        from tqdm import tqdm
+    from onis.utils.progress import progress
 
-        return tqdm(total=total, desc=desc, unit="ep", mininterval=2.0, dynamic_ncols=True,
-                    disable=os.environ.get("ONIS_NO_PROGRESS") == "1")
-    except Exception:  # pragma: no cover
-        return None
+    return progress(total=total, desc=desc, unit="ep")
 
 
 def _write(cfg: Any, api: Any, out_path: str, kind: str, specs: Sequence[_Spec],

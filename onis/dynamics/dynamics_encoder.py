@@ -24,8 +24,8 @@ class DynamicsEncoder(nn.Module):
     """``n_fc_layers`` FC layers in all: ``n_fc_layers - 1`` per step before the recurrent
     layer (``lstm`` | ``gru``), one after it (the head to the code dimension)."""
 
-    def __init__(self, state_dim: int, action_dim: int, hidden: int = 128, code_dim: int = 10,
-                 n_codes: int = 20, vq: bool = True, vq_beta: float = 0.25, n_fc_layers: int = 3,
+    def __init__(self, state_dim: int, action_dim: int, hidden: int = 128, codebook_dim: int = 10,
+                 codebook_size: int = 20, vq: bool = True, vq_beta: float = 0.25, n_fc_layers: int = 3,
                  recurrent: str = "lstm", activation: str = "leaky_relu"):
         super().__init__()
         if n_fc_layers < 2 or recurrent not in _RECURRENT:
@@ -33,12 +33,12 @@ class DynamicsEncoder(nn.Module):
         self.step_fc = MLP(state_dim + action_dim, hidden, hidden=hidden, n_layers=n_fc_layers - 1,
                            activation=activation, out_act=activation)
         self.rnn = _RECURRENT[recurrent](hidden, hidden, batch_first=True)
-        self.head = nn.Linear(hidden, code_dim)
-        self.vq = VectorQuantizer(n_codes, code_dim, beta=vq_beta, enabled=vq)
-        self.code_dim = code_dim
+        self.head = nn.Linear(hidden, codebook_dim)
+        self.vq = VectorQuantizer(codebook_size, codebook_dim, beta=vq_beta, vq=vq)
+        self.codebook_dim = codebook_dim
 
     def continuous(self, tau: torch.Tensor) -> torch.Tensor:
-        """psi^c_enc: (B, H0, s+a) -> (B, code_dim)."""
+        """psi^c_enc: (B, H0, s+a) -> (B, codebook_dim)."""
         _, h = self.rnn(self.step_fc(tau))
         h = h[0] if isinstance(h, tuple) else h        # LSTM: (h, c)
         return self.head(h[-1])
@@ -50,10 +50,10 @@ class DynamicsEncoder(nn.Module):
 class InverseDynamicsDecoder(nn.Module):
     """psi_dec: (s_i, s_{i+1}, h) -> a_i."""
 
-    def __init__(self, state_dim: int, action_dim: int, code_dim: int = 10, hidden: int = 128,
+    def __init__(self, state_dim: int, action_dim: int, codebook_dim: int = 10, hidden: int = 128,
                  n_layers: int = 5, activation: str = "leaky_relu"):
         super().__init__()
-        self.net = MLP(2 * state_dim + code_dim, action_dim, hidden=hidden, n_layers=n_layers, activation=activation)
+        self.net = MLP(2 * state_dim + codebook_dim, action_dim, hidden=hidden, n_layers=n_layers, activation=activation)
 
     def forward(self, s: torch.Tensor, s_next: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
         return self.net(torch.cat([s, s_next, h], dim=-1))

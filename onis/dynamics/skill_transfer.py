@@ -12,11 +12,11 @@ from onis.nn import MLP
 
 
 class SkillTransfer(nn.Module):
-    def __init__(self, state_dim: int, skill_dim: int, code_dim: int, action_dim: int,
+    def __init__(self, state_dim: int, skill_dim: int, codebook_dim: int, action_dim: int,
                  hidden: int = 128, n_layers: int = 5, activation: str = "leaky_relu", use_h: bool = True):
         super().__init__()
         self.use_h = bool(use_h)
-        self.net = MLP(state_dim + skill_dim + (code_dim if self.use_h else 0), action_dim, hidden=hidden,
+        self.net = MLP(state_dim + skill_dim + (codebook_dim if self.use_h else 0), action_dim, hidden=hidden,
                        n_layers=n_layers, activation=activation)
 
     def forward(self, s: torch.Tensor, z: torch.Tensor, h: torch.Tensor) -> torch.Tensor:

@@ -19,8 +19,8 @@ log = logging.getLogger(__name__)
 def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int, rec, validate=None) -> dict:
     """``validate(model) -> score``: rollouts on the validation split for model selection
     (``skill_transfer.selection``; built by the caller, onis.evaluate.selection)."""
-    from onis.skills.common import setup_torch
-    from onis.utils.io import atomic_path
+    from onis.train import save_checkpoint
+    from onis.utils.seeding import setup_torch
     from onis.utils.seeding import derive_seed
 
     from .data import code_purity, load_episodes
@@ -48,8 +48,7 @@ def run_stage(cfg, encoder: str, index: str, labels: str, out: str, threads: int
         purity = code_purity(dynamics_codes(model, episodes, seed=seed), meta)
     blob = model.state_dict()
     blob.update({"kind": "transfer", "skill_encoder": encoder, "labels": labels, "code_purity": purity})
-    with atomic_path(out) as tmp:
-        torch.save(blob, tmp)
+    save_checkpoint(out, blob)
     h = model.history
     stats = {"episodes": len(episodes), "steps": st.steps, "seed": seed,
              "bc_first": h["bc"][0], "bc_last": h["bc"][-1], "con_first": h["con"][0], "con_last": h["con"][-1],

@@ -33,19 +33,22 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 import torch.nn.functional as F
-from tqdm import tqdm
 
 from onis.nn import paired_info_nce
-from onis.nn.averaging import Selection
 from onis.params import DynamicsEncoder as DynamicsEncoderParams
 from onis.params import SkillTransfer as SkillTransferParams
+from onis.train import Selection, fit
 
 from .batching import FlatBatcher
 from .dynamics_encoder import DynamicsEncoder, InverseDynamicsDecoder
+from .legacy import upgrade_config, upgrade_encoder_state
 from .sampling import subtrajectories
 from .skill_transfer import SkillTransfer
 
 log = logging.getLogger(__name__)
+
+# the recorded curves of a run (every ``log_every`` steps and the last): the checkpoint's history
+HISTORY = ("step", "bc", "con", "rec", "vq", "codes_used")
 
 
 @dataclass
@@ -78,35 +81,9 @@ class TransferConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TransferConfig":
-        if "dynamics_encoder" not in d:
-            d = _legacy_config(d)
-        # checkpoints written before skill_transfer.dynamics_embedding existed: pi_tr read h
-        st = {"dynamics_embedding": True, **d["skill_transfer"]}
-        return cls(DynamicsEncoderParams.build(d["dynamics_encoder"]), SkillTransferParams.build(st),
+        d = upgrade_config(d)
+        return cls(DynamicsEncoderParams.build(d["dynamics_encoder"]), SkillTransferParams.build(d["skill_transfer"]),
                    seed=int(d["seed"]), log_every=int(d["log_every"]))
-
-
-# checkpoints written before the config used the params names (2026-12-16) stored a flat
-# dict of renamed keys: old name -> (section, key); the keys the old code did not read
-# (it hard-coded 3 FC, an LSTM and leaky ReLU) are filled with what it hard-coded
-_LEGACY_KEYS = {"subtraj_len": ("de", "subtraj_len"), "batch_size": ("st", "batch_size"), "steps": ("st", "steps"),
-                "hidden": ("de", "hidden"), "code_dim": ("de", "codebook_dim"), "n_codes": ("de", "codebook_size"),
-                "dec_layers": ("dec", "n_layers"), "dec_hidden": ("dec", "hidden"), "tr_layers": ("st", "n_layers"),
-                "tr_hidden": ("st", "hidden"), "lr_enc": ("de", "lr"), "lr_dec": ("dec", "lr"), "lr_tr": ("st", "lr"),
-                "contrastive": ("de", "contrastive"), "vq": ("de", "vq"), "recon": ("de", "recon"),
-                "pair_strategy": ("de", "pair_strategy"), "pair_n": ("de", "pair_n"),
-                "encoder_dims": ("de", "input_dims"), "alpha": ("de", "contrastive_alpha")}
-
-
-def _legacy_config(flat: dict) -> dict:
-    out = {"de": {"n_fc_layers": 3, "recurrent": "lstm", "activation": "leaky_relu"},
-           "dec": {"activation": "leaky_relu"},
-           "st": {"activation": "leaky_relu", "seed": 0, "ema": 0.0, "selection": {"every": 0, "episodes": 1, "K": [1]}}}
-    for k, (sec, key) in _LEGACY_KEYS.items():
-        out[sec][key] = flat[k]
-    out["de"]["batch_size"] = flat["batch_size"]
-    return {"dynamics_encoder": {**out["de"], "decoder": out["dec"]}, "skill_transfer": out["st"],
-            "seed": flat["seed"], "log_every": flat["log_every"]}
 
 
 @dataclass
@@ -149,9 +126,8 @@ def load_model(blob: dict) -> TransferModel:
     cfg = TransferConfig.from_dict(blob["config"])
     d = blob["dims"]
     enc, dec, pol = build_modules(cfg, d["state"], d["action"], d["skill"])
-    # the recurrent layer of checkpoints written before `dynamics_encoder.recurrent` was read
-    encoder = {k.replace("lstm.", "rnn.", 1) if k.startswith("lstm.") else k: v for k, v in blob["encoder"].items()}
-    enc.load_state_dict(encoder); dec.load_state_dict(blob["decoder"]); pol.load_state_dict(blob["policy"])
+    enc.load_state_dict(upgrade_encoder_state(blob["encoder"]))
+    dec.load_state_dict(blob["decoder"]); pol.load_state_dict(blob["policy"])
     return TransferModel(enc, dec, pol, blob["state_mean"], blob["state_std"], cfg, blob.get("history", {}))
 
 
@@ -173,9 +149,6 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     s_dim, a_dim, z_dim = all_s.shape[1], episodes[0].actions.shape[1], episodes[0].skills.shape[1]
     enc, dec, pol = build_modules(cfg, s_dim, a_dim, z_dim)
     de, st = cfg.dynamics_encoder, cfg.skill_transfer
-    opts = [torch.optim.Adam(enc.parameters(), lr=de.lr),
-            torch.optim.Adam(dec.parameters(), lr=de.decoder.lr),
-            torch.optim.Adam(pol.parameters(), lr=st.lr)]
     batcher = FlatBatcher([(e.states - mean) / std for e in episodes], [e.actions for e in episodes],
                           [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n,
                           executed=[e.actions if e.executed is None else e.executed for e in episodes])
@@ -187,9 +160,7 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     select = Selection((enc, dec, pol), st.steps, ema=st.ema, every=st.selection.every, on_score=on_score,
                        validate=None if validate is None else
                        (lambda snap: validate(TransferModel(*snap, mean, std, cfg, {}))))
-    hist = {k: [] for k in ("step", "bc", "con", "rec", "vq", "codes_used")}
-    bar = tqdm(range(st.steps), desc="skill transfer (Alg. 1)", disable=not progress)
-    for step in bar:
+    def step_fn(step):
         b = {k: torch.as_tensor(v) for k, v in batcher.sample(st.batch_size, rng).items()}
         out = enc(b["tau"])
         loss_bc = F.mse_loss(pol(b["s"], b["z"], out.z_q), b["a"])
@@ -205,21 +176,19 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
             m = b["rec_mask"].float()
             loss_rec = (err * m).sum() / m.sum().clamp(min=1.0)
             loss = loss + loss_rec
-        for o in opts:
-            o.zero_grad(set_to_none=True)
-        loss.backward()
-        for o in opts:
-            o.step()
-        select.step(step)
-        if step % cfg.log_every == 0 or step == st.steps - 1:
-            used = int((enc.vq.usage(out.indices) > 0).sum()) if de.vq else 0
-            rec = {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
-                   "vq": out.loss.item(), "codes_used": used}
-            for k, v in rec.items():
-                hist[k].append(v)
-            bar.set_postfix(bc=f"{rec['bc']:.4f}", con=f"{rec['con']:.3f}", rec=f"{rec['rec']:.4f}")
-            if on_log:
-                on_log(rec)
+
+        def parts():   # the recorded steps only
+            used = int((enc.vq.usage(out.indices) > 0).sum())   # 0 without quantization (indices -1)
+            return {"step": step, "bc": loss_bc.item(), "con": loss_con.item(), "rec": loss_rec.item(),
+                    "vq": out.loss.item(), "codes_used": used}
+
+        return loss, parts
+
+    curves = fit([(enc.parameters(), de.lr), (dec.parameters(), de.decoder.lr), (pol.parameters(), st.lr)],
+                 step_fn, st.steps, "skill transfer (Alg. 1)", select=select, record_every=cfg.log_every,
+                 on_record=None if on_log is None else (lambda row: on_log({k: row[k] for k in HISTORY})),
+                 progress=progress)
+    hist = {k: curves.get(k, []) for k in HISTORY}
     hist.update(select.finish())
     return TransferModel(enc, dec, pol, mean, std, cfg, hist)
 
@@ -238,5 +207,6 @@ def dynamics_codes(model: TransferModel, episodes: list[Episode], max_per_episod
         A = e.actions if e.executed is None else e.executed
         tau = torch.as_tensor(subtrajectories(P, A.astype(np.float32), t, de.subtraj_len))
         o = model.encoder(tau)
-        out.append(o.indices.cpu().numpy() if de.vq else o.z_q.cpu().numpy())
+        idx = o.indices.cpu().numpy()
+        out.append(idx if (idx >= 0).all() else o.z_q.cpu().numpy())   # index -1: h is continuous (vq: false)
     return out

@@ -6,7 +6,7 @@
 The environment executes ``a_t + w_scale * w_t`` on the three end-effector dimensions
 (clipped to the action bounds); the gripper is not perturbed.  ``w_scale`` (default 0.8,
 ``env.w_scale`` in params.yaml) is our choice of units, measured with
-``scripts/bench_env.py``: the expert that knows w_t and compensates it,
+``benchmarks/bench_env.py``: the expert that knows w_t and compensates it,
 ``clip(a - w_scale w_t)``, still completes the tasks at every level (largest offset
 0.8 * (0.45 + 0.5) = 0.76 of the action range), while the same expert without
 compensation loses about a third of its subtasks at the high level.  The hand displacement

@@ -103,7 +103,8 @@ class OnISAgent:
     # ---------------------------------------------------------------- Phi_enc of one demonstration
     def skill_sequence(self, demo: DemoContext) -> list[int]:
         """S-OnIS: the skill sequence of a demonstration (indices into z_L)."""
-        from onis.skills.common import clip_window_embeddings, collapse
+        from onis.clip.embed import clip_window_embeddings
+        from onis.skills.windows import collapse
 
         if demo.modality == "language":
             return self.enc.encode_language(demo.instruction, self.s_onis_text_encoder())
@@ -113,7 +114,7 @@ class OnISAgent:
         return collapse(self.enc.encode_video(phi, self.sequence, self.switch_penalty))
 
     def u_context(self, demo: DemoContext) -> tuple:
-        from onis.skills.common import video_tokens
+        from onis.clip.embed import video_tokens
 
         if demo.modality == "language":
             return ("language", self.text_embedding(demo.instruction))

@@ -57,7 +57,7 @@ class Demonstrations:
         if self._emb is None:
             if not self.emb_path:
                 raise ValueError(f"video demonstrations need the frame embeddings (emb_{self.kind}.h5)")
-            from onis.skills.common import Embeddings
+            from onis.clip.embed import Embeddings
 
             self._emb = Embeddings(self.emb_path)
         return self._emb

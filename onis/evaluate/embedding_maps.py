@@ -41,7 +41,7 @@ def dataset_skills(index_path: str, emb_path: str, H: int, seed: int, per_subtas
     """(window embeddings (n, D), subtask name per row) of the annotated episodes."""
     from onis.clip.embed import clip_embedding
     from onis.data.index import DatasetIndex
-    from onis.skills.common import Embeddings
+    from onis.clip.embed import Embeddings
 
     rng = np.random.default_rng(seed)
     idx, emb = DatasetIndex(index_path), Embeddings(emb_path)
@@ -81,7 +81,7 @@ def rollout_windows(policy, spec, cfg, backbone, H: int, stride: int):
 
 
 def run_stage(cfg, inputs, out: str, threads: int, rec=None) -> dict:
-    from onis.skills.common import setup_torch
+    from onis.utils.seeding import setup_torch
     from onis.utils.errors import need
     from onis.utils.io import atomic_write_json
     from onis.utils.seeding import derive_seed

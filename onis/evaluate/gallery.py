@@ -76,7 +76,7 @@ def write_gif(path: str, frames, fps: int = 10) -> None:
 def run_stage(cfg, results_path: str, inputs, manifest: str, threads: int, rec=None, stride: int = 3,
               render_size: int = 96) -> dict:
     from onis.envs import MultiStageMetaWorld
-    from onis.skills.common import setup_torch
+    from onis.utils.seeding import setup_torch
     from onis.utils.io import atomic_write_json
     from onis.utils.seeding import derive_seed
 

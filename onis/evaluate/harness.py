@@ -17,9 +17,9 @@ from dataclasses import asdict, dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
-from tqdm import tqdm
 
 from onis.constants import LEVELS, TASK_ORDERS
+from onis.utils.progress import progress as progress_bar
 from onis.envs import EVAL_TASK_IDS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
 __all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
@@ -148,7 +148,7 @@ def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
         groups.setdefault(s.K, []).append(i)
     results: list = [None] * len(specs)
     pool = _EnvPool(env_kwargs)
-    bar = tqdm(total=len(specs), desc="evaluate", disable=not progress)
+    bar = progress_bar(total=len(specs), desc="evaluate", enabled=progress)
     for K, idx in groups.items():
         for i in range(0, len(idx), batch):
             chunk = idx[i:i + batch]

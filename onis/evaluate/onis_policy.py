@@ -91,7 +91,7 @@ class TransferActor(BatchPolicy):
         out = self.tr.encoder(torch.as_tensor(taus))
         a = self.tr.policy(torch.as_tensor(self.tr.norm(s[rows]).astype(np.float32)), z, out.z_q)
         a = a.clamp(-1, 1).cpu().numpy()
-        codes = out.indices.cpu().numpy() if self.tr.config.dynamics_encoder.vq else np.full(len(rows), -1)
+        codes = out.indices.cpu().numpy()   # -1 where h is continuous (dynamics_encoder.vq: false)
         for j, r in enumerate(rows):
             self.hist_s[r].append(s[r])
             self.hist_a[r].append(a[j])

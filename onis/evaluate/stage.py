@@ -145,7 +145,7 @@ def language_rewriter(cfg, modality: str, inputs):
 
 
 def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, rec, specs: str = "oneshot") -> dict:
-    from onis.skills.common import setup_torch
+    from onis.utils.seeding import setup_torch
     from onis.utils.seeding import derive_seed
 
     from .agent import OnISAgent, eval_demo_source
@@ -167,7 +167,7 @@ def run_stage(cfg, encoder: str, modality: str, inputs, out: str, threads: int, 
 def run_ceiling(cfg, encoder: str, inputs, out: str, threads: int, rec) -> dict:
     """Stage ``evaluate_ceiling_<enc>``: the encoder's pi_tr with the true skills
     (:class:`onis.evaluate.onis_policy.TrueSkillPolicy`) on the Tables 1/2 episodes."""
-    from onis.skills.common import setup_torch
+    from onis.utils.seeding import setup_torch
     from onis.utils.seeding import derive_seed
 
     from .agent import OnISAgent

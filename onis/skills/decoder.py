@@ -17,8 +17,9 @@ import torch.nn.functional as F
 from torch import nn
 
 from onis.nn import MLP
-from onis.skills import common
-from onis.skills.train import fit
+from onis.stage_io import Inputs
+from onis.utils.seeding import setup_torch
+from onis.train import fit, log_curves, save_checkpoint
 from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
@@ -60,7 +61,7 @@ def train(dec: SkillDecoder, states: torch.Tensor, t0_rows: torch.Tensor, z: tor
         acc = ((logit > 0).float() == yf[b]).float().mean()
         return loss, {"acc": float(acc)}
 
-    return fit(dec.parameters(), step, steps, lr, desc)
+    return fit([(dec.parameters(), lr)], step, steps, desc)
 
 
 def load(path: str):
@@ -73,17 +74,15 @@ def load(path: str):
     return dec, ck
 
 
-def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+def run_stage(cfg, encoder: str, inputs: "Inputs", out: str, threads: int, rec) -> dict:
     from onis.data.index import DatasetIndex
     from onis.skills.labels import read_labels
-    from onis.skills.train import log_curves
-    from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
 
     t_start = time.time()
     p = cfg.skills.decoder
     seed = derive_seed(cfg.skills.seed, "train_skill_decoder", encoder)
-    common.setup_torch(threads, seed)
+    setup_torch(threads, seed)
     labels, skill_set, attrs = read_labels(inputs.labels[encoder])
     idx = DatasetIndex(inputs.index)
     S, T0, Z, Y = [], [], [], []
@@ -121,8 +120,7 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
           "seed": seed, "params": cfg.get("skills.decoder"), "curves": curves,
           "train": {k: v for k, v in stats.items() if k != "seconds"},   # no wall time: reruns give the same bytes
           "backbone": attrs.get("backbone", "?")}
-    with atomic_path(out) as tmp:
-        torch.save(ck, tmp)
+    save_checkpoint(out, ck)
     log_curves(rec, f"decoder_{encoder}", curves)
     log.info("decoder %s: %s -> %s", encoder, stats, out)
     return stats

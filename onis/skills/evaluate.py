@@ -10,7 +10,7 @@
 For each encoder (S-OnIS, U-OnIS) and modality (video, language):
 
 * **per-step accuracy**: inferred skill (as a subtask) == the ground-truth subtask of the
-  step, pooled over all steps.  Ground truth (``common.ground_truth``): S-OnIS, whose skill
+  step, pooled over all steps.  Ground truth (``ground_truth``): S-OnIS, whose skill
   ``z_t = Phi_enc(v_{t:t+H})`` describes the window of steps t .. t+H-1: the subtask in
   progress at the window's middle step ``t + (min(t+H, T) - t - 1) // 2``; U-OnIS, whose
   skill is inferred from ``s_{t-H+1} .. s_t``: the subtask in progress at step t.
@@ -45,16 +45,52 @@ from __future__ import annotations
 
 import logging
 import time
+from typing import Sequence
 
 import numpy as np
 import torch
 
 from onis.constants import MODALITIES
-from onis.skills import common
+from onis.clip import load_backbone
+from onis.clip.embed import Embeddings, clip_window_embeddings, video_tokens
+from onis.skills.windows import collapse, ground_truth, segment_starts, skill_names
+from onis.stage_io import Inputs
+from onis.utils.seeding import setup_torch
 from onis.skills.sequence import decode
 
 log = logging.getLogger(__name__)
 
+
+# --------------------------------------------------------------------------- boundary metrics
+def positive_runs(pred: np.ndarray) -> list[tuple[int, int]]:
+    """[(start, end_inclusive)] of the runs of True."""
+    p = np.asarray(pred, bool).astype(np.int8)
+    d = np.diff(np.concatenate([[0], p, [0]]))
+    return list(zip(np.flatnonzero(d == 1).tolist(), (np.flatnonzero(d == -1) - 1).tolist()))
+
+
+def predicted_boundaries(done_pred: np.ndarray) -> list[int]:
+    """One predicted skill boundary per run of positive decoder outputs: its middle step
+    (the done label is a window centred on the change)."""
+    return [(a + b) // 2 for a, b in positive_runs(done_pred)]
+
+
+def true_boundaries(gt: np.ndarray) -> list[int]:
+    """Steps i with gt_i != gt_{i+1} (the same convention as the done label)."""
+    gt = np.asarray(gt)
+    return np.flatnonzero(gt[:-1] != gt[1:]).tolist()
+
+
+def match_boundaries(pred: Sequence[int], gt: Sequence[int], tol: int) -> int:
+    """Number of one-to-one matches |p - g| <= tol (greedy, nearest first)."""
+    pairs = sorted((abs(p - g), i, j) for i, p in enumerate(pred) for j, g in enumerate(gt) if abs(p - g) <= tol)
+    used_p, used_g, n = set(), set(), 0
+    for _, i, j in pairs:
+        if i not in used_p and j not in used_g:
+            used_p.add(i)
+            used_g.add(j)
+            n += 1
+    return n
 
 
 class _Acc:
@@ -70,7 +106,7 @@ class _Acc:
         self.per_demo.append(c / max(1, len(gt)))
         self.demos += 1
         self.seq_ok += int(list(inferred_seq) == list(gt_seq))
-        self.tp += common.match_boundaries(pred_b, true_b, tol)
+        self.tp += match_boundaries(pred_b, true_b, tol)
         self.n_pred += len(pred_b)
         self.n_true += len(true_b)
 
@@ -84,9 +120,9 @@ class _Acc:
 
 
 def _decoder_boundaries(dec, states: torch.Tensor, z_idx: np.ndarray, skill_set: torch.Tensor) -> list[int]:
-    t0 = torch.as_tensor(common.segment_starts(z_idx))
+    t0 = torch.as_tensor(segment_starts(z_idx))
     p = dec.prob(states[t0], states, skill_set[torch.as_tensor(z_idx)])
-    return common.predicted_boundaries((p > 0.5).cpu().numpy())
+    return predicted_boundaries((p > 0.5).cpu().numpy())
 
 
 def rollout_language(dec, states: torch.Tensor, seq: list[int], skill_set: torch.Tensor):
@@ -110,8 +146,8 @@ def rollout_language(dec, states: torch.Tensor, seq: list[int], skill_set: torch
 def _demo_truth(ep, names, encoder: str, H: int):
     """States (tensor), ground truth per step, its collapsed sequence and true boundaries."""
     d = ep.load(["states", "subtask_ids"])
-    gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, encoder, H)
-    return torch.as_tensor(d["states"].astype(np.float32)), gt, common.collapse(gt), common.true_boundaries(gt)
+    gt = ground_truth(d["subtask_ids"], ep.subtasks, names, encoder, H)
+    return torch.as_tensor(d["states"].astype(np.float32)), gt, collapse(gt), true_boundaries(gt)
 
 
 def code_to_subtask(cfg, labels_path: str, index, H: int) -> np.ndarray:
@@ -119,11 +155,11 @@ def code_to_subtask(cfg, labels_path: str, index, H: int) -> np.ndarray:
     from onis.skills.labels import read_labels
 
     labels, skill_set, _ = read_labels(labels_path)
-    names = common.skill_names(cfg)
+    names = skill_names(cfg)
     counts = np.zeros((len(skill_set), len(names)), np.int64)
     for ep in index:  # train episodes
         d = ep.load(["subtask_ids"])
-        gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, "u_onis", H)
+        gt = ground_truth(d["subtask_ids"], ep.subtasks, names, "u_onis", H)
         z = labels[(ep.config_id, ep.key)]["skill"]
         np.add.at(counts, (z, gt), 1)
     m = counts.argmax(1)
@@ -135,7 +171,7 @@ def subtask_codes(cfg, labels_path: str, index, H: int) -> dict[str, int]:
     """U-OnIS's "true skill" of each subtask: the code its steps carry most often in the
     TRAIN labels (the labels pi_tr was trained on)."""
     _, counts = code_to_subtask(cfg, labels_path, index, H)
-    names = common.skill_names(cfg)
+    names = skill_names(cfg)
     return {n: int(counts[:, j].argmax()) for j, n in enumerate(names) if counts[:, j].sum() > 0}
 
 
@@ -150,16 +186,16 @@ def _s_onis_split(enc, dec, demos, emb, names, tol, seq_method, seq_pen, text_en
     for ep in demos:
         st, gt, gseq, tb = _demo_truth(ep, names, "s_onis", enc.H)
         fe, fi = emb.frames(ep.key)
-        sim = enc.scores(common.clip_window_embeddings(fe, fi, ep.length, enc.H))
+        sim = enc.scores(clip_window_embeddings(fe, fi, ep.length, enc.H))
         zv = decode(sim, seq_method, seq_pen)
         argmax_correct += int((sim.argmax(1) == gt).sum())
-        acc["video"].add(zv, gt, common.collapse(zv), gseq, _decoder_boundaries(dec, st, zv, zl), tb, tol)
+        acc["video"].add(zv, gt, collapse(zv), gseq, _decoder_boundaries(dec, st, zv, zl), tb, tol)
         seq = enc.encode_language(ep.instruction, text_enc)   # clauses -> text tower -> nearest z_L
         true = [names.index(s) for s in ep.subtasks]
         clauses += len(true)
         clause_ok += sum(int(a == b) for a, b in zip(seq, true)) if len(seq) == len(true) else 0
         zlang, fired = rollout_language(dec, st, seq, zl)
-        acc["language"].add(zlang, gt, common.collapse(seq), gseq, common.predicted_boundaries(fired), tb, tol)
+        acc["language"].add(zlang, gt, collapse(seq), gseq, predicted_boundaries(fired), tb, tol)
     out = {m: a.result() for m, a in acc.items()}
     out["video"]["accuracy_argmax"] = argmax_correct / max(1, acc["video"].steps)
     out["language"]["clause_accuracy"] = clause_ok / max(1, clauses)
@@ -174,14 +210,14 @@ def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol) -> dict:
     for ep in demos:
         st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
         fe, _ = emb.frames(ep.key)
-        vt = torch.as_tensor(common.video_tokens(fe, int(model.n_video_tokens)))
+        vt = torch.as_tensor(video_tokens(fe, int(model.n_video_tokens)))
         codes_v = model.encode_video(vt, st, texts_all).cpu().numpy()
         if ep.instruction not in text_of:
             raise ValueError(f"instruction {ep.instruction!r} not among the stored instruction set")
         codes_l = model.encode_language(text_of[ep.instruction], st).cpu().numpy()
         for m, codes in (("video", codes_v), ("language", codes_l)):
             sub = cmap[codes]
-            acc[m].add(sub, gt, common.collapse(sub), gseq, _decoder_boundaries(dec, st, codes, book), tb, tol)
+            acc[m].add(sub, gt, collapse(sub), gseq, _decoder_boundaries(dec, st, codes, book), tb, tol)
     return {m: a.result() for m, a in acc.items()}
 
 
@@ -191,9 +227,9 @@ def decoding_selection(enc, demos, emb, names, sequences, penalties) -> list[dic
     cache = []
     for ep in demos:
         d = ep.load(["subtask_ids"])
-        gt = common.ground_truth(d["subtask_ids"], ep.subtasks, names, "s_onis", enc.H)
+        gt = ground_truth(d["subtask_ids"], ep.subtasks, names, "s_onis", enc.H)
         fe, fi = emb.frames(ep.key)
-        cache.append((gt, enc.scores(common.clip_window_embeddings(fe, fi, ep.length, enc.H))))
+        cache.append((gt, enc.scores(clip_window_embeddings(fe, fi, ep.length, enc.H))))
     rows = []
     for method in sequences:
         for pen in ([0.0] if method == "argmax" else penalties):
@@ -202,7 +238,7 @@ def decoding_selection(enc, demos, emb, names, sequences, penalties) -> list[dic
                 z = decode(sim, method, float(pen))
                 correct += int((z == gt).sum())
                 steps += len(gt)
-                seq_ok += int(common.collapse(z) == common.collapse(gt))
+                seq_ok += int(collapse(z) == collapse(gt))
             rows.append({"sequence": method, "switch_penalty": float(pen), "accuracy": correct / max(1, steps),
                          "sequence_match": seq_ok / max(1, len(cache)), "demos": len(cache)})
     return rows
@@ -213,7 +249,7 @@ def best_decoding(rows: list[dict]) -> dict:
     return max(rows, key=lambda r: (r["sequence_match"], r["accuracy"], -r["switch_penalty"]))
 
 
-def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+def run_stage(cfg, inputs: "Inputs", out: str, threads: int, rec) -> dict:
     from onis.data.index import DatasetIndex
     from onis.skills import decoder as decmod
     from onis.skills import u_onis
@@ -222,13 +258,13 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     from onis.utils.seeding import derive_seed
 
     t_start = time.time()
-    common.setup_torch(threads, derive_seed(cfg.skills.seed, "eval_skills"))
+    setup_torch(threads, derive_seed(cfg.skills.seed, "eval_skills"))
     tol = int(cfg.skills.decoder.done_window)
-    names = common.skill_names(cfg)
+    names = skill_names(cfg)
     idx = DatasetIndex(inputs.index)
     kinds = {"val": "val_demos", "eval": "eval_demos"}
     demos = {sp: list(idx.episodes(kind=kinds[sp])) for sp in SPLITS}
-    emb = {sp: common.Embeddings(inputs.emb[kinds[sp]]) for sp in SPLITS}
+    emb = {sp: Embeddings(inputs.emb[kinds[sp]]) for sp in SPLITS}
     res: dict = {"definitions": __doc__.strip(), "done_window": tol, "skill_names": names, "encoders": {},
                  "validation": {"encoders": {}}}
     where = {"eval": res["encoders"], "val": res["validation"]["encoders"]}
@@ -238,7 +274,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         enc = SOnIS.load(inputs.s_onis)
         dec, _ = decmod.load(inputs.decoders["s_onis"])
         seq_method, seq_pen = str(cfg.skills.s_onis.sequence), float(cfg.skills.s_onis.switch_penalty)
-        text_enc = enc.text_encoder(common.load_backbone(inputs.backbone))
+        text_enc = enc.text_encoder(load_backbone(inputs.backbone))
         for sp in SPLITS:
             r = _s_onis_split(enc, dec, demos[sp], emb[sp], names, tol, seq_method, seq_pen, text_enc)
             r["sequence_decoding"] = {"method": seq_method, "switch_penalty": seq_pen}

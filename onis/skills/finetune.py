@@ -23,14 +23,16 @@ import time
 import numpy as np
 import torch
 
-from onis.skills import common
+from onis.clip import load_backbone
+from onis.stage_io import Inputs
+from onis.utils.seeding import setup_torch
 from onis.skills.s_onis import SOnIS, _fit_prompt, annotated_episodes, annotated_pairs
 
 log = logging.getLogger(__name__)
 
 
 class _FrameEmbeddings:
-    """``common.Embeddings``' ``frames(key)`` over embeddings computed in memory."""
+    """``onis.clip.embed.Embeddings``' ``frames(key)`` over embeddings computed in memory."""
 
     def __init__(self, frames: dict):
         self._frames = frames
@@ -77,26 +79,24 @@ def finetune(cfg, enc: SOnIS, backbone, index, seed: int) -> tuple[SOnIS, dict]:
     return tuned, {**stats, "curves": curves}
 
 
-def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+def run_stage(cfg, inputs: "Inputs", out: str, threads: int, rec) -> dict:
     """The ``finetune_prompt`` stage (``onis finetune-prompt``): the fine-tuned S-OnIS checkpoint."""
     from onis.data.index import DatasetIndex
-    from onis.skills.train import log_curves
+    from onis.train import log_curves, save_checkpoint
     from onis.utils.device import current as current_device
-    from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
 
     t0 = time.time()
     seed = derive_seed(cfg.skills.seed, "finetune_prompt")
-    common.setup_torch(threads, seed)
-    bb = common.load_backbone(inputs.backbone or {"name": "random"})
+    setup_torch(threads, seed)
+    bb = load_backbone(inputs.backbone or {"name": "random"})
     ck = torch.load(inputs.s_onis, map_location=current_device(), weights_only=False)
     enc = SOnIS.from_checkpoint(ck, inputs.s_onis)
     tuned, stats = finetune(cfg, enc, bb, DatasetIndex(inputs.index), seed)
     curves = stats.pop("curves")
     ck = {**ck, "theta_p": {"ctx": tuned.theta_p}, "z_match": torch.as_tensor(tuned.z_match),
           "finetune": {**stats, "seed": seed, "params": cfg.get("domain_shift")}}
-    with atomic_path(out) as tmp:
-        torch.save(ck, tmp)
+    save_checkpoint(out, ck)
     log_curves(rec, "finetune_prompt", curves)
     log.info("prompt fine-tune on %s (%d pairs, domain %s, noise %s): accuracy %.3f -> %.3f -> %s", stats["episodes"],
              stats["pairs"], stats["domain_shift"], stats["video_noise"], stats["accuracy_before"],

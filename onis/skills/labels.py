@@ -4,7 +4,7 @@ the skill-done label.
 * S-OnIS: ``z_t = Phi_enc(v_{t:t+H})``, decoded as ``skills.s_onis.sequence`` says (video path; the paper's "we assign the inferred
   skill z_t = Phi_enc(v_{t:t+H}) to each tuple (s_t, v_t, l_t, a_t)") when ``skills.s_onis.label_at: start``;
   with ``middle`` step t gets the skill of the window centred on it, ``Phi_enc(v_{t-H/2:t+H/2})``
-  (:func:`onis.skills.common.window_of_step`), the same alignment the prompt was trained with.
+  (:func:`onis.skills.window_of_step`), the same alignment the prompt was trained with.
 * U-OnIS: ``z_t = theta_l(Phi_L(l), s_{t-H:t})``, the quantized skill of the episode's own
   instruction (the code the BC objective shaped; theta_v is trained to reproduce it).
 * ``done_t = 1`` iff the inferred skill changes at some i in [t-w, t+w] (``skills.decoder.done_window``).
@@ -29,7 +29,11 @@ import time
 import numpy as np
 import torch
 
-from onis.skills import common
+from onis.clip.embed import Embeddings, clip_window_embeddings
+from onis.skills.windows import done_labels, segment_starts, window_of_step
+from onis.stage_io import Inputs, emb_key
+from onis.utils.progress import progress
+from onis.utils.seeding import setup_torch
 
 log = logging.getLogger(__name__)
 
@@ -58,11 +62,11 @@ class _Labeller:
             self.text_of = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
             self.text_of.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
 
-    def label(self, ep, d: dict, emb: "common.Embeddings") -> np.ndarray:
+    def label(self, ep, d: dict, emb: "Embeddings") -> np.ndarray:
         if self.encoder == "s_onis":
             fe, fi = emb.frames(ep.key)
-            phi = common.clip_window_embeddings(fe, fi, ep.length, self.H)
-            phi = phi[common.window_of_step(ep.length, self.H, self.label_at)]   # step j <- the window describing j
+            phi = clip_window_embeddings(fe, fi, ep.length, self.H)
+            phi = phi[window_of_step(ep.length, self.H, self.label_at)]   # step j <- the window describing j
             if self.in_order:
                 return self.enc.encode_video_in_order(phi, [self.names.index(s) for s in ep.subtasks], self.penalty)
             return self.enc.encode_video(phi, self.sequence, self.penalty)
@@ -72,7 +76,7 @@ class _Labeller:
         return self.model.encode_language(text, torch.as_tensor(d["states"].astype(np.float32))).cpu().numpy()
 
 
-def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+def run_stage(cfg, encoder: str, inputs: "Inputs", out: str, threads: int, rec) -> dict:
     import h5py
 
     from onis.data.index import DatasetIndex
@@ -80,32 +84,32 @@ def run_stage(cfg, encoder: str, inputs: "common.Inputs", out: str, threads: int
     from onis.utils.seeding import derive_seed
 
     t_start = time.time()
-    common.setup_torch(threads, derive_seed(cfg.skills.seed, "label_skills", encoder))
+    setup_torch(threads, derive_seed(cfg.skills.seed, "label_skills", encoder))
     model_path = inputs.s_onis if encoder == "s_onis" else inputs.u_onis
     so = cfg.skills.s_onis
     lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty), str(so.label_at),
                     bool(so.label_in_order))
     w = int(cfg.skills.decoder.done_window)
     idx = DatasetIndex(inputs.index)
-    embs: dict[str, common.Embeddings] = {}
+    embs: dict[str, Embeddings] = {}
     n_ep = n_steps = n_done = n_changes = 0
     used = np.zeros(len(lab.skill_set), np.int64)
     with atomic_path(out) as tmp, h5py.File(tmp, "w", track_order=True) as f:
         f.create_dataset("skill_set", data=lab.skill_set)
-        for ep in common._tqdm(list(idx), desc=f"label {encoder}", unit="ep"):
-            key = common.emb_key(ep.kind, ep.config_id)
+        for ep in progress(list(idx), desc=f"label {encoder}", unit="ep"):
+            key = emb_key(ep.kind, ep.config_id)
             if encoder == "s_onis" and key not in embs:
-                embs[key] = common.Embeddings(inputs.emb[key])
+                embs[key] = Embeddings(inputs.emb[key])
             d = ep.load(["states"]) if encoder == "u_onis" else {}
             z = np.asarray(lab.label(ep, d, embs.get(key)), np.int64)
-            done = common.done_labels(z, w)
+            done = done_labels(z, w)
             g = f.require_group(f"data/cfg{ep.config_id}").create_group(ep.key)
             g.create_dataset("skill", data=z.astype(np.int16))
             e = lab.skill_set[z].astype(np.float16)
             g.create_dataset("skill_emb", data=e, compression="gzip", compression_opts=4,
                              chunks=(min(len(z), 1024), e.shape[1]))
             g.create_dataset("done", data=done)
-            g.create_dataset("skill_start", data=common.segment_starts(z).astype(np.int32))
+            g.create_dataset("skill_start", data=segment_starts(z).astype(np.int32))
             n_ep += 1
             n_steps += len(z)
             n_done += int(done.sum())

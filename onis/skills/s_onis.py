@@ -32,8 +32,13 @@ import torch
 
 from onis.data.instructions import split_clauses, subtask_instruction
 from onis.nn import cosine_logits, info_nce
-from onis.skills import common
-from onis.skills.train import fit
+from onis.clip import load_backbone
+from onis.clip.backbone import backbone_name
+from onis.clip.embed import Embeddings, clip_window_embeddings
+from onis.skills.windows import described_step, skill_names
+from onis.stage_io import Inputs
+from onis.utils.seeding import setup_torch
+from onis.train import fit, log_curves, save_checkpoint
 from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
@@ -147,7 +152,7 @@ def annotated_episodes(index, n: int | None = None) -> list:
     return eps if n is None else eps[:n]
 
 
-def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, label_at: str = "start",
+def annotated_pairs(index, emb: "Embeddings", skill_names: list, H: int, label_at: str = "start",
                     n_episodes: int | None = None):
     """(Phi_V(v_{t:t+H}) (N, D) float32, skill index of l_t (N,)) over the first ``n_episodes``
     annotated episodes (None: all)."""
@@ -158,13 +163,13 @@ def annotated_pairs(index, emb: "common.Embeddings", skill_names: list, H: int, 
         d = ep.load(["subtask_instructions"])
         fe, fi = emb.frames(ep.key)
         T = ep.length
-        X.append(common.clip_window_embeddings(fe, fi, T, H))
+        X.append(clip_window_embeddings(fe, fi, T, H))
         unknown = sorted({s for s in d["subtask_instructions"] if s not in label_of})
         if unknown:
             raise ValueError(f"annotated episode {ep.key}: subtask instructions {unknown} are not among L = "
                              f"{sorted(label_of)}")
         lab = np.asarray([label_of[s] for s in d["subtask_instructions"]], np.int64)
-        Y.append(lab[common.described_step(T, H, label_at)])
+        Y.append(lab[described_step(T, H, label_at)])
     if not X:
         raise ValueError("no annotated episodes in the index")
     return np.concatenate(X), np.concatenate(Y)
@@ -175,7 +180,7 @@ def train(cfg, backbone, X: np.ndarray, Y: np.ndarray, seed: int, desc: str = "S
     from onis.clip.prompt import PromptLearner
 
     p = cfg.skills.s_onis
-    names = common.skill_names(cfg)
+    names = skill_names(cfg)
     L = [subtask_instruction(n) for n in names]
     torch.manual_seed(seed)
     pl = PromptLearner(backbone, L, n_ctx=int(p.prompt_tokens))
@@ -196,7 +201,7 @@ def _fit_prompt(pl, X, Y, batch, steps, lr, alpha, seed, desc):
         acc = (logits.argmax(1) == Yt[b]).float().mean()
         return loss, {"acc": float(acc)}
 
-    return fit([q for q in pl.parameters() if q.requires_grad], step, steps, lr, desc)
+    return fit([(pl.parameters(), lr)], step, steps, desc)
 
 
 def linear_probe_accuracy(X: np.ndarray, Y: np.ndarray, seed: int, steps: int = 300) -> float:
@@ -216,29 +221,27 @@ def linear_probe_accuracy(X: np.ndarray, Y: np.ndarray, seed: int, steps: int = 
     return float(((Xc @ W).argmax(1) == Yt).float().mean())
 
 
-def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+def run_stage(cfg, inputs: "Inputs", out: str, threads: int, rec) -> dict:
     """The ``train_s_onis`` stage."""
     import time
 
     from onis.data.index import DatasetIndex
-    from onis.skills.train import log_curves
-    from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
 
     t_start = time.time()
     p = cfg.skills.s_onis
     seed = derive_seed(cfg.skills.seed, "train_s_onis")
-    common.setup_torch(threads, seed)
-    bb = common.load_backbone(inputs.backbone or {"name": "random"})
-    names = common.skill_names(cfg)
+    setup_torch(threads, seed)
+    bb = load_backbone(inputs.backbone or {"name": "random"})
+    names = skill_names(cfg)
     H = int(p.clip_frames)
     idx = DatasetIndex(inputs.index)
-    emb = common.Embeddings(inputs.emb["annotated"])
+    emb = Embeddings(inputs.emb["annotated"])
     n_eps = len(annotated_episodes(idx, p.annotations))
     X, Y = annotated_pairs(idx, emb, names, H, str(p.label_at), p.annotations)
     emb.close()
     log.info("S-OnIS: %d annotated pairs from %d annotated episodes (window H=%d), skills %s, backbone %s", len(Y),
-             n_eps, H, names, common.backbone_name(bb))
+             n_eps, H, names, backbone_name(bb))
     pl, curves = train(cfg, bb, X, Y, seed)
     with torch.no_grad():
         zL = pl().detach().float()
@@ -250,17 +253,16 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     ck = {
         "kind": "s_onis", "theta_p": theta_p, "z_L": zL, "skill_names": names,
         "instructions": enc.instructions, "H": H, "n_ctx": int(p.prompt_tokens),
-        "backbone": common.backbone_name(bb), "embed_dim": int(zL.shape[1]), "seed": seed,
+        "backbone": backbone_name(bb), "embed_dim": int(zL.shape[1]), "seed": seed,
         "n_pairs": int(len(Y)), "annotated_episodes": n_eps, "params": cfg.get("skills.s_onis"), "curves": curves,
         "train_accuracy": train_acc, "probe_accuracy": probe,
     }
-    with atomic_path(out) as tmp:
-        torch.save(ck, tmp)
+    save_checkpoint(out, ck)
     log_curves(rec, "s_onis", curves)
     shapes = {k: list(v.shape) for k, v in theta_p.items()}
     stats = {"pairs": int(len(Y)), "annotated_episodes": n_eps, "train_accuracy": train_acc, "probe_accuracy": probe, "seed": seed, "seconds": time.time() - t_start,
              "loss_first": curves["loss"][0], "loss_last": curves["loss"][-1]}
-    rec.set_tag("backbone", common.backbone_name(bb))
+    rec.set_tag("backbone", backbone_name(bb))
     rec.set_tag("theta_p_shapes", shapes)
     log.info("S-OnIS: theta_p %s, train accuracy %.3f (linear probe of the backbone %.3f) -> %s", shapes, train_acc,
              probe, out)

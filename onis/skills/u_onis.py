@@ -10,7 +10,7 @@ Paper Sec. 3.2 (``eqn:uonis_semantic_skill_encoder_forward``, ``eqn:uonis_layer`
   reconstruction ``f = onis.nn.MLP`` (plus the VQ codebook/commitment term).
 * ``theta_v: (Phi_V(v_{0:T'}), s_{t-H:t}) -> z_v``: the same architecture over
   [video tokens, states]; ``Phi_V(v_{0:T'})`` is the demonstration's video as
-  ``video_tokens`` ordered chunk embeddings (``common.video_tokens``).  It is trained with
+  ``video_tokens`` ordered chunk embeddings (``video_tokens``).  It is trained with
   ``loss:unsup`` only: positive ``z_l = theta_l(Phi_L(l), s)`` of the episode's own
   instruction, negatives ``z != z_l`` in ``z_L = theta_l(Phi_L(L), s)`` (same states, every
   other instruction of L; candidates whose code equals the positive's are not negatives),
@@ -36,8 +36,13 @@ import torch.nn.functional as F
 from torch import nn
 
 from onis.nn import MLP, VectorQuantizer, info_nce
-from onis.skills import common
-from onis.skills.train import fit
+from onis.clip import load_backbone
+from onis.clip.backbone import backbone_name
+from onis.clip.embed import Embeddings, video_tokens
+from onis.skills.windows import state_windows
+from onis.stage_io import Inputs, emb_key
+from onis.utils.seeding import setup_torch
+from onis.train import fit, log_curves, save_checkpoint
 from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
@@ -170,7 +175,7 @@ class UOnISModel(nn.Module):
 
 
 def _windows(states: torch.Tensor, H: int) -> torch.Tensor:
-    return torch.as_tensor(common.state_windows(states.cpu().numpy(), H))
+    return torch.as_tensor(state_windows(states.cpu().numpy(), H))
 
 
 def build_model(p, text_dim, video_dim, state_dim, action_dim) -> UOnISModel:
@@ -234,7 +239,7 @@ def train(model: UOnISModel, data: TrainData, texts: torch.Tensor, batch: int, s
         used = int(torch.unique(out.codes).numel())
         return out.total, {"con": float(out.con.detach()), "bc": float(out.bc.detach()), "vq": float(out.vq.detach()), "codes_used": used}
 
-    return fit(model.parameters(), step, steps, lr, desc)
+    return fit([(model.parameters(), lr)], step, steps, desc)
 
 
 def load(path: str):
@@ -256,35 +261,33 @@ def instruction_texts(ck: dict) -> dict:
     return known
 
 
-def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict:
+def run_stage(cfg, inputs: "Inputs", out: str, threads: int, rec) -> dict:
     """The ``train_u_onis`` stage: train episodes of every config, episode-level
     instructions only (never subtask labels)."""
     from onis.data.index import DatasetIndex
     from onis.data.instructions import episode_instruction
     from onis.constants import task_set
-    from onis.skills.train import log_curves
-    from onis.utils.io import atomic_path
     from onis.utils.seeding import derive_seed
 
     t_start = time.time()
     p = cfg.skills.u_onis
     seed = derive_seed(cfg.skills.seed, "train_u_onis")
-    common.setup_torch(threads, seed)
-    bb = common.load_backbone(inputs.backbone or {"name": "random"})
+    setup_torch(threads, seed)
+    bb = load_backbone(inputs.backbone or {"name": "random"})
     idx = DatasetIndex(inputs.index)
-    embs: dict[str, common.Embeddings] = {}
+    embs: dict[str, Embeddings] = {}
     eps, instr_list = [], []
     for ep in idx:  # TRAIN episodes only
-        key = common.emb_key(ep.kind, ep.config_id)
+        key = emb_key(ep.kind, ep.config_id)
         if key not in embs:
             if key not in inputs.emb:
                 raise ValueError(f"no embedding file for {key} among the inputs")
-            embs[key] = common.Embeddings(inputs.emb[key])
+            embs[key] = Embeddings(inputs.emb[key])
         d = ep.load(["states", "actions"])
         fe, _ = embs[key].frames(ep.key)
         if ep.instruction not in instr_list:
             instr_list.append(ep.instruction)
-        eps.append({"states": d["states"], "actions": d["actions"], "video": common.video_tokens(fe, int(p.video_tokens)),
+        eps.append({"states": d["states"], "actions": d["actions"], "video": video_tokens(fe, int(p.video_tokens)),
                     "instr": instr_list.index(ep.instruction)})
     for e in embs.values():
         e.close()
@@ -303,7 +306,7 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
     torch.manual_seed(seed)
     model = build_model(p, int(texts.shape[1]), video_dim, int(data.big.shape[1]), int(data.actions.shape[1]))
     log.info("U-OnIS: %d episodes, %d steps, %d train instructions, backbone %s", len(eps), len(data),
-             len(instr_list), common.backbone_name(bb))
+             len(instr_list), backbone_name(bb))
     curves = train(model, data, texts, int(p.batch_size), int(p.steps), float(p.lr), float(p.contrastive_alpha), seed,
                    negatives=int(p.negatives))
     model.eval()
@@ -320,12 +323,11 @@ def run_stage(cfg, inputs: "common.Inputs", out: str, threads: int, rec) -> dict
         used = torch.unique(model.z_l(texts[pos], S).indices).numel()
     ck = {"kind": "u_onis", "arch": arch, "state_dict": model.state_dict(), "train_instructions": instr_list,
           "train_texts": texts, "instructions": all_instr, "texts": texts_all,
-          "backbone": common.backbone_name(bb), "seed": seed, "params": cfg.get("skills.u_onis"),
+          "backbone": backbone_name(bb), "seed": seed, "params": cfg.get("skills.u_onis"),
           "curves": curves, "codes_used": int(used)}
-    with atomic_path(out) as tmp:
-        torch.save(ck, tmp)
+    save_checkpoint(out, ck)
     log_curves(rec, "u_onis", curves)
-    rec.set_tag("backbone", common.backbone_name(bb))
+    rec.set_tag("backbone", backbone_name(bb))
     stats = {"episodes": len(eps), "steps_data": len(data), "codes_used": int(used), "seed": seed,
              "seconds": time.time() - t_start, "loss_first": curves["loss"][0], "loss_last": curves["loss"][-1]}
     log.info("U-OnIS: %d of %d codes used on train data -> %s", used, arch["codebook_size"], out)

@@ -53,3 +53,12 @@ def deterministic_kernels(on: bool = True) -> None:
 
     torch.use_deterministic_algorithms(on)
     torch.utils.deterministic.fill_uninitialized_memory = False
+
+
+def setup_torch(threads: int, seed: int) -> None:
+    """A torch stage's start: its thread count, deterministic kernels, every RNG seeded."""
+    import torch
+
+    torch.set_num_threads(max(1, int(threads)))
+    deterministic_kernels()
+    seed_everything(seed)

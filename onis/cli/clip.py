@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import time
 
-from onis.cli import _finish, _short, _tracked, arg, command
+from onis.cli.base import arg, command, finish, short, tracked
 
 log = logging.getLogger("onis")
 
@@ -15,10 +15,10 @@ log = logging.getLogger("onis")
 def cmd_domain_corpus(args, cfg):
     from onis.clip.domain import generate_corpus
 
-    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
+    with tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         stats = generate_corpus(cfg, args.out)
-        log.info("domain-corpus: wrote %s: %s", args.out, _short(stats))
-        _finish(rec, stats, args)
+        log.info("domain-corpus: wrote %s: %s", args.out, short(stats))
+        finish(rec, stats, args)
     return 0
 
 
@@ -29,13 +29,13 @@ def cmd_domain_corpus(args, cfg):
 def cmd_train_domain_clip(args, cfg):
     from onis.clip.domain import train_domain_clip
 
-    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
+    with tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         m = train_domain_clip(cfg, args.corpus, args.out, args.metrics, rec=rec)
         log.info("train-domain-clip: loss %.3f -> %.3f; held-out zero-shot retrieval: frame %.1f%%, "
                  "window %.1f%% (%d frames) in %.0fs", m["training"]["loss_first"], m["training"]["loss_last"],
                  100 * m["zero_shot_heldout_frame_accuracy"], 100 * m["zero_shot_heldout_window_accuracy"],
                  m["heldout"]["frames"], m["training"]["seconds"])
-        _finish(rec, None, args)
+        finish(rec, None, args)
     return 0
 
 
@@ -48,7 +48,7 @@ def cmd_resolve_backbone(args, cfg):
     from onis.utils.io import atomic_write_json
 
     c = cfg.get("clip")
-    with _tracked(args.stage, cfg, args, {"out": args.out}) as rec:
+    with tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         try:
             r = resolve_backbone(c["backbone"], openai_path=c.get("openai_path"), domain_path=args.domain,
                                  hf_hub=c["openai_hf_hub"], model_name=c["openai_model"])
@@ -62,7 +62,7 @@ def cmd_resolve_backbone(args, cfg):
         rec.set_tag("weights_sha256", r["weights_sha256"])
         log.info("resolve-backbone: %s (%s) -> %s", r["name"], r["resolved_from"], args.out)
         rec.log_artifact(args.out)
-        _finish(rec, {"embed_dim": r["embed_dim"], "image_size": r["image_size"]}, args)
+        finish(rec, {"embed_dim": r["embed_dim"], "image_size": r["image_size"]}, args)
     return 0
 
 
@@ -78,7 +78,7 @@ def cmd_embed_frames(args, cfg):
     from onis.clip.embed import embed_dataset
 
     t0 = time.time()
-    with _tracked(args.stage, cfg, args, {"out": args.out, "data": args.data}) as rec:
+    with tracked(args.stage, cfg, args, {"out": args.out, "data": args.data}) as rec:
         bb = load_backbone(args.backbone, precision=cfg.get("clip.precision"))
         rec.set_tag("backbone", bb.name)
         rec.set_tag("weights_sha256", bb.weights_sha256)
@@ -90,6 +90,6 @@ def cmd_embed_frames(args, cfg):
         stats = embed_dataset(bb, args.data, args.out, batch=int(cfg.get("clip.embed_batch")), noise=noise,
                               visual_shift=shift, cfg=cfg)
         stats["seconds_total"] = time.time() - t0
-        log.info("embed-frames: %s -> %s with %s: %s", args.data, args.out, bb.label(), _short(stats))
-        _finish(rec, stats, args)
+        log.info("embed-frames: %s -> %s with %s: %s", args.data, args.out, bb.label(), short(stats))
+        finish(rec, stats, args)
     return 0

@@ -1,4 +1,4 @@
-"""The deployed weights of a training run (issue 12; shared by Algorithm 1 and the baselines):
+"""The deployed weights of a training run (shared by Algorithm 1, the skills and the baselines):
 an exponential moving average of the weights and model selection by a closed-loop score.
 
 * :class:`WeightAverage`: the EMA of some modules' parameters, with the usual warm-up

@@ -1,6 +1,6 @@
 """``onis`` subcommands of the semantic-skill stages (group ``skills``).
 
-Inputs are named flags (``onis.cli.INPUTS``; ``onis.pipeline`` renders each stage's inputs
+Inputs are named flags (``onis.cli.base.INPUTS``; ``onis.pipeline`` renders each stage's inputs
 as them): ``--index``, ``--backbone``, ``--emb``, ``--s-onis``, ``--u-onis``,
 ``--labels-<enc>``, ``--decoder-<enc>``.
 """
@@ -9,12 +9,10 @@ from __future__ import annotations
 
 import logging
 
-from onis.cli import _stage, arg, command, inputs
-from onis.constants import ENCODERS
+from onis.cli.base import ENCODER, arg, command, inputs, run_stage
 
 log = logging.getLogger("onis")
 
-_ENC = arg("--encoder", required=True, choices=ENCODERS, help="skill sequence encoder")
 _OUT = lambda what: arg("--out", required=True, help=what)  # noqa: E731
 
 
@@ -23,7 +21,7 @@ _OUT = lambda what: arg("--out", required=True, help=what)  # noqa: E731
 def cmd_train_s_onis(args, cfg):
     from onis.skills import s_onis
 
-    return _stage(args, cfg, s_onis.run_stage)
+    return run_stage(args, cfg, s_onis.run_stage)
 
 
 @command("train-u-onis", "U-OnIS: train theta_v / theta_l (VQ) / f on the train data (episode instructions)",
@@ -31,24 +29,24 @@ def cmd_train_s_onis(args, cfg):
 def cmd_train_u_onis(args, cfg):
     from onis.skills import u_onis
 
-    return _stage(args, cfg, u_onis.run_stage)
+    return run_stage(args, cfg, u_onis.run_stage)
 
 
 @command("label-skills", "assign the inferred skill and the skill-done label to every train step",
-         _ENC, *inputs("index", "s_onis", "u_onis", "emb"), _OUT("labels HDF5, e.g. results/skills/labels_s_onis.h5"))
+         ENCODER, *inputs("index", "s_onis", "u_onis", "emb"), _OUT("labels HDF5, e.g. results/skills/labels_s_onis.h5"))
 def cmd_label_skills(args, cfg):
     from onis.skills import labels
 
-    return _stage(args, cfg, labels.run_stage, args.encoder)
+    return run_stage(args, cfg, labels.run_stage, args.encoder)
 
 
 @command("train-skill-decoder", "train the semantic skill decoder Phi_dec (BCE on skill-done labels)",
-         _ENC, *inputs("index", "labels_s_onis", "labels_u_onis"),
+         ENCODER, *inputs("index", "labels_s_onis", "labels_u_onis"),
          _OUT("decoder checkpoint, e.g. results/skills/decoder_s_onis.pt"))
 def cmd_train_skill_decoder(args, cfg):
     from onis.skills import decoder
 
-    return _stage(args, cfg, decoder.run_stage, args.encoder)
+    return run_stage(args, cfg, decoder.run_stage, args.encoder)
 
 
 @command("eval-skills", "evaluate both skill encoders and decoders on the validation and eval demonstrations",
@@ -57,7 +55,7 @@ def cmd_train_skill_decoder(args, cfg):
 def cmd_eval_skills(args, cfg):
     from onis.skills import evaluate
 
-    return _stage(args, cfg, evaluate.run_stage)
+    return run_stage(args, cfg, evaluate.run_stage)
 
 
 @command("finetune-prompt", "S-OnIS w/ fine-tune: tune theta_p on one annotated demonstration rendered in the "
@@ -67,4 +65,4 @@ def cmd_eval_skills(args, cfg):
 def cmd_finetune_prompt(args, cfg):
     from onis.skills import finetune
 
-    return _stage(args, cfg, finetune.run_stage)
+    return run_stage(args, cfg, finetune.run_stage)

@@ -6,23 +6,22 @@ from __future__ import annotations
 import logging
 import sys
 
-from onis.cli import _finish, _short, _stage, _tracked, arg, command, inputs
+from onis.cli.base import ENCODER, arg, command, finish, inputs, run_stage, short, tracked
 from onis.constants import ENCODERS, LEVELS, MODALITIES, SPEC_SETS, VIDEO_NOISE_KINDS, scene_of
 
 log = logging.getLogger("onis")
 
-_ENC = arg("--encoder", required=True, choices=ENCODERS, help="skill sequence encoder")
-_MOD = arg("--modality", required=True, choices=MODALITIES, help="demonstration modality")
-_SPECS = arg("--specs", default="oneshot", choices=SPEC_SETS,
+MODALITY = arg("--modality", required=True, choices=MODALITIES, help="demonstration modality")
+SPECS = arg("--specs", default="oneshot", choices=SPEC_SETS,
              help="episode set (onis.evaluate.stage.SPEC_SETS; default: the Tables 1/2 episodes)")
 
 
 @command("train-transfer", "Algorithm 1: psi_enc + q, psi_dec and pi_tr on the skill-labelled train data",
-         _ENC, *inputs("index", "labels_s_onis", "labels_u_onis", "u_onis", "backbone"),
+         ENCODER, *inputs("index", "labels_s_onis", "labels_u_onis", "u_onis", "backbone"),
          arg("--out", required=True, help="checkpoint, e.g. results/dynamics/transfer_s_onis.pt"))
 def cmd_train_transfer(args, cfg):
     from onis.dynamics import stage
-    from onis.skills.common import stage_inputs
+    from onis.stage_io import stage_inputs
 
     inp = stage_inputs(args)
     if args.encoder not in inp.labels:
@@ -34,40 +33,40 @@ def cmd_train_transfer(args, cfg):
 
         validate = rollout_validator(cfg, args.encoder, inp.labels[args.encoder], inp.index,
                                      u_onis=inp.u_onis, backbone=inp.backbone)
-    with _tracked(name, cfg, args, {"out": args.out}) as rec:
+    with tracked(name, cfg, args, {"out": args.out}) as rec:
         stats = stage.run_stage(cfg, args.encoder, inp.index, inp.labels[args.encoder], args.out, args.threads, rec,
                                 validate)
-        log.info("%s: wrote %s: %s", name, args.out, _short(stats))
-        _finish(rec, stats, args)
+        log.info("%s: wrote %s: %s", name, args.out, short(stats))
+        finish(rec, stats, args)
     return 0
 
 
 @command("evaluate", "one-shot imitation of the eval tasks (K x levels x episodes) by a trained agent",
-         _ENC, _MOD, _SPECS,
+         ENCODER, MODALITY, SPECS,
          *inputs("index", "emb", "backbone", "s_onis", "decoder_s_onis", "u_onis", "transfer_s_onis", "transfer_u_onis"),
          arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"))
 def cmd_evaluate(args, cfg):
     from onis.evaluate import stage
-    from onis.skills.common import stage_inputs
+    from onis.stage_io import stage_inputs
 
     inp = stage_inputs(args)
     name = args.stage
-    with _tracked(name, cfg, args, {"out": args.out}) as rec:
+    with tracked(name, cfg, args, {"out": args.out}) as rec:
         stats = stage.run_stage(cfg, args.encoder, args.modality, inp, args.out, args.threads, rec, args.specs)
-        log.info("%s: wrote %s: %s", name, args.out, _short(stats))
+        log.info("%s: wrote %s: %s", name, args.out, short(stats))
         rec.log_artifact(args.out)
-        _finish(rec, stats, args)
+        finish(rec, stats, args)
     return 0
 
 
 @command("evaluate-ceiling", "the ceiling: the encoder's pi_tr given the TRUE skill at every step, on the Tables 1/2 episodes",
-         _ENC, *inputs("index", "s_onis", "decoder_s_onis", "u_onis", "labels_u_onis", "transfer_s_onis",
+         ENCODER, *inputs("index", "s_onis", "decoder_s_onis", "u_onis", "labels_u_onis", "transfer_s_onis",
                        "transfer_u_onis"),
          arg("--out", required=True, help="results JSON, e.g. results/eval/ceiling_s_onis.json"))
 def cmd_evaluate_ceiling(args, cfg):
     from onis.evaluate import stage
 
-    return _stage(args, cfg, stage.run_ceiling, args.encoder)
+    return run_stage(args, cfg, stage.run_ceiling, args.encoder)
 
 
 @command("rollout-gallery", "GIFs of S-OnIS rollouts: the first success and failure of each K of Table 1's run",
@@ -77,7 +76,7 @@ def cmd_evaluate_ceiling(args, cfg):
 def cmd_rollout_gallery(args, cfg):
     from onis.evaluate import gallery
 
-    return _stage(args, cfg, gallery.run_stage, args.results)
+    return run_stage(args, cfg, gallery.run_stage, args.results)
 
 
 @command("embedding-maps", "points of the semantic-space maps (fig:an1, fig:tsne-feat-appendix): video "
@@ -87,7 +86,7 @@ def cmd_rollout_gallery(args, cfg):
 def cmd_embedding_maps(args, cfg):
     from onis.evaluate import embedding_maps
 
-    return _stage(args, cfg, embedding_maps.run_stage)
+    return run_stage(args, cfg, embedding_maps.run_stage)
 
 
 @command("imitate", "run the trained agent from ONE demonstration (instruction or video); write an .mp4 + trace",

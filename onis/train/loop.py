@@ -1,0 +1,76 @@
+"""The training loop every trainer of the pipeline runs (skills, dynamics, baselines).
+
+:func:`fit` runs ``steps`` optimiser steps of ``step_fn(i) -> (loss, parts)``: one Adam per
+parameter group (Algorithm 1 gives psi_enc, psi_dec and pi_tr their own learning rates),
+a progress bar, the loss curves, and -- when a :class:`onis.train.Selection` is given -- the
+EMA of the weights and the model selection by closed-loop rollouts after every step.
+Determinism is the caller's :func:`onis.utils.seeding.setup_torch` (threads, deterministic
+kernels, seeds) plus the seeded generators its ``step_fn`` draws batches with.
+"""
+from __future__ import annotations
+
+import logging
+import time
+from typing import Callable, Iterable, Mapping, Sequence, Union
+
+import torch
+
+from onis.utils.progress import progress as progress_bar
+
+log = logging.getLogger(__name__)
+
+Parts = Union[Mapping[str, float], Callable[[], Mapping[str, float]]]
+Group = tuple[Iterable[torch.nn.Parameter], float]
+
+
+def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Parts]], steps: int, desc: str,
+        select=None, record_every: int = 1, on_record: Callable[[dict], None] | None = None,
+        progress: bool | None = None) -> dict[str, list[float]]:
+    """Train: for each step ``i``, ``loss, parts = step_fn(i)``, zero the gradients, backward,
+    one step of every optimiser, then ``select.step(i)`` (EMA + rollout selection; the caller
+    calls ``select.finish()``).
+
+    ``groups``: ``[(parameters, lr), ...]``, one Adam each (parameters without
+    ``requires_grad`` are left out).  ``parts``: the named terms of the loss (floats), or a
+    function that computes them, called only at the recorded steps.  Recorded: every
+    ``record_every`` steps and the last one; ``on_record({"loss": ..., **parts})`` is called
+    there.  ``progress``: None = a bar when stderr is a terminal (tqdm's rule), False = none.
+
+    Returns the curves ``{"loss": [...], name: [...]}``, one value per recorded step."""
+    opts = [torch.optim.Adam([p for p in params if p.requires_grad], lr=lr) for params, lr in groups]
+    every = max(1, int(record_every))
+    curves: dict[str, list[float]] = {"loss": []}
+    t0 = time.time()
+    bar = progress_bar(range(steps), desc=desc, unit="step", disable=None if progress is None else not progress)
+    for i in bar:
+        loss, parts = step_fn(i)
+        for o in opts:
+            o.zero_grad(set_to_none=True)
+        loss.backward()
+        for o in opts:
+            o.step()
+        if select is not None:
+            select.step(i)
+        if i % every and i != steps - 1:
+            continue
+        row = {"loss": float(loss.detach()), **(parts() if callable(parts) else parts)}
+        for k, v in row.items():
+            curves.setdefault(k, []).append(v)
+        if on_record is not None:
+            on_record(row)
+        if i % 25 == 0 or i == steps - 1 or every > 1:
+            bar.set_postfix(loss=f"{row['loss']:.4f}")
+    log.info("%s: %d steps in %.1fs, loss %.4f -> %.4f", desc, steps, time.time() - t0,
+             curves["loss"][0] if steps else float("nan"), curves["loss"][-1] if steps else float("nan"))
+    return curves
+
+
+def log_curves(rec, prefix: str, curves: dict[str, list[float]]) -> None:
+    """Loss curves to MLflow (a per-step history, thinned) and the first/last values."""
+    for k, vals in curves.items():
+        if not vals:
+            continue
+        rec.log_curve(f"{prefix}.{k}", range(len(vals)), vals)
+        rec.log_metric(f"{prefix}.{k}_first", vals[0])
+        k_last = max(1, len(vals) // 20)  # mean of the last 5 %
+        rec.log_metric(f"{prefix}.{k}_last", sum(vals[-k_last:]) / k_last)
