@@ -1,5 +1,5 @@
 """params.yaml ``device`` (issue 15 item 1): auto | cpu | cuda for every torch stage
-(onis.utils.device).  The CUDA run itself is ``scripts/gpu_smoke.sh`` (the last test here runs it
+(onis.utils.device).  The CUDA run itself is ``tools/gpu_smoke.sh`` (the last test here runs it
 where torch sees a GPU and skips elsewhere, saying so)."""
 from __future__ import annotations
 
@@ -67,7 +67,7 @@ def test_gpu_smoke():
     import torch
 
     if not torch.cuda.is_available():
-        pytest.skip("no CUDA device here (torch.cuda.is_available() is False): scripts/gpu_smoke.sh needs a GPU")
-    p = subprocess.run(["bash", str(ROOT / "scripts/gpu_smoke.sh")], cwd=ROOT, capture_output=True, text=True,
+        pytest.skip("no CUDA device here (torch.cuda.is_available() is False): tools/gpu_smoke.sh needs a GPU")
+    p = subprocess.run(["bash", str(ROOT / "tools/gpu_smoke.sh")], cwd=ROOT, capture_output=True, text=True,
                        timeout=3600)
     assert p.returncode == 0, (p.stdout + p.stderr)[-4000:]

@@ -1,26 +1,26 @@
 #!/usr/bin/env python
 """Data-generation throughput vs the raw env loop, in one process.
 
-    python scripts/bench_datagen.py --profile quick [--tasks 2] [--episodes 1] [--config-id 6]
+    python benchmarks/bench_datagen.py --profile quick [--tasks 2] [--episodes 1] [--config-id 6]
 
 Three loops over the same episodes (same seeds, same number of steps, same render stride):
 
-1. ``raw env``      : env.reset(seed); env.step(recorded expert action); env.render() every
+1. ``raw env``      : env.reset(seed); env.step(the action loop 3 executed); env.render() every
                       ``frame_stride`` steps; nothing is kept.
-2. ``raw + expert`` : the same with the expert computing the actions (what any generator
-                      has to pay).
+2. ``raw + expert`` : the same with the expert computing its action at every step (what any
+                      generator has to pay); the env still steps with the executed action.
 3. ``generate``     : ``onis.data.generate.generate_config_dataset`` (expert, render,
                       deflate, HDF5 write, atomic rename).
 
 All three loops include constructing one env per task.
 
-Prints steps/s for each and the ratios generate / raw (target >= 0.8).  Loop 1 replays the
-actions that loop 3 recorded, so it runs exactly the same trajectories.
+Prints steps/s for each and the ratios generate / raw (target >= 0.8).  Loops 1 and 2 replay the
+actions that loop 3 executed (``executed_actions``: with the collection noise ``data.expert_noise``;
+the recorded ``actions`` where there is none), so all three run exactly the same trajectories.
 """
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import tempfile
@@ -39,8 +39,10 @@ def _load_cfg(profile: str, params: str, overrides: dict):
     return load_config(params, profile=profile, overrides=overrides)
 
 
-def _raw_loop(api, cfg, specs, stride, actions=None):
-    """specs: list of (task_subtasks, dynamics, seed, env_seed). Returns (steps, seconds)."""
+def _raw_loop(api, cfg, specs, stride, actions, expert_too=False):
+    """specs: list of (task_subtasks, dynamics, seed, env_seed); ``actions[i]`` the executed
+    actions of episode i; ``expert_too``: the expert computes its action at every step as well.
+    Returns (steps, seconds)."""
     steps = 0
     t_total = 0.0
     envs = {}
@@ -50,13 +52,14 @@ def _raw_loop(api, cfg, specs, stride, actions=None):
             envs[(subs, env_seed)] = generate.make_env(api, cfg, subs, dyn, env_seed)
         env = envs[(subs, env_seed)]
         obs, info = env.reset(seed=seed)
-        expert = None if actions is not None else api.Expert(env)
+        expert = api.Expert(env) if expert_too else None
         t = 0
         while True:
             if t % stride == 0:
                 env.render()
-            a = actions[i][t] if actions is not None else expert.act(obs, info)
-            obs, r, term, trunc, info = env.step(a)
+            if expert is not None:
+                expert.act(obs, info)
+            obs, r, term, trunc, info = env.step(actions[i][t])
             t += 1
             if term or trunc:
                 break
@@ -71,7 +74,7 @@ def _raw_loop(api, cfg, specs, stride, actions=None):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[1])
     ap.add_argument("--profile", default="quick")
-    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--params", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "params.yaml"))
     ap.add_argument("--tasks", type=int, default=2, help="number of train tasks")
     ap.add_argument("--episodes", type=int, default=1, help="episodes per task")
     ap.add_argument("--config-id", type=int, default=6)
@@ -79,7 +82,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frame-stride", type=int, default=None)
     ap.add_argument("--repeat", type=int, default=1,
                     help="time each loop this many times and keep the best (noisy machines)")
-    ap.add_argument("--json", default=None, help="also write the result here")
+    ap.add_argument("--out", default=None, help="also write the result here (JSON)")
     args = ap.parse_args(argv)
 
     import onis.envs as api
@@ -117,11 +120,11 @@ def main(argv=None) -> int:
                 tid = int(g.attrs["task_id"])
                 specs.append((tasks[tid], dyn, int(g.attrs["seed"]),
                               generate.derive_seed(base, "train", args.config_id, tid, -1)))
-                actions.append(g["actions"][()])
+                actions.append(g["executed_actions"][()] if "executed_actions" in g else g["actions"][()])
     steps_gen = info["steps"]
 
     runs_raw = [_raw_loop(api, cfg, specs, stride, actions) for _ in range(max(1, args.repeat))]
-    runs_exp = [_raw_loop(api, cfg, specs, stride, None) for _ in range(max(1, args.repeat))]
+    runs_exp = [_raw_loop(api, cfg, specs, stride, actions, expert_too=True) for _ in range(max(1, args.repeat))]
     steps_raw, t_raw = min(runs_raw, key=lambda r: r[1])
     steps_exp, t_exp = min(runs_exp, key=lambda r: r[1])
     res = {
@@ -146,9 +149,9 @@ def main(argv=None) -> int:
     print(f"  ratio generate / raw env          = {res['ratio_vs_raw_env']:.2f}")
     print(f"  ratio generate / raw env + expert = {res['ratio_vs_raw_env_expert']:.2f} "
           f"(target >= 0.8: {'OK' if ok else 'BELOW'})")
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+    from _common import write_result
+
+    write_result(args.out, "bench_datagen", res, argv)
     return 0
 
 

@@ -1,18 +1,17 @@
-"""The measured time of a Snakemake run, per stage group (README "Time budget"): from the job
+"""The measured time of a Snakemake run, per stage group (docs/benchmarks.md, "Time budget"): from the job
 records Snakemake keeps in ``.snakemake/metadata`` (start and end of every job it ran; jobs
 only touched by ``onis sync`` have none).  Per group of ``onis/pipeline.py`` (data, clip,
 skills, dynamics, baselines, evaluate, ablations, report; a variant's copies count in the
 group of their variant: ``seeds`` or ``ablations``): jobs, the sum of job durations (CPU-side
 cost at 1 job per core) and the wall-clock span; then the whole run's span.
 
-    python scripts/time_budget.py --repo . --profile quick [--since 2026-12-17T09:00]
+    python tools/time_budget.py --repo . --profile quick [--since 2026-12-17T09:00]
 """
 from __future__ import annotations
 
 import argparse
 import datetime as dt
 import json
-import os
 import sys
 from collections import defaultdict
 from pathlib import Path

@@ -1,19 +1,21 @@
 """Training throughput of Algorithm 1, in one process (ratios, not absolute timings), on
 quick-sized synthetic data (416 episodes, ~204k steps, 140-d states, 128-d skills):
 
-1. batch assembly: the row-by-row reference (onis.dynamics.batching.reference_batch, the old
-   per-episode loop's definition) against the vectorised FlatBatcher;
+1. batch assembly: the row-by-row reference (onis.dynamics.batching.reference_batch, the
+   per-episode definition of a batch) against the vectorised FlatBatcher;
 2. steps/s of the real training loop (onis.dynamics.train.train_transfer: sampling, the three
    modules, the EMA; setup excluded) against a bare loop of forward, backward and optimiser steps of the same
    modules on one pre-built batch (target: real >= 0.7x bare);
 3. in that bare loop, the share of the recurrent layer of psi_enc (torch.profiler, self CPU
    time of the RNN ops over the total).
 
-    python scripts/bench_transfer.py [--batch 512] [--steps 40] [--threads 1]
+    python benchmarks/bench_transfer.py [--batch 512] [--steps 40] [--threads 1]
 """
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 import numpy as np
@@ -34,6 +36,8 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=512)
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--episodes", type=int, default=416, help="synthetic episodes (quick: 416)")
+    ap.add_argument("--out", default=None, help="also write the result here (JSON)")
     a = ap.parse_args(argv)
     torch.set_num_threads(a.threads)
     import torch.nn.functional as F
@@ -43,8 +47,9 @@ def main(argv=None) -> int:
     from onis.dynamics.train import TransferConfig, build_modules, train_transfer
     from onis.nn import paired_info_nce
 
-    eps = _data()
-    cfg = TransferConfig.from_config(load_config("params.yaml", "quick", overrides={
+    eps = _data(a.episodes)
+    params = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "params.yaml")
+    cfg = TransferConfig.from_config(load_config(params, "quick", overrides={
         "skill_transfer.batch_size": a.batch, "skill_transfer.steps": a.steps}), log_every=10 ** 9)
     de = cfg.dynamics_encoder
     S, A, Z = [e.states for e in eps], [e.actions for e in eps], [e.skills for e in eps]
@@ -110,6 +115,13 @@ def main(argv=None) -> int:
     print(f"1. batch assembly: reference {1e3 * t_ref:.1f} ms, flat {1e3 * t_flat:.1f} ms ({t_ref / t_flat:.1f}x)")
     print(f"2. steps/s: real loop {real:.2f}, bare loop {bare:.2f} (ratio {real / bare:.2f}; target >= 0.7)")
     print(f"3. recurrent layer: {100 * rnn / total:.1f}% of the bare step's self CPU time (target <= 25%)")
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from _common import write_result
+
+    write_result(a.out, "bench_transfer", {
+        "batch": a.batch, "steps": a.steps, "threads": a.threads, "data_steps": int(sum(len(s) for s in S)),
+        "batch_ms_reference": 1e3 * t_ref, "batch_ms_flat": 1e3 * t_flat, "real_steps_per_s": real,
+        "bare_steps_per_s": bare, "real_over_bare": real / bare, "rnn_share": rnn / total}, argv)
     return 0
 
 

@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# GPU smoke test (issue 15 item 1): the `tiny` DAG's training and evaluation stages on CUDA.
+# GPU smoke test: the `tiny` DAG's training and evaluation stages on CUDA.
 # Copies this checkout to a scratch directory, sets `device: cuda` in its params.yaml, runs
 # the data -> CLIP -> skills -> transfer -> evaluation chain of S-OnIS and BC-Z, checks that
 # every torch stage logged `device: cuda`, and prints the measured time per stage group.
-#   bash scripts/gpu_smoke.sh [SCRATCH_DIR] [CORES]
+#   bash tools/gpu_smoke.sh [SCRATCH_DIR] [CORES]
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${1:-$(mktemp -d /tmp/onis-gpu-smoke.XXXXXX)}"
@@ -30,5 +30,5 @@ done
 "$PY" -c "
 import json; r = json.load(open('results/eval/onis_s_onis_language.json'))
 print('gpu_smoke: S-OnIS language', {f\"K{s['K']} {s['level']}\": round(100 * s['score'], 1) for s in r['summary'] if s.get('score') is not None})"
-"$PY" "$ROOT/scripts/time_budget.py" --repo "$WORK" --profile tiny || true
+"$PY" "$ROOT/tools/time_budget.py" --repo "$WORK" --profile tiny || true
 echo "gpu_smoke: ok ($WORK)"

@@ -1,8 +1,8 @@
-"""Byte identity of two pipeline runs (issue 15 item 6): the sha256 of every output of every
+"""Byte identity of two pipeline runs: the sha256 of every output of every
 job (the DVC-tracked outputs, cached or git-tracked: ``onis.pipeline``) in run A and run B,
 and the list of those that differ or are missing.
 
-    python scripts/compare_runs.py RUN_A RUN_B --profile tiny
+    python tools/compare_runs.py RUN_A RUN_B --profile tiny
 """
 from __future__ import annotations
 

@@ -1,25 +1,25 @@
-"""Where S-OnIS loses subtasks at K >= 2 (issue 12 diagnosis): the skill decoder's switching,
-measured on the VALIDATION split (TRAIN tasks, validation seeds, training dynamics; the eval
-tasks and eval demonstrations are never read).
+"""When the skill decoder Phi_dec switches S-OnIS's skill (``evaluation.decoder_threshold``,
+``.min_skill_steps``, ``.decoder_hold``), measured on the VALIDATION split (TRAIN tasks, validation
+seeds, training dynamics; the eval tasks and eval demonstrations are never read).
 
 S-OnIS is given the TRUE skill sequence of the task (the subtasks' z_L, so the skill encoder is
-out of the picture) and switches with Phi_dec under each threshold / min_steps / hold; the
-ceiling (switched by the environment's stage) is the reference.  For every subtask j it
-reports when the policy switched away from skill j relative to the step the environment
-reported j done: early (before done: the subtask is abandoned), on time, late, never.
+out of the picture) and switches with Phi_dec under each ``--rules`` entry; the ceiling (switched
+by the environment's stage) is the reference.  For every subtask j it records when the policy
+switched away from skill j relative to the step the environment reported j done: early (before
+done: the subtask is abandoned), on time, late, never.  Needs a finished run's S-OnIS models:
 
-    python scripts/probe_skill_switching.py --transfer results/dynamics/transfer_s_onis.pt \\
-        --s-onis results/skills/s_onis.pt --decoder results/skills/decoder_s_onis.pt \\
-        --labels results/skills/labels_s_onis.h5 --index results/data/index.json
+    python experiments/decoder_switching.py --profile quick --K 4 --episodes 48 --ceiling \\
+        --rules 0.5:10:1 0.5:10:8 0.4:10:10 0.3:10:10 0.3:10:12 0.3:10:14 0.2:10:14
 """
 from __future__ import annotations
 
-import argparse
 import collections
 import dataclasses
 import json
 
 import numpy as np
+
+from _common import load_cfg, parse, parser, write_result
 
 
 def switch_stats(trace: list[dict], K: int) -> list[tuple[int, int | None, int | None]]:
@@ -35,23 +35,20 @@ def switch_stats(trace: list[dict], K: int) -> list[tuple[int, int | None, int |
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--profile", default="quick")
-    ap.add_argument("--params", default="params.yaml")
-    ap.add_argument("--transfer", required=True)
-    ap.add_argument("--s-onis", required=True)
-    ap.add_argument("--decoder", required=True)
-    ap.add_argument("--labels", required=True)
-    ap.add_argument("--index", required=True)
+    ap = parser(__doc__, "decoder_switching")
+    ap.add_argument("--transfer", default="results/dynamics/transfer_s_onis.pt")
+    ap.add_argument("--s-onis", default="results/skills/s_onis.pt")
+    ap.add_argument("--decoder", default="results/skills/decoder_s_onis.pt")
+    ap.add_argument("--labels", default="results/skills/labels_s_onis.h5")
+    ap.add_argument("--index", default="results/data/index.json")
     ap.add_argument("--K", type=int, default=4)
-    ap.add_argument("--episodes", type=int, default=32)
-    ap.add_argument("--rules", nargs="+", default=["0.5:10:1"],
+    ap.add_argument("--episodes", type=int, default=48)
+    ap.add_argument("--rules", nargs="+", default=["0.5:10:1", "0.3:10:12"],
                     help="THRESHOLD:MIN_STEPS:HOLD (evaluation.decoder_threshold, .min_skill_steps, .decoder_hold)")
-    ap.add_argument("--ceiling", action="store_true")
-    a = ap.parse_args(argv)
+    ap.add_argument("--ceiling", action="store_true", help="also the true-skill policy switched by the env")
+    a = parse(ap, argv)
     import torch
 
-    from onis.config import load_config
     from onis.dynamics.train import load_model
     from onis.evaluate.harness import run_cell
     from onis.evaluate.onis_policy import OnISPolicy, TrueSkillPolicy
@@ -60,8 +57,7 @@ def main(argv=None) -> int:
     from onis.skills import decoder as decmod
     from onis.skills.s_onis import SOnIS
 
-    torch.set_num_threads(1)
-    cfg = load_config(a.params, a.profile)
+    cfg = load_cfg(a)
     tr = load_model(torch.load(a.transfer, weights_only=False))
     enc = SOnIS.load(a.s_onis)
     dec, _ = decmod.load(a.decoder)
@@ -69,6 +65,7 @@ def main(argv=None) -> int:
     sel = cfg.skill_transfer.selection
     specs = validation_specs(cfg, dataclasses.replace(sel, K=[a.K], episodes=a.episodes))[: a.episodes]
     kw = env_kwargs(cfg)
+    rows = []
 
     def run(make, name):
         scores, comp, timing = [], collections.Counter(), []
@@ -82,9 +79,9 @@ def main(argv=None) -> int:
             if isinstance(pol, OnISPolicy):
                 for tr_, sp in zip(pol.trace, chunk):
                     timing += switch_stats(tr_, sp.K)
-        row = {"rule": name, "score": round(float(np.mean(scores)), 3),
+        row = {"rule": name, "episodes": len(scores), "score": round(float(np.mean(scores)), 3),
                "success": round(float(np.mean([s == 1 for s in scores])), 3),
-               "completed": dict(sorted(comp.items()))}
+               "completed": {str(k): v for k, v in sorted(comp.items())}}
         if timing:
             d = [(l - t) if (t is not None and l is not None) else None for _, t, l in timing]
             early_never_done = sum(1 for _, t, l in timing if l is not None and t is None)
@@ -93,8 +90,10 @@ def main(argv=None) -> int:
                 "never_done_never_left": sum(1 for _, t, l in timing if t is None and l is None),
                 "done_never_left": sum(1 for _, t, l in timing if t is not None and l is None),
                 "lag_median": float(np.median([x for x in d if x is not None])) if any(x is not None for x in d) else None,
-                "lag_hist": dict(collections.Counter(int(np.clip(x, -20, 20)) // 5 * 5 for x in d if x is not None)),
+                "lag_hist": {str(k): v for k, v in sorted(collections.Counter(
+                    int(np.clip(x, -20, 20)) // 5 * 5 for x in d if x is not None).items())},
                 "n": len(timing)}
+        rows.append(row)
         print(json.dumps(row), flush=True)
 
     seq = lambda sp: [skill_of[s] for s in sp.subtasks]  # noqa: E731
@@ -103,6 +102,7 @@ def main(argv=None) -> int:
     for rule in a.rules:
         th, ms, hold = rule.split(":")
         run(lambda: OnISPolicy(tr, dec, enc.z_L, seq, float(th), int(ms), int(hold)), rule)
+    write_result(a, {"K": a.K, "rows": rows})
     return 0
 
 

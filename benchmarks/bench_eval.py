@@ -1,10 +1,10 @@
 #!/usr/bin/env python
-"""Evaluation throughput (issue 5): env steps/s of the one-shot evaluation harness with a
+"""Evaluation throughput: env steps/s of the one-shot evaluation harness with a
 trained OnIS agent (batched policy inference, environments in lockstep) relative to the
 bare environment stepped in a plain loop, both measured in this process on the same
 episodes (the evaluation specs of the profile, first ``--episodes`` of them).
 
-    python scripts/bench_eval.py --profile quick --models results --episodes 32 [--batch 16]
+    python benchmarks/bench_eval.py --profile quick --models results --episodes 32 [--batch 16]
 
 Prints a JSON line: bare env steps/s, harness + zero policy, harness + S-OnIS (language
 and video), and the ratios (target >= 0.7 for OnIS vs bare).
@@ -22,15 +22,16 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 
-def main() -> int:
+def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--profile", default="quick")
+    ap.add_argument("--params", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "params.yaml"))
     ap.add_argument("--models", default="results")
     ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--batch", type=int, default=None)
     ap.add_argument("--encoder", default="s_onis", choices=("s_onis", "u_onis"))
-    ap.add_argument("--out", default=None)
-    a = ap.parse_args()
+    ap.add_argument("--out", default=None, help="also write the result here (JSON)")
+    a = ap.parse_args(argv)
 
     import torch
 
@@ -43,7 +44,7 @@ def main() -> int:
     from onis.evaluate.oracle import ZeroPolicy
     from onis.evaluate.stage import env_kwargs, specs_from_config
 
-    cfg = load_config("params.yaml", profile=a.profile)
+    cfg = load_config(a.params, profile=a.profile)
     batch = a.batch or int(cfg.evaluation.batch)
     specs = sorted(specs_from_config(cfg), key=lambda s: (s.K, s.task_id))[: a.episodes]
     kw = env_kwargs(cfg)
@@ -82,10 +83,9 @@ def main() -> int:
         out[f"ratio_onis_{mod}_vs_bare"] = sps / out["bare_env_steps_per_s"]
     out["ratio_harness_zero_vs_bare"] = out["harness_zero_steps_per_s"] / out["bare_env_steps_per_s"]
     print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}))
-    if a.out:
-        os.makedirs(os.path.dirname(a.out) or ".", exist_ok=True)
-        with open(a.out, "w") as f:
-            json.dump(out, f, indent=2)
+    from _common import write_result
+
+    write_result(a.out, "bench_eval", out, argv)
     return 0
 
 

@@ -1,8 +1,12 @@
 #!/usr/bin/env python
-"""Render the README pictures of the multi-stage scene: docs/scene.png (scene and top cameras)
-and docs/long_horizon.png when the long-horizon scene is available."""
+"""Render the pictures of the multi-stage scene in docs/: scene.png (scene and top cameras) and
+long_horizon.png (the long-horizon scene: scene, top and front cameras, no jitter).
+
+    python tools/render_scene.py [--out-dir docs] [--size 320]
+"""
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 
@@ -42,4 +46,8 @@ def main(out_dir="docs", size=320):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out-dir", default="docs")
+    ap.add_argument("--size", type=int, default=320, help="frame size per camera (px)")
+    a = ap.parse_args()
+    main(a.out_dir, a.size)

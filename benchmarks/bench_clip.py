@@ -2,9 +2,9 @@
 """Image-encoder throughput of a CLIP backbone, fp32 vs bf16, in one process (ratios are
 what transfers between machines).
 
-    python scripts/bench_clip.py                               # the random tiny backbone
-    python scripts/bench_clip.py --backbone results/clip/backbone.json --size 112
-    python scripts/bench_clip.py --backbone '{"name": "domain", "path": "results/clip/domain.pt"}'
+    python benchmarks/bench_clip.py                               # the random tiny backbone
+    python benchmarks/bench_clip.py --backbone results/clip/backbone.json --size 112
+    python benchmarks/bench_clip.py --backbone '{"name": "domain", "path": "results/clip/domain.pt"}'
 """
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import os
 import time
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--backbone", default="random", help="name, backbone.json path, or a JSON spec")
     ap.add_argument("--size", type=int, default=112, help="input frame size (px), resized to the model's")
@@ -22,7 +22,8 @@ def main() -> None:
     ap.add_argument("--batch", type=int, default=256)
     ap.add_argument("--threads", type=int, default=int(os.environ.get("OMP_NUM_THREADS", "2")))
     ap.add_argument("--repeats", type=int, default=2)
-    a = ap.parse_args()
+    ap.add_argument("--out", default=None, help="also write the result here (JSON)")
+    a = ap.parse_args(argv)
     import numpy as np
     import torch
 
@@ -47,6 +48,11 @@ def main() -> None:
     print(f"backbone {bb.label()}  input {a.size}px -> {bb.image_size}px  threads {a.threads}  n={a.n}")
     print(f"fp32 {f32:8.1f} img/s   bf16 {b16:8.1f} img/s   bf16/fp32 = {b16 / f32:.2f}x   "
           f"mean cos(fp32, bf16) = {cos:.4f}")
+    from _common import write_result
+
+    write_result(a.out, "bench_clip", {"backbone": bb.label(), "input_size": a.size, "model_size": bb.image_size,
+                                       "threads": a.threads, "n": a.n, "fp32_img_per_s": f32, "bf16_img_per_s": b16,
+                                       "bf16_over_fp32": b16 / f32, "mean_cos_fp32_bf16": cos}, argv)
 
 
 if __name__ == "__main__":

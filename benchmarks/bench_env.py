@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Benchmark of the multi-stage Meta-world environment and its rule-based expert (issue 2).
+"""Benchmark of the multi-stage Meta-world environment and its rule-based expert.
 
 Prints (and with --out writes as JSON):
   1. expert success over all 24 orders x 13 training configs x N seeds: full 4-stage
@@ -9,12 +9,12 @@ Prints (and with --out writes as JSON):
   3. speed: env steps/s without rendering and frames/s at 64 and 224 px, each as a ratio
      to a single-task Meta-world env (button-press-v3) measured in the same process.
 
-Usage:  python scripts/bench_env.py [--seeds 3] [--workers 2] [--out results/bench/env.json]
+Usage:  python benchmarks/bench_env.py [--seeds 3] [--workers 2] [--no-comp] [--out env.json]
+        (--orders N, --configs I ..., --speed-steps, --speed-frames: a smaller run)
 """
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -47,14 +47,19 @@ def _summarise(results):
             "subtask_rate": float(np.mean(n / k)), "mean_steps": float(steps.mean())}
 
 
-def success_tables(seeds, workers, no_comp):
+def success_tables(seeds, workers, no_comp, orders=None, configs=None):
+    """Expert success per training config and per evaluation level, on the first ``orders`` of
+    the 24 orders (all by default) and the training configs ``configs`` (indices; all by default)."""
     pool = get_context("spawn").Pool(workers) if workers > 1 else None
     mapper = pool.map if pool else map
+    task_ids = list(range(len(TASKS)))[:orders]
+    configs = list(range(len(TRAIN_M_VALUES))) if configs is None else list(configs)
     train = {}
-    jobs = [(tid, [(1000 * ci + s, {"m": m, "b": 0.0}) for s in range(seeds)], True)
-            for ci, m in enumerate(TRAIN_M_VALUES) for tid in range(len(TASKS))]
+    jobs = [(tid, [(1000 * ci + s, {"m": TRAIN_M_VALUES[ci], "b": 0.0}) for s in range(seeds)], True)
+            for ci in configs for tid in task_ids]
     res = list(mapper(_episodes, jobs))
-    for ci, m in enumerate(TRAIN_M_VALUES):
+    for ci in configs:
+        m = TRAIN_M_VALUES[ci]
         rows = [r for j, rr in zip(jobs, res) if j[1][0][1]["m"] == m for r in rr]
         train[f"{m:+.2f}"] = _summarise(rows)
     levels = {}
@@ -62,7 +67,7 @@ def success_tables(seeds, workers, no_comp):
         for level in LEVELS:
             rng = np.random.default_rng(12345)
             jobs = []
-            for tid in range(len(TASKS)):
+            for tid in task_ids:
                 runs = []
                 for s in range(seeds):
                     d = sample_eval_dynamics(level, rng)
@@ -149,34 +154,35 @@ def main(argv=None):
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--no-comp", action="store_true", help="also run the expert without compensation")
     ap.add_argument("--skip-success", action="store_true")
-    ap.add_argument("--out", default=None)
+    ap.add_argument("--orders", type=int, default=None, help="the first n of the 24 orders (default: all)")
+    ap.add_argument("--configs", type=int, nargs="+", default=None, help="training config indices (default: all 13)")
+    ap.add_argument("--speed-steps", type=int, default=3000, help="env steps per speed measurement")
+    ap.add_argument("--speed-frames", type=int, default=150, help="rendered frames per speed measurement")
+    ap.add_argument("--out", default=None, help="also write the result here (JSON)")
     args = ap.parse_args(argv)
 
     report = {"backend": os.environ.get("MUJOCO_GL")}
     if not args.skip_success:
         t = time.time()
-        train, levels = success_tables(args.seeds, args.workers, args.no_comp)
+        train, levels = success_tables(args.seeds, args.workers, args.no_comp, args.orders, args.configs)
         report.update(train=train, levels=levels, success_wall_s=time.time() - t)
-        print(f"Expert, 24 orders x {args.seeds} seeds per row")
+        print(f"Expert, {args.orders or len(TASKS)} orders x {args.seeds} seeds per row")
         print("| config | episodes | full completion | subtasks in order | mean steps |")
         print("|---|---|---|---|---|")
         for name, r in list(train.items()) + list(levels.items()):
             label = f"m = {name}" if name in train else name
             print(f"| {label} | {r['episodes']} | {100 * r['full_completion']:.1f}% | "
                   f"{100 * r['subtask_rate']:.1f}% | {r['mean_steps']:.0f} |")
-    sp = speed()
+    sp = speed(args.speed_steps, args.speed_frames)
     report["speed"] = sp
     print("\n| speed | ours | single-task Meta-world | ratio |\n|---|---|---|---|")
     for k, v in sp.items():
         print(f"| {k} | {v['ours']:.0f} | {v['metaworld_single']:.0f} | {v['ratio']:.2f}x |")
     print(f"(GL backend: {report['backend']}; the single-task env renders with Meta-world's default "
           "shadows and multisampling, ours with both off)")
-    if args.out:
-        os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
-        tmp = args.out + ".tmp"
-        with open(tmp, "w") as f:
-            json.dump(report, f, indent=2)
-        os.replace(tmp, args.out)
+    from _common import write_result
+
+    write_result(args.out, "bench_env", report, argv)
 
 
 if __name__ == "__main__":

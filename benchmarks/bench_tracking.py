@@ -1,11 +1,11 @@
-"""What MLflow tracking costs a stage (issue 15, item 8): N stage-like processes that load the
-params and record one run (the flattened params, a few metrics, a 200-point curve, one
-artifact), with tracking off, ``ONIS_MLFLOW_FLUSH=sync`` (the run logged before the process
-exits: the old behaviour) and ``defer`` (spooled; then one ``onis track-flush`` for all).
+"""What MLflow tracking costs a stage: N stage-like processes that load the params and record
+one run (the flattened params, a few metrics, a 200-point curve, one artifact), with tracking
+off, ``ONIS_MLFLOW_FLUSH=sync`` (the run logged before the process exits) and ``defer``
+(spooled; then one ``onis track-flush`` for all).
 Prints seconds per stage process and the extra cost against tracking off, measured in the
 same call on a fresh store in a temp directory.
 
-    python scripts/bench_tracking.py --stages 6
+    python benchmarks/bench_tracking.py --stages 6
 """
 from __future__ import annotations
 
@@ -41,6 +41,7 @@ def timed(cmd, env, cwd) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--stages", type=int, default=6)
+    ap.add_argument("--out", default=None, help="also write the result here (JSON)")
     a = ap.parse_args(argv)
     tmp = Path(tempfile.mkdtemp(prefix="onis-bench-tracking-"))
     try:
@@ -62,6 +63,11 @@ def main(argv=None) -> int:
         print(f"defer (spool):               {res['defer']:.2f} s  -> +{res['defer'] - off:.2f} s per stage")
         print(f"one `onis track-flush` of the {a.stages} spooled runs: {flush:.2f} s, off the stages "
               "(MLflow's import and store opened once for all)")
+        sys.path.insert(0, str(Path(__file__).resolve().parent))
+        from _common import write_result
+
+        write_result(a.out, "bench_tracking", {"stages": a.stages, "seconds_per_stage": res,
+                                               "flush_seconds": flush}, argv)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return 0

@@ -1,34 +1,33 @@
-"""Do averaged controllers extrapolate more steadily than one selected checkpoint (issue 12)?
-``probe_selection.py`` showed that which checkpoint carries its skills beyond the trained dynamics
-is invisible to any in-range validation (held-out K = 4 wanders 0.64-0.98 between checkpoints 500
-updates apart).  This probe measures, on the same protocol (Algorithm 1, true S-OnIS skills, quick
-settings, trained on |m| <= ``--train-max`` only, held-out train tasks at |m| in ``--test-m``),
-three ways of not betting on one checkpoint:
+"""Do averaged controllers, or a continuous dynamics embedding h, extrapolate more steadily than
+one selected checkpoint?  selection_vs_heldout_dynamics.py shows that which checkpoint carries its
+skills beyond the trained dynamics is invisible to any in-range validation.  On the same held-out
+protocol (experiments/_heldout.py: Algorithm 1, true S-OnIS skills, trained on |m| <= ``--train-max``,
+held-out train tasks at |m| in ``--test-m``) this scores every validation checkpoint and three ways
+of not betting on one of them:
 
 * ``ens_last<N>``: the mean action of the EMA weights at the last N validations (each with its own
   psi_enc and h);
-* ``swa_from<S>``: one network whose weights are the uniform average of the validation checkpoints
-  from step S on (stochastic weight averaging, Izmailov et al. 2018);
+* ``ens_from<S>`` / ``swa_from<S>``: the mean action of, or one network whose weights are the uniform
+  average of (stochastic weight averaging, Izmailov et al. 2018), the checkpoints from step S on;
 * with ``--combine A.pt B.pt ...`` (checkpoints written by ``--save``): the mean action of the
-  selected checkpoints of several training seeds (``ens_seeds``), and of every checkpoint >= S of
-  all of them.
+  selected checkpoints of several training seeds, and of every checkpoint >= S of all of them.
 
-No eval task and no eval dynamics are read.
+The encoder is the params' (``dynamics_encoder.vq: false``, h continuous); ``--set
+dynamics_encoder.vq=true`` gives the paper's quantized h.  No eval task and no eval dynamics are read.
 
-    python scripts/probe_ensemble.py --s-onis results/skills/s_onis.pt \\
-        --labels results/skills/labels_s_onis.h5 --index results/data/index.json \\
-        --steps 5000 --every 500 --save seed0.pt --json ens_seed0.json
+    python experiments/averaging_vs_continuous_h.py --profile quick --steps 5000 --every 500 --seed 0 \\
+        [--set dynamics_encoder.vq=true] [--save seed0.pt] --out results/experiments/averaging_vs_continuous_h.json
 """
 from __future__ import annotations
 
-import argparse
 import copy
 import json
-import os
-import sys
 import time
 
 import numpy as np
+
+from _common import load_cfg, parse, parser, write_result
+from _heldout import add_heldout_args, heldout_overrides, heldout_specs, policy_score, train_with_true_skills
 
 
 def ensemble_policy(models, skill_set, skill_of):
@@ -78,25 +77,18 @@ def weight_average(models):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-    from probe_extrapolation import add_heldout_args, heldout_overrides, heldout_specs, policy_score, train_with_true_skills
-
+    ap = parser(__doc__, "averaging_vs_continuous_h")
     add_heldout_args(ap)
     ap.add_argument("--from-step", type=int, default=1500, help="first checkpoint of the averages")
     ap.add_argument("--save", default=None, help="write the validation checkpoints here (torch.save)")
     ap.add_argument("--combine", nargs="+", default=None, help="evaluate ensembles of these --save files instead")
-    ap.add_argument("--json", default=None)
-    a = ap.parse_args(argv)
+    a = parse(ap, argv)
     import torch
 
-    from onis.config import load_config
     from onis.dynamics.train import TransferModel, load_model
     from onis.evaluate.selection import rollout_validator, true_skills
 
-    torch.set_num_threads(1)
-    over = heldout_overrides(a)
-    cfg = load_config(a.params, a.profile, overrides=over)
+    cfg = load_cfg(a, heldout_overrides(a))
     skill_set, skill_of = true_skills(cfg, "s_onis", a.labels, a.index)
     held = heldout_specs(a.test_m, a.K, a.episodes)
     t0 = time.time()
@@ -117,8 +109,9 @@ def main(argv=None) -> int:
         sel = [load_model(r["ckpts"][r["steps"].index(r["selected_step"])]) for r in runs]
         report("ens_seeds_selected", sel, seeds=[r["seed"] for r in runs])
         late = [load_model(c) for r in runs for s, c in zip(r["steps"], r["ckpts"]) if s >= a.from_step]
-        report(f"ens_seeds_from{a.from_step}", late)
-        report(f"swa_seeds_from{a.from_step}", [weight_average(late)])
+        if late:
+            report(f"ens_seeds_from{a.from_step}", late)
+            report(f"swa_seeds_from{a.from_step}", [weight_average(late)])
     else:
         selector = rollout_validator(cfg, "s_onis", a.labels, a.index)
         ckpts: list[TransferModel] = []
@@ -131,7 +124,7 @@ def main(argv=None) -> int:
             print(json.dumps({"val": vals[-1], "n": len(ckpts), "t": round(time.time() - t0)}), flush=True)
             return s
 
-        model = train_with_true_skills(cfg, a.s_onis, validate, t0)
+        model = train_with_true_skills(cfg, a.s_onis, validate)
         steps = list(model.history["val_step"])
         if a.save:
             torch.save({"seed": cfg.skill_transfer.seed, "steps": steps, "val": vals,
@@ -143,13 +136,11 @@ def main(argv=None) -> int:
         for n in (3, 5):
             if n <= len(late):
                 report(f"ens_last{n}", late[-n:])
-        report(f"ens_from{a.from_step}", late)
-        report(f"swa_from{a.from_step}", [weight_average(late)])
-    out = {"train_m": list(cfg.dynamics.train_m), "seed": cfg.skill_transfer.seed, "rows": rows,
-           "seconds": round(time.time() - t0)}
-    if a.json:
-        with open(a.json, "w") as f:
-            json.dump(out, f, indent=1)
+        if late:
+            report(f"ens_from{a.from_step}", late)
+            report(f"swa_from{a.from_step}", [weight_average(late)])
+    write_result(a, {"train_m": list(cfg.dynamics.train_m), "seed": cfg.skill_transfer.seed,
+                     "vq": cfg.dynamics_encoder.vq, "heldout_episodes": a.episodes, "rows": rows})
     return 0
 
 
