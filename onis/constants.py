@@ -54,7 +54,7 @@ DOMAIN_SHIFTS: tuple[str, ...] = ("none", "shifted")
 # pretrained word knowledge for a closed-vocabulary text tower (onis.clip.word_knowledge), "none" first
 WORD_KNOWLEDGE_KINDS: tuple[str, ...] = ("none", "wordllama")
 
-# the held-out instruction rephrasings (table:novellanguage; phrases in onis.data.instructions.VARIANTS)
+# the held-out instruction rephrasings (table:novellanguage; phrases in onis.data.instructions.REPHRASINGS)
 INSTRUCTION_VARIANTS: tuple[str, ...] = ("verb_replacement", "modifier_extension", "verbose_instruction")
 
 # rendering cameras of the environment

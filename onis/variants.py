@@ -95,8 +95,8 @@ def seed_variant(seed: int) -> Variant:
 # column: Random+-T pairs, contrast and reconstruction on, h continuous, pi_tr reads h)
 ABLATION_TABLES: dict[str, str] = {
     "temporal_contrastive": "Random±T",
-    # ours: the main model's h is continuous (dynamics_encoder.vq: false; README "Averaging does
-    # not extrapolate; a continuous h does"), so it is the paper's "w/ Contra, wo/ VQ" column and the paper's main model a variant
+    # ours: the main model's h is continuous (dynamics_encoder.vq: false; docs/experiments.md,
+    # "Averaging does not extrapolate; a continuous h does"), so it is the paper's "w/ Contra, wo/ VQ" column and the paper's main model a variant
     "ablation_contrastive": "w/ Contra, wo/ VQ",
     # rows are the variants here, columns the methods (onis.report.use_cases)
     "noisyvisual": "No noise",
@@ -150,7 +150,7 @@ def _rephrased(variant: str, label: str, word_knowledge: str = "none") -> Varian
         name, label = f"{name}_{word_knowledge}", f"{label} + {WORD_KNOWLEDGE_LABELS[word_knowledge]}"
         doc = f"; each out-of-vocabulary word mapped by {word_knowledge} (onis.clip.word_knowledge)"
     return ablation(name, over, "novellanguage", label, NOVEL_LANGUAGE_EVALS,
-                    f"the eval instructions rephrased: {label.lower()} (onis.data.instructions.VARIANTS, never in "
+                    f"the eval instructions rephrased: {label.lower()} (onis.data.instructions.REPHRASINGS, never in "
                     f"training){doc}")
 
 
@@ -194,7 +194,7 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  "evaluation.K": list(range(1, 11)), "evaluation.levels": ["stationary"],
                  # DART noise: its transitions are tighter than the 4-object scene's; with the noise of
                  # data.expert_noise (0.2) the expert completed 6.4 of 10 subtasks of the first 8 train
-                 # orders at m = 0.3, with 0.1 8.3 (noise-free 9.5; session 15, train orders only)
+                 # orders at m = 0.3, with 0.1 8.3 (noise-free 9.5; train orders only)
                  "data.expert_noise": 0.1,
                  # the domain CLIP corpus's clips follow train-order prefixes of up to 9 subtasks (the
                  # 4-object scene: 3), so that its frames show late-episode scenes, most objects moved
@@ -202,10 +202,10 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  # ours: a train episode's instruction fixes the order of its skills; the video decodes
                  # where each begins (S-OnIS's labels of the long-horizon train data: 58% of the steps
                  # right from the video alone, 63% with it, 94.6% in the 4-object scene; pi_tr's validation
-                 # score 0.11 -> 0.27 with it, 0.48 with the true labels; README "tbl: long_horizon")
+                 # score 0.11 -> 0.27 with it, 0.48 with the true labels; docs/experiments.md)
                  "skills.s_onis.label_in_order": True}
-# the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits issue 14's
-# part-2 budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
+# the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits the use
+# cases' time budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
 # order and config, 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K
 _LONG_HORIZON_SIZES = {
     "tiny": {"data.config_ids": [0, 12], "data.task_ids": [100, 101, 102, 103], "data.annotated_episodes": 4,
@@ -218,7 +218,7 @@ _LONG_HORIZON_SIZES = {
 # --------------------------------------------------------------------------- the table
 VARIANTS: tuple[Variant, ...] = (
     # training-seed replicates of Tables 1/2 (the main run is seed 0); each ~48 min on quick
-    # with 2 cores (measured 2026-12-16)
+    # with 2 cores (docs/benchmarks.md)
     seed_variant(1),
     seed_variant(2),
     # table:temporal_contrastive -- positive-pair sampling of the dynamics encoder's contrast

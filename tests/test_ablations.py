@@ -1,4 +1,4 @@
-"""Ablations, part 1 (issue 13): each ablation is entries in the variant table, its override
+"""The dynamics-side ablations: each ablation is entries in the variant table, its override
 reaches its commands and params hash, the report puts each artifact in its cell and pairs the
 episodes, and pi_tr without h ignores h."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Bad input, clear word (issue 15, item 7): a bad params file, a truncated / foreign /
+"""Bad input, clear word: a bad params file, a truncated / foreign /
 non-HDF5 file given to a stage, an empty instruction, an empty or 1-frame video and a missing
 model each exit 2 with a message naming what is wrong -- no traceback, nothing written."""
 from __future__ import annotations

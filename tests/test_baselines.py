@@ -80,7 +80,7 @@ def test_each_baseline_loss_falls(name):
 
 @pytest.mark.parametrize("name", ["bcz", "dt_language", "spirl_video"])
 def test_each_baseline_deploys_the_ema_and_the_best_validated_weights(name):
-    """The baselines train with the same step policy as pi_tr (issue 12 item 5): the deployed
+    """The baselines train with the same step policy as pi_tr: the deployed
     weights are the EMA's, and with selection those validated best (= a run of that length)."""
     from onis.train import Selection
 

@@ -179,7 +179,7 @@ def test_embed_dataset_roundtrip(tmp_path, rnd):
 
 # --------------------------------------------------------------------------- domain backbone
 def test_caption_grammar_excludes_heldout_variants():
-    from onis.data.instructions import VARIANTS, heldout_phrases, training_instructions
+    from onis.data.instructions import REPHRASINGS, heldout_phrases, training_instructions
 
     train = {t.lower() for t in training_instructions()}
     held = heldout_phrases()
@@ -187,7 +187,7 @@ def test_caption_grammar_excludes_heldout_variants():
         caps = D.captions(s)
         assert len(caps) >= 20, s
         banned = D.banned_words(s)
-        for table in VARIANTS.values():  # e.g. no "press" for the button, no "shut" for the drawer
+        for table in REPHRASINGS.values():  # e.g. no "press" for the button, no "shut" for the drawer
             if s in table:
                 assert set(table[s].split()) - set(s.split()) - D.FUNCTION_WORDS <= banned
         for c in caps:
@@ -263,7 +263,7 @@ def _train_prefixes(max_len=None):
 
 
 def test_corpus_follows_train_task_prefixes_only():
-    """Issue 10: no corpus clip follows an eval-task order beyond the prefixes train tasks share."""
+    """no corpus clip follows an eval-task order beyond the prefixes train tasks share."""
     from onis.config import load_config
     from onis.envs import TASKS
 

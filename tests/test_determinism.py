@@ -1,5 +1,5 @@
 """Determinism: every stage that trains or samples gives byte-identical outputs when its
-command is rerun on the same machine with the same threads (README, "Determinism").
+command is rerun on the same machine with the same threads (docs/pipeline.md, "Determinism").
 
 Reuses the session's tiny run (``tiny_run`` in conftest.py): one job of each such stage
 (one config of the wildcard stages) reruns its exact command -- taken from the pipeline

@@ -1,4 +1,4 @@
-"""params.yaml ``device`` (issue 15 item 1): auto | cpu | cuda for every torch stage
+"""params.yaml ``device``: auto | cpu | cuda for every torch stage
 (onis.utils.device).  The CUDA run itself is ``tools/gpu_smoke.sh`` (the last test here runs it
 where torch sees a GPU and skips elsewhere, saying so)."""
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The real-world stand-in (issue 14, ``tbl: realworld_noisy_finetune``): a shifted render domain
+"""The real-world stand-in (``tbl: realworld_noisy_finetune``): a shifted render domain
 changes pixels and never physics; a recorded episode replays to its recorded states and frames;
 the ``shift_*`` variants copy only the deployment stages; the fine-tuned prompt recognises skills
 while pi_tr keeps the embeddings it knows; the report puts each artifact in its cell."""

@@ -1,4 +1,4 @@
-"""DVC as users use it (issue 15 item 3), on a copy of the finished `tiny` run:
+"""DVC as users use it, on a copy of the finished `tiny` run:
 
 - ``dvc metrics show`` lists results/metrics.json; ``dvc plots show`` renders the report's plot
   data (one line per model: the training loss, the validation score, K = 1 success by level);

@@ -1,4 +1,4 @@
-"""Dynamics encoder, samplers and Algorithm 1 (issue 5 building blocks)."""
+"""Dynamics encoder, samplers and Algorithm 1 (building blocks)."""
 from __future__ import annotations
 
 import numpy as np

@@ -67,14 +67,14 @@ def test_tiny_pipeline_outputs(tiny_run):
         assert {e["task_id"] for e in r["episodes"]} <= set(TRAIN_TASK_IDS)
     for log in ("generate_data/cfg0.log", "generate_data/cfg12.log", "index_data.log", "report.log"):
         assert "profile=tiny" in (repo / "results" / "logs" / log).read_text()
-    # the ablations (issue 13): every variant's column, rendered and in metrics.json
+    # the ablations: every variant's column, rendered and in metrics.json
     from onis.variants import VARIANTS
 
     assert "## Ablations" in tables and "### `temporal_contrastive`" in tables and "### `ablation_contrastive`" in tables
     metrics = json.loads((repo / "results" / "metrics.json").read_text())
     assert {v.name for v in VARIANTS if v.group == "ablations" and v.in_profile("tiny")} | \
         {"main", "dynamics_robustness"} == set(metrics["ablations"])
-    # the use cases (issue 14): their tables and figures, the clean run's row from the main results
+    # the use cases: their tables and figures, the clean run's row from the main results
     assert "## Use cases" in tables and all(f"### `{t}`" in tables for t in
                                             ("noisyvisual", "novellanguage", "prompt_sample_efficiency"))
     assert set(metrics["ablations"]["main"]) >= {"noisyvisual", "novellanguage", "prompt_sample_efficiency"}
@@ -87,7 +87,7 @@ def test_tiny_pipeline_outputs(tiny_run):
         assert (repo / "paper_figures" / f).stat().st_size > 1000
     maps = json.loads((repo / "results" / "variants" / "no_h" / "eval" / "embedding_maps.json").read_text())
     assert maps["kind"] == "embedding_maps" and maps["tasks"] and maps["skills"]["points"]
-    # tbl: long_horizon (issue 14): its own chain on the 10-object scene, K up to 10, the scene's eval orders
+    # tbl: long_horizon: its own chain on the 10-object scene, K up to 10, the scene's eval orders
     from onis.constants import TASK_SETS
 
     lh = TASK_SETS["long_horizon"]
@@ -203,7 +203,7 @@ def test_dvc_and_snakemake_agree_after_sync(tiny_run):
     assert "Nothing to be done" in p.stdout + p.stderr
     # outputs that DVC made have no Snakemake record of their params (emulated: the records
     # deleted); the params stamps still rerun exactly the stages a change reaches, and nothing
-    # once the value is back (issue 15, item 4: one key of each kind of reader)
+    # once the value is back (item 4: one key of each kind of reader)
     shutil.rmtree(repo / ".snakemake" / "metadata", ignore_errors=True)
     for change in (("evaluation", "decoder_hold", 5), ("video_noise", "seed", 5), ("skill_transfer", "seed", 3)):
         want = _rerun_after(repo, change, "all")

@@ -1,4 +1,4 @@
-"""Behaviour of the multi-stage Meta-world environment (issue 2)."""
+"""Behaviour of the multi-stage Meta-world environment."""
 from __future__ import annotations
 
 import math
@@ -118,7 +118,7 @@ def test_expert_compensates_time_varying_dynamics():
     (["insert stick", "close drawer"], ("puck", "drawer", "button", "stick")),
 ])
 def test_expert_is_a_function_of_obs_subtask_and_w(subtasks, objects):
-    """Issue 12 item 2: a fresh expert gives the running expert's action at every step of an
+    """a fresh expert gives the running expert's action at every step of an
     episode (no latched phase or counter), so a Markov policy can imitate it."""
     kw = {"objects": objects} if objects else {}
     env = MultiStageMetaWorld(subtasks=list(subtasks), **kw)

@@ -1,4 +1,4 @@
-"""Faults (issue 15, item 6): ``kill -9`` in the middle of ``generate_data``,
+"""Faults: ``kill -9`` in the middle of ``generate_data``,
 ``train_transfer`` and ``evaluate_*``, then run the command again -- nothing half-written is
 ever visible under an output's final name, and the rerun completes with the bytes of the
 uninterrupted run.

@@ -3,7 +3,7 @@ import itertools
 import pytest
 
 from onis.data import instructions as ins
-from onis.data.instructions import (VARIANTS, UnknownInstructionError, episode_instruction,
+from onis.data.instructions import (REPHRASINGS, UnknownInstructionError, episode_instruction,
                                     parse_instruction, subtask_instruction, variant_instruction)
 
 MAIN = ("slide puck", "close drawer", "push button", "open door")
@@ -45,16 +45,16 @@ def test_parse_rejects_unknown_word():
 
 
 def test_variants_tables_match_paper():
-    assert set(VARIANTS) == {"verb_replacement", "modifier_extension", "verbose_instruction"}
-    assert VARIANTS["verb_replacement"]["push button"] == "press the button"
-    assert VARIANTS["modifier_extension"]["open door"] == "open the black door"
-    assert VARIANTS["verbose_instruction"]["slide puck"] == \
+    assert set(REPHRASINGS) == {"verb_replacement", "modifier_extension", "verbose_instruction"}
+    assert REPHRASINGS["verb_replacement"]["push button"] == "press the button"
+    assert REPHRASINGS["modifier_extension"]["open door"] == "open the black door"
+    assert REPHRASINGS["verbose_instruction"]["slide puck"] == \
         "move the black plate to the white goal on the left side"
-    for table in VARIANTS.values():
+    for table in REPHRASINGS.values():
         assert set(MAIN + OTHER) <= set(table)
 
 
-@pytest.mark.parametrize("variant", list(VARIANTS))
+@pytest.mark.parametrize("variant", list(REPHRASINGS))
 def test_variants_parse_with_allow_variants(variant):
     for task in TASKS[:6] + [OTHER]:
         text = variant_instruction(task, variant)
@@ -64,7 +64,7 @@ def test_variants_parse_with_allow_variants(variant):
 def test_variants_disjoint_from_training():
     train = ins.training_instructions(TASKS + [OTHER])
     train_set = set(train)
-    for name, table in VARIANTS.items():
+    for name, table in REPHRASINGS.items():
         for sub, phrase in table.items():
             assert phrase not in train_set, (name, phrase)
             assert phrase != subtask_instruction(sub)

@@ -1,4 +1,4 @@
-"""The S-OnIS language path goes through the learned encoder (issue 10): clauses by
+"""The S-OnIS language path goes through the learned encoder: clauses by
 separators only, the prompted text tower, the nearest learned skill -- never a lookup of
 subtask names."""
 from __future__ import annotations

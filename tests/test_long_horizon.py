@@ -1,4 +1,4 @@
-"""tbl: long_horizon (issue 14): the 10-object scene's task universe, its own chain in the DAG
+"""tbl: long_horizon: the 10-object scene's task universe, its own chain in the DAG
 (one variant, sizes per profile), the stages reading the scene's tasks, the report's table."""
 from __future__ import annotations
 

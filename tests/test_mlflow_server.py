@@ -1,4 +1,4 @@
-"""MLflow tracking server (issue 15 item 5): with ``MLFLOW_TRACKING_URI=http://127.0.0.1:PORT``
+"""MLflow tracking server: with ``MLFLOW_TRACKING_URI=http://127.0.0.1:PORT``
 (an ``mlflow server`` on a sqlite backend, started here), a stage's run -- logged before the
 stage exits (``sync``) or spooled and flushed by ``onis track-flush`` as under Snakemake
 (``defer``) -- lands on the server with its params, metrics, curves, tags and artifacts, and

@@ -148,7 +148,7 @@ def test_changing_params_reruns_only_dependent_rules(tmp_path):
 
 
 def test_params_stamps_mark_exactly_the_changed_stages(tmp_path):
-    """The Snakemake-side params stamps (issue 15, item 4): a baseline at mtime 0, a new stamp
+    """The Snakemake-side params stamps: a baseline at mtime 0, a new stamp
     (mtime now) for each stage whose params hash is new, none on a revert, reset by sync."""
     import os
 

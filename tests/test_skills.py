@@ -63,7 +63,7 @@ def test_ground_truth_windows_and_boundary_matching():
 
 def test_centred_labels_switch_where_the_windows_middle_switches():
     """label_at: middle -- step j is labelled by the window centred on it, so a label switches
-    where the video does, not H/2 steps early (issue 12); start is the identity (the paper)."""
+    where the video does, not H/2 steps early; start is the identity (the paper)."""
     T, H = 20, 6
     np.testing.assert_array_equal(windows.window_of_step(T, H, "start"), np.arange(T))
     d = windows.described_step(T, H, "middle")

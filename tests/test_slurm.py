@@ -1,11 +1,11 @@
-"""A real SLURM run (issue 15 item 2): a single-node SLURM cluster on localhost (Debian's
+"""A real SLURM run: a single-node SLURM cluster on localhost (Debian's
 ``slurmctld`` / ``slurmd`` / ``munge``, started here under a private config, ports and
 munge socket, stopped at the end), and the front of the ``tiny`` DAG -- every dataset, the
 index, the domain CLIP corpus and training, the backbone record and the frame embeddings --
 run through ``workflow/profiles/slurm`` with Snakemake's SLURM executor plugin: each job is
 an ``sbatch`` submission.  The outputs must hash the same as the local run's (the session's
 tiny run).  The rest of the DAG runs the same commands under the same executor; it is left
-out only for time (README "Running on a SLURM cluster").
+out only for time (docs/pipeline.md, "Execution profiles, SLURM, GPU").
 
 Skips, saying why, where the SLURM daemons, munge or the plugin are missing or the test is
 not root (``.ci/run`` installs them where it can: root and apt).

@@ -1,4 +1,4 @@
-"""Use cases (issue 14): noisyvisual -- each corruption changes frames as the paper's appendix
+"""Use cases: noisyvisual -- each corruption changes frames as the paper's appendix
 specifies and is seeded, the noisy variants reach exactly the eval demos' embedding and the
 video evaluations; novellanguage -- the rephrased instructions reach only the language
 evaluations; the report puts each artifact in its cell, paired with the clean run."""
@@ -204,7 +204,7 @@ def test_a_rephrasing_variant_reaches_only_the_language_evaluations(v):
 
 
 def test_the_eval_instruction_is_the_variants_phrase():
-    from onis.data.instructions import VARIANTS as PHRASES, training_instructions
+    from onis.data.instructions import REPHRASINGS as PHRASES, training_instructions
     from onis.evaluate.agent import eval_demo_source
     from onis.evaluate.harness import EpisodeSpec
 

@@ -1,5 +1,5 @@
 """Pretrained word knowledge for the closed-vocabulary domain text tower (onis.clip.word_knowledge;
-issue 14, table:novellanguage): out-of-vocabulary words mapped or dropped, clause structure and
+table:novellanguage): out-of-vocabulary words mapped or dropped, clause structure and
 every training instruction untouched, the identity where it does not apply."""
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """CLIP backbones, frame / clip / text embeddings, the CoOp prompt learner, and the
-in-pipeline ``domain`` backbone (see the modules' docstrings and README "CLIP backbones").
+in-pipeline ``domain`` backbone (see the modules' docstrings and docs/method.md, section 5).
 
 Heavy imports (torch, open_clip) happen in the submodules, not here.
 """

@@ -72,7 +72,7 @@ def how_to_get_openai_weights(hf_hub: str = OPENAI_HF_HUB) -> str:
         f"or put a checkpoint file or folder on this machine and set `clip.openai_path: /path/to/it` in "
         f"params.yaml (open_clip `open_clip_model.safetensors` / `open_clip_pytorch_model.bin`, or OpenAI's "
         f"`ViT-B-32.pt`).  Alternative without the weights: `clip.backbone: domain` (or `auto`), a small CLIP "
-        f"pretrained inside the pipeline (stage train_domain_clip; README, 'CLIP backbones').")
+        f"pretrained inside the pipeline (stage train_domain_clip; docs/method.md, section 5).")
 
 
 # --------------------------------------------------------------------------- helpers

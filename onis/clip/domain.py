@@ -1,6 +1,6 @@
 """The ``domain`` CLIP backbone: a small open_clip model pretrained inside the pipeline.
 
-For machines without OpenAI's ViT-B-32 weights.  Honest by construction (DESIGN.md, sec. 2):
+For machines without OpenAI's ViT-B-32 weights.  Honest by construction (docs/method.md, section 5):
 
 * **Its own corpus** (stage ``domain_corpus``, :func:`generate_corpus`): single-subtask clips
   rolled out with the env and the expert under their own seeds
@@ -163,11 +163,11 @@ def _content(text: str) -> list[str]:
 def banned_words(subtask: str) -> frozenset[str]:
     """Words the grammar may not use for ``subtask``: every word of its held-out variants
     that its canonical phrase lacks (function words aside), and all colour words."""
-    from onis.data.instructions import VARIANTS, subtask_instruction
+    from onis.data.instructions import REPHRASINGS, subtask_instruction
 
     canon = set(words(subtask_instruction(subtask)))
     out = set(COLOURS)
-    for table in VARIANTS.values():
+    for table in REPHRASINGS.values():
         if subtask in table:
             out |= {w for w in words(table[subtask]) if w not in canon and w not in FUNCTION_WORDS}
     return frozenset(out)
@@ -481,7 +481,7 @@ def evaluate_retrieval(model, tokenizer, corpus: dict, size: int, H: int, mask=N
 
     from onis.clip.backbone import text_features
     from onis.clip.embed import clip_embeddings_all
-    from onis.data.instructions import VARIANTS, subtask_instruction
+    from onis.data.instructions import REPHRASINGS, subtask_instruction
 
     subtasks = corpus["subtasks"]
     mask = corpus["heldout"] if mask is None else mask
@@ -490,7 +490,7 @@ def evaluate_retrieval(model, tokenizer, corpus: dict, size: int, H: int, mask=N
     labels = corpus["labels"][idx]
     res: dict[str, Any] = {"frames": int(len(idx))}
     sets = {"canonical": [subtask_instruction(s) for s in subtasks]}
-    vr = VARIANTS["verb_replacement"]
+    vr = REPHRASINGS["verb_replacement"]
     if all(s in vr for s in subtasks):
         sets["verb_replacement_variants"] = [vr[s] for s in subtasks]
     for name, texts in sets.items():
@@ -528,7 +528,7 @@ def train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, r
     """Stage ``train_domain_clip``: contrastive pretraining; writes domain.pt + metrics JSON.
 
     Deterministic: byte-identical outputs when rerun with the same threads on the same
-    machine (README, "Determinism").  The returned metrics also hold the wall time
+    machine (docs/pipeline.md, "Determinism").  The returned metrics also hold the wall time
     (``training.seconds``, for the log and MLflow); the metrics JSON does not."""
     import torch
 

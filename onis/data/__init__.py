@@ -3,12 +3,12 @@
 Importing this package is cheap (no MuJoCo): ``onis.envs`` is imported only when a
 generator runs.  See ``onis/data/SCHEMA.md`` for the file layout.
 """
-from .instructions import (VARIANTS, UnknownInstructionError, episode_instruction,
+from .instructions import (REPHRASINGS, UnknownInstructionError, episode_instruction,
                            parse_instruction, subtask_instruction)
 from .schema import SCHEMA_VERSION, SchemaError, validate_file
 
 __all__ = [
-    "SCHEMA_VERSION", "SchemaError", "validate_file", "VARIANTS", "UnknownInstructionError",
+    "SCHEMA_VERSION", "SchemaError", "validate_file", "REPHRASINGS", "UnknownInstructionError",
     "episode_instruction", "parse_instruction", "subtask_instruction",
     "generate_config_dataset", "generate_annotated", "generate_eval_demos",
     "build_index", "DatasetIndex", "dataset_stats",

@@ -11,7 +11,7 @@ Three kinds of text live here:
   execution order joined by ``", then "``, e.g.
   ``"slide puck, then close drawer, then push button, then open door"``.  Every episode of
   every dataset file carries one (root of ``demo_i`` attrs, ``instruction``).
-* **Held-out variants** (``VARIANTS``): the paper's instruction-variation evaluation
+* **Held-out rephrasings** (``REPHRASINGS``): the paper's instruction-variation evaluation
   (Table "Examples of instruction variations", App. C): ``verb_replacement``,
   ``modifier_extension``, ``verbose_instruction``.  The entries for the four main subtasks
   are copied verbatim from the paper's table; the entries for the other subtasks follow the
@@ -35,8 +35,8 @@ from onis.utils.errors import BadInput
 
 __all__ = [
     "BASE_SUBTASK_INSTRUCTIONS",
-    "VARIANTS",
-    "VARIANT_NAMES",
+    "REPHRASINGS",
+    "REPHRASING_NAMES",
     "EPISODE_SEPARATOR",
     "UnknownInstructionError",
     "known_subtasks",
@@ -63,8 +63,8 @@ BASE_SUBTASK_INSTRUCTIONS: Dict[str, str] = {
     "insert stick": "insert stick",
 }
 
-# Held-out instruction variants.  First four entries of each set: verbatim from the paper.
-VARIANTS: Dict[str, Dict[str, str]] = {
+# Held-out instruction rephrasings (the paper's instruction variants).  First four entries of each set: verbatim from the paper.
+REPHRASINGS: Dict[str, Dict[str, str]] = {
     "verb_replacement": {
         "push button": "press the button",
         "open door": "pull the door",
@@ -99,8 +99,8 @@ VARIANTS: Dict[str, Dict[str, str]] = {
         "insert stick": "push the blue stick into the hole on the desk",
     },
 }
-VARIANT_NAMES: Tuple[str, ...] = tuple(VARIANTS)
-assert VARIANT_NAMES == INSTRUCTION_VARIANTS, "onis.constants.INSTRUCTION_VARIANTS names the sets of VARIANTS"
+REPHRASING_NAMES: Tuple[str, ...] = tuple(REPHRASINGS)
+assert REPHRASING_NAMES == INSTRUCTION_VARIANTS, "onis.constants.INSTRUCTION_VARIANTS names the sets of REPHRASINGS"
 
 _STOPWORDS = frozenset({"the", "a", "an"})
 _SEPARATORS = frozenset({"then", "and", "after", "that", "finally", "next", ",", ".", ";"})
@@ -145,9 +145,9 @@ def episode_instruction(subtasks: Sequence[str]) -> str:
 
 def variant_instruction(subtasks: Sequence[str], variant: str) -> str:
     """Episode-level instruction built from a held-out variant set (evaluation only)."""
-    if variant not in VARIANTS:
-        raise KeyError(f"unknown instruction variant {variant!r}; known: {list(VARIANTS)}")
-    table = VARIANTS[variant]
+    if variant not in REPHRASINGS:
+        raise KeyError(f"unknown instruction variant {variant!r}; known: {list(REPHRASINGS)}")
+    table = REPHRASINGS[variant]
     missing = [s for s in subtasks if s not in table]
     if missing:
         raise KeyError(f"variant {variant!r} has no phrase for subtask(s) {missing}")
@@ -174,7 +174,7 @@ def training_instructions(tasks: Optional[Iterable[Sequence[str]]] = None) -> Li
 
 def heldout_phrases() -> List[str]:
     """All held-out variant phrases (must never appear in any training text/corpus)."""
-    return sorted({p for table in VARIANTS.values() for p in table.values()})
+    return sorted({p for table in REPHRASINGS.values() for p in table.values()})
 
 
 def _tokens(text: str) -> List[str]:
@@ -192,7 +192,7 @@ def _phrase_table(allow_variants: bool, subtasks: Optional[Sequence[str]]
     for n in names:
         table[_content(_tokens(subtask_instruction(n)))] = n
     if allow_variants:
-        for vt in VARIANTS.values():
+        for vt in REPHRASINGS.values():
             for n, phrase in vt.items():
                 if n in names:
                     key = _content(_tokens(phrase))

@@ -22,7 +22,7 @@ and are moved by the scene's ``shift``; raised objects stand on fixed boxes (``_
 * far left: peg block (-0.45, 0.56) with the stick (-0.26, 0.50) in front of it; the coffee
   machine raised 0.33 (-0.44, 0.70) on a pillar behind the peg block, button at y 0.48, z 0.63.
 
-Where the objects got in each other's way (session 15; ``experiments/long_horizon_expert.py``:
+Where the objects got in each other's way (measured with ``experiments/long_horizon_expert.py``:
 the scripted expert on all 24 orders of ``onis.constants.TASK_SETS["long_horizon"]``, 17 of 24
 complete at m = 0 before): the faucet handle's tip touched the puck goal's net (faucet y 0.57 ->
 0.55: alone it failed 6 of 20 seeds, then 0 of 36); the open faucet's handle lay over the stick

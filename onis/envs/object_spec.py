@@ -69,6 +69,6 @@ def body_quat(name):
     return lambda env: env.data.body(name).xquat.copy()
 
 
-# the four object slots and the objects each may hold (DESIGN.md section 2)
+# the four object slots and the objects each may hold (docs/method.md, section 1)
 SLOTS: tuple[tuple[str, ...], ...] = (("box", "puck"), ("handle", "drawer"), ("button", "lever"),
                                       ("door", "stick"))

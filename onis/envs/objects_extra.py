@@ -5,7 +5,7 @@ Like :mod:`onis.envs.objects`: parts are root bodies of the ``metaworld`` packag
 ``evaluate_state`` formula and threshold, and skills are the task's scripted policy
 (``metaworld/policies``) written against our scene's names.
 
-Slot alternatives (DESIGN.md section 2):
+Slot alternatives (docs/method.md, section 1):
 
 * slot 0 ``box``    -- "close box"    (box-close-v3): pick the lid up and put it on the box,
 * slot 1 ``handle`` -- "press handle" (handle-press-v3),
@@ -24,7 +24,7 @@ move on three slide joints (x, y, z) instead of a free joint, i.e. they stay upr
 cannot tumble.  The environment's per-episode jitter moves an object's root bodies, which a
 free joint would ignore; with slide joints the jitter applies unchanged.
 
-Compatibility: see :data:`COMPATIBILITY` (checked at construction by
+Compatibility: see :data:`INCOMPATIBLE` (checked at construction by
 :func:`check_compatible`).
 """
 from __future__ import annotations

@@ -83,5 +83,5 @@ class Demonstrations:
 
 def instruction(subtasks, variant: str = "none") -> str:
     """The episode-level instruction of ``subtasks``; ``variant``: a held-out rephrasing
-    (``onis.data.instructions.VARIANTS``, table:novellanguage) instead of the seen phrases."""
+    (``onis.data.instructions.REPHRASINGS``, table:novellanguage) instead of the seen phrases."""
     return episode_instruction(list(subtasks)) if variant == "none" else variant_instruction(list(subtasks), variant)

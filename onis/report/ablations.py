@@ -1,4 +1,4 @@
-"""The ablations part of ``results/tables.md`` and ``metrics.json``'s ``ablations`` (issue 13):
+"""The ablations part of ``results/tables.md`` and ``metrics.json``'s ``ablations``:
 every ablation variant of :data:`onis.variants.VARIANTS` (group ``ablations``) as a column of
 its paper table, beside the main model's column, from the evaluation artifacts only.
 

@@ -1,4 +1,4 @@
-"""``fig:dynamics_robustness`` (issue 13): success on unseen dynamics relative to success on
+"""``fig:dynamics_robustness``: success on unseen dynamics relative to success on
 the trained range, against |m|, for S-OnIS, U-OnIS and every language baseline, from the
 ``evaluate_robust_*`` artifacts (episode set ``robustness``: the eval tasks in stationary
 dynamics, m ~ U(``robustness.m``), b = 0).

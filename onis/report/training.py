@@ -1,4 +1,4 @@
-"""Training and model selection (issue 12 item 3): from the trained checkpoints, the action
+"""Training and model selection: from the trained checkpoints, the action
 (BC) loss and the validation score against the update step, for pi_tr of each encoder and
 every baseline -- a table in results/tables.md and ``paper_figures/training_curves.png``.
 

@@ -1,4 +1,4 @@
-"""The use-case tables of issue 14 whose rows are variants and whose columns are methods,
+"""The use-case tables whose rows are variants and whose columns are methods,
 from the evaluation artifacts only:
 
 * ``noisyvisual`` (the paper's "Noisy video demonstration"): the video methods of Table 1 on
@@ -6,7 +6,7 @@ from the evaluation artifacts only:
   noise, cutout; ``onis.clip.noise``); a cell pools every level of the K = 4 episodes.
 * ``novellanguage`` ("Instruction variation"): U-OnIS and S-OnIS on Table 2's episodes with
   the eval instructions rephrased (verb replacement, modifier extension, verbose
-  instructions; ``onis.data.instructions.VARIANTS``); a cell pools every K and level.
+  instructions; ``onis.data.instructions.REPHRASINGS``); a cell pools every K and level.
 * ``prompt_sample_efficiency`` (fig:prompt_sample_efficiency): S-OnIS from video with its prompt
   trained on the first 4 / 8 / 16 annotated episodes; its columns are K (levels pooled).
 * ``realworld_noisy_finetune`` (the paper's real-world videos; here a STAND-IN): S-OnIS from the

@@ -13,7 +13,7 @@ The temporary file has the final file's own name, inside a fresh hidden director
 to it (``results/data/.cfg0.h5.tmp-XXXX/cfg0.h5``): writers that record their file name
 in the file write the final name, not a random one.  ``torch.save`` does (the zip
 archive's root folder is the file's stem), so a checkpoint written through
-``atomic_path`` is byte-identical when its stage is rerun (README, "Determinism").
+``atomic_path`` is byte-identical when its stage is rerun (docs/pipeline.md, "Determinism").
 """
 
 from __future__ import annotations
