@@ -24,7 +24,7 @@ set-resources:
   generate_data:
     runtime: 240
     mem_mb: 8000
-# later GPU stages, e.g.:
-#  skills_s_onis:
+# a GPU stage, e.g. (rule names: `snakemake --list-rules`):
+#  train_transfer_s_onis:
 #    slurm_partition: "gpu"
 #    slurm_extra: "'--gres=gpu:1'"
