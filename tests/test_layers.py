@@ -102,6 +102,17 @@ def test_imports_run_one_way_without_cycles():
     assert [c for c in cycles(edges)] == []
 
 
+def test_dynamics_and_baselines_train_without_the_skills_package():
+    """The training loop is onis.train: neither Algorithm 1 nor a baseline reaches into
+    onis.skills (they read skill labels from files, not from the skills' code)."""
+    edges = imports(modules())
+    assert sorted((m, t) for m, ts in edges.items() for t in ts
+                  if m.startswith(("onis.dynamics", "onis.baselines")) and t.startswith("onis.skills")) == []
+    trainers = {m for m, ts in edges.items() if "onis.train" in ts or "onis.train.loop" in ts}
+    assert {"onis.dynamics.train", "onis.baselines.family", "onis.skills.s_onis", "onis.skills.u_onis",
+            "onis.skills.decoder"} <= trainers
+
+
 def test_the_check_bites(tmp_path):
     """A wrong-way import and a cycle, planted in a copy of two modules, are found."""
     edges = imports(modules())
