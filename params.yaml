@@ -15,7 +15,9 @@ device: auto
 env:
   subtasks: [slide puck, close drawer, push button, open door]
   max_steps_per_subtask: 150
-  w_scale: 0.8          # units of w_t in the action space (see onis/envs/dynamics.py)
+  w_scale: 0.8          # units of w_t in the action space (onis/envs/dynamics.py): at the paper's 1.0 the expert that
+                        # compensates w_t completes 81% of K = 4 medium episodes, at 0.8 100% of every level's (quick,
+                        # 16 per cell; results/experiments/w_scale.json, docs/experiments.md "env.w_scale and the levels")
   jitter: 0.02          # per-episode object position jitter (m)
   camera: scene
   # scene: standard     # absent = standard (4 slots, the 24 orders); long_horizon: the 10-object scene of
@@ -45,14 +47,17 @@ data:
   config_ids: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12]   # which train_m configs to build
   expert_noise: 0.2           # ours (DART): std of the noise added to the EXECUTED arm action of the train
                               # episodes; the recorded label stays the clean expert action (onis/data/generate.py);
-                              # the paper: none.
+                              # the paper: none.  The expert still completes 97.5% of the subtasks (90.4% of the
+                              # episodes) of the quick train episodes with it (results/experiments/dart_expert_noise.json).
   expert_noise_rho: 0.95      # ours: AR(1) coefficient of that noise per step (0: white; near 1: a drifting bias).
-                              # Chosen without the eval dynamics (scripts/probe_extrapolation.py, 2026-12-17, README
-                              # "Collection noise"): trained on |m| <= 0.2, pi_tr with true skills at the held-out
-                              # |m| = 0.3 completes K1 / K4 1.00 / 0.94 with (0.2, 0.95) vs 0.81 / 0.76 with
-                              # (0.1, 0.9) and 0.63 / 0.23 with white noise 0.1 (the arm filters white noise out).
+                              # Chosen without the eval dynamics (quick, commit cc45c45, 2026-12-17;
+                              # experiments/collection_noise.py -> results/experiments/collection_noise.json;
+                              # docs/experiments.md "Collection noise that teaches the unseen dynamics"): trained
+                              # on |m| <= 0.2, pi_tr with true skills at the held-out |m| = 0.3 completes K1 / K4
+                              # 1.00 / 0.94 with (0.2, 0.95) vs 0.81 / 0.76 with (0.1, 0.9) and 0.63 / 0.23 with
+                              # white noise 0.1 (the arm filters white noise out).
 
-# CLIP backbones and frame embeddings (onis/clip; README "CLIP backbones").
+# CLIP backbones and frame embeddings (onis/clip; docs/method.md "CLIP backbones").
 clip:
   backbone: auto              # auto: openai where its weights can be had, else domain | openai | domain | random
   openai_model: ViT-B-32      # the paper's CLIP (QuickGELU, OpenAI weights)
@@ -92,7 +97,7 @@ skills:
     # not in the paper (ours):
     lr: 2.0e-3                # Adam; CoOp's rate (the paper gives none for theta_p)
     steps: 2000
-    label_at: middle          # the step a window v_{t:t+H} shows, in the prompt pairs AND the labels: start = l_t (the paper; labels then run ~H/2 steps ahead: 8.4% of quick steps wrong, 94% of them the next subtask) | middle (3.6% wrong; issue 12)
+    label_at: middle          # the step a window v_{t:t+H} shows, in the prompt pairs AND the labels: start = l_t (the paper; labels then run ~H/2 steps ahead: 8.4% of quick steps wrong, 94% of them the next subtask) | middle (3.6% wrong; results/experiments/true_skill_labels.json)
     sequence: segment         # skill sequence of a video: segment (each subtask one run) | sticky | argmax (onis/skills/sequence.py)
     switch_penalty: 0.05      # cosine units per skill switch (segment, sticky)
     # label_in_order: false    # optional, ours: the train labels take their skills' ORDER from the episode's instruction and decode only where each begins (absent: false, labels from the video alone, the paper; the variant long_horizon sets it)
@@ -145,8 +150,9 @@ dynamics_encoder:
   contrastive_alpha: 1.0      # temperature of equ:L_CON
   # ablation switches (Table tbl: ablation_contrastive)
   contrastive: true
-  # ours: h continuous (the paper quantizes it, "w/ VQ"): chosen on the held-out-dynamics probe of the
-  # TRAIN tasks (scripts/probe_ensemble.py; README "Averaging does not extrapolate; a continuous h
+  # ours: h continuous (the paper quantizes it, "w/ VQ"): chosen on the held-out dynamics of the TRAIN
+  # tasks (experiments/averaging_vs_continuous_h.py -> results/experiments/averaging_vs_continuous_h.json;
+  # quick, commit 83cc0a5, 2026-12-18; docs/experiments.md "Averaging does not extrapolate; a continuous h
   # does"): pi_tr trained on |m| <= 0.2 completes 0.93-0.99 of K = 4 at the held-out |m| = 0.3 without
   # VQ, 0.64-0.85 with it
   vq: false
@@ -176,7 +182,7 @@ skill_transfer:
 
 baselines:
   seed: 0                     # ours: base seed of the baseline stages (derived per stage)
-  # the same step policy as skill_transfer (issue 12: a fair comparison), ours:
+  # the same step policy as skill_transfer (a fair comparison), ours:
   ema: 0.999                  # exponential moving average of the weights; the EMA is the deployed model
   selection:                  # keep the weights with the best closed-loop score on the VALIDATION split (train
     every: 1000               #   tasks, own seeds, training dynamics; the baseline's own policy given the
@@ -235,7 +241,8 @@ evaluation:
   decoder_hold: 12            # ... for this many consecutive steps (1 = the rising edge, Alg. 2 literally; ours:
                               # Phi_dec rises ~10 steps before the subtask is done, its labels being +-5 steps
                               # wide and the skill labels jittered; chosen on the VALIDATION split,
-                              # scripts/probe_skill_switching.py: K = 4 score 0.51 at (0.5, 1) -> 0.77 at (0.3, 12))
+                              # experiments/decoder_switching.py -> results/experiments/decoder_switching.json, quick,
+                              # commit cc45c45: K = 4 score 0.51 at (0.5, 1) -> 0.77 at (0.3, 12))
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
   unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
   # table:novellanguage: the eval instructions rephrased by a held-out variant (onis.data.instructions;
@@ -280,7 +287,8 @@ domain_shift:
   saturation_scale: 0.7
   finetune_episodes: 1        # the paper: a single real-world demonstration with subtask instructions
   finetune_steps: 200          # chosen on VALIDATION (quick; the train tasks' val demos, shifted): S-OnIS skill accuracy
-                              # 0.28 / 0.40 / 0.36 / 0.36 / 0.36 after 0 / 200 / 500 / 1000 / 2000 steps (scripts/probe_finetune_steps.py)
+                              # 0.28 / 0.40 / 0.36 / 0.36 / 0.36 after 0 / 200 / 500 / 1000 / 2000 steps (commit a8d7649;
+                              # experiments/finetune_steps.py -> results/experiments/finetune_steps.json)
   finetune_lr: 2.0e-3         # S-OnIS's prompt rate (skills.s_onis.lr)
 
 # table:novellanguage (ours): the offline `domain` text tower knows only its caption grammar's words, so a
@@ -337,7 +345,7 @@ profiles:
     skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}
     dynamics_encoder: {decoder: {lr: 1.0e-3}}
     evaluation: {episodes_per_cell: 24}
-    # per-method budgets by the validation curve (issue 12): at pi_tr's 2,500 updates the baselines'
+    # per-method budgets by the validation curve: at pi_tr's 2,500 updates the baselines'
     # validation success was still rising (BC-Z 0.33 / 0.34 / 0.41 at 1k / 2k / 2.5k, L-DT 0.12 / 0.22
     # at 1k / 2k); the rollout selection keeps the best checkpoint of the longer run.  Measured (1
     # thread, idle): BC-Z 24 steps/s, SPiRL 15 steps/s, DT 5.5 steps/s at these batch sizes.

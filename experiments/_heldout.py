@@ -109,9 +109,11 @@ def train_with_true_skills(cfg, s_onis_path: str, validate, sigma: float | None 
     """Algorithm 1 on :func:`true_skill_episodes` (collection noise: the params' unless given);
     ``recorded_actions``: psi_enc reads the recorded instead of the executed actions;
     ``validate`` as in :func:`onis.dynamics.train.train_transfer`."""
+    import torch
+
     from onis.dynamics.train import TransferConfig, train_transfer
     from onis.skills.s_onis import SOnIS
-    from onis.utils.seeding import derive_seed
+    from onis.utils.seeding import derive_seed, setup_torch
 
     t0 = time.time()
     enc = SOnIS.load(s_onis_path)
@@ -122,5 +124,6 @@ def train_with_true_skills(cfg, s_onis_path: str, validate, sigma: float | None 
         for e in eps:
             e.executed = None
     print(f"data: {len(eps)} episodes, {sum(len(e.states) for e in eps)} steps in {time.time() - t0:.0f} s", flush=True)
-    tc = TransferConfig.from_config(cfg, seed=derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis"))
-    return train_transfer(eps, tc, progress=False, validate=validate)
+    seed = derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis")
+    setup_torch(torch.get_num_threads(), seed)   # as the stage (onis.dynamics.stage): deterministic kernels, seeded
+    return train_transfer(eps, TransferConfig.from_config(cfg, seed=seed), progress=False, validate=validate)

@@ -58,15 +58,16 @@ def relabel(labels: str, index: str, out: str) -> dict:
             "behind": round(behind / max(total, 1), 4)}
 
 
-def validation_curve(cfg, index: str, labels: str) -> dict:
-    """Algorithm 1 on ``labels`` as the stage trains it, selected by rollouts with the true skills."""
+def validation_curve(cfg, index: str, labels: str, threads: int) -> dict:
+    """Algorithm 1 on ``labels`` as the stage trains it (onis.dynamics.stage: the same seed and
+    setup), selected by rollouts with the true skills."""
     from onis.dynamics.data import load_episodes
     from onis.dynamics.train import TransferConfig, train_transfer
     from onis.evaluate.selection import rollout_validator
-    from onis.utils.seeding import derive_seed, seed_everything
+    from onis.utils.seeding import derive_seed, setup_torch
 
     seed = derive_seed(cfg.skill_transfer.seed, "train_transfer", "s_onis")
-    seed_everything(seed)
+    setup_torch(threads, seed)
     episodes, _ = load_episodes(index, labels)
     model = train_transfer(episodes, TransferConfig.from_config(cfg, seed), progress=False,
                            validate=rollout_validator(cfg, "s_onis", labels, index))
@@ -94,7 +95,7 @@ def main(argv=None) -> int:
         if a.train:
             result["steps"] = cfg.skill_transfer.steps
             for name, path in (("inferred", a.labels), ("true", out)):
-                result[f"transfer_{name}"] = validation_curve(cfg, a.index, path)
+                result[f"transfer_{name}"] = validation_curve(cfg, a.index, path, a.threads)
                 print(name, json.dumps(result[f"transfer_{name}"]), flush=True)
     finally:
         if tmp:

@@ -1,0 +1,153 @@
+"""Every experiment (experiments/), benchmark (benchmarks/) and tool (tools/) runs, on the
+``tiny`` profile and a few updates / episodes each, so that none rots.  Those that read a
+finished run's artifacts (trained models, labels, job records) read the ``tiny_run`` fixture
+(tests/conftest.py) and are ``e2e``; the scripts are the checkout's, run with the checkout's code,
+and write only under ``tmp_path`` (``--out``).  ``test_every_script_is_covered`` fails on a
+script that none of the tables below runs.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, sm_env
+
+def _first_train_task() -> int:
+    from onis.constants import TRAIN_TASK_IDS
+
+    return int(TRAIN_TASK_IDS[0])
+
+
+def _heldout(extra: list[str] | None = None) -> list[str]:
+    """A tiny held-out-dynamics protocol (experiments/_heldout.py): 3 configs, one task, 20 updates."""
+    return ["--profile", "tiny", "--train-max", "0.05", "--set", f"data.task_ids=[{_first_train_task()}]",
+            "--steps", "20", "--every", "10", "--test-m", "0.3", "--episodes", "2", "--K", "1", *(extra or [])]
+
+
+# script -> its arguments; {tmp}: the test's tmp_path
+STANDALONE: dict[str, list[str]] = {
+    "experiments/w_scale.py": ["--profile", "tiny", "--w-scale", "0.8", "--episodes", "1", "--K", "1",
+                               "--out", "{tmp}/out.json"],
+    "experiments/dart_expert_noise.py": ["--profile", "tiny", "--noise", "0", "0.2", "--configs", "0", "--tasks", "1",
+                                         "--out", "{tmp}/out.json"],
+    "experiments/long_horizon_expert.py": ["--profile", "tiny", "--orders", "1", "--steps", "20", "--m", "0",
+                                           "--out", "{tmp}/out.json"],
+    "benchmarks/bench_clip.py": ["--n", "16", "--batch", "8", "--repeats", "1", "--size", "64", "--threads", "1",
+                                 "--out", "{tmp}/out.json"],
+    "benchmarks/bench_datagen.py": ["--profile", "tiny", "--tasks", "1", "--episodes", "1", "--out", "{tmp}/out.json"],
+    "benchmarks/bench_env.py": ["--orders", "1", "--configs", "0", "--seeds", "1", "--workers", "1",
+                                "--speed-steps", "200", "--speed-frames", "10", "--out", "{tmp}/out.json"],
+    "benchmarks/bench_transfer.py": ["--batch", "32", "--steps", "2", "--episodes", "8", "--threads", "1",
+                                     "--out", "{tmp}/out.json"],
+    "benchmarks/bench_tracking.py": ["--stages", "1", "--out", "{tmp}/out.json"],
+    "tools/compare_tables.py": [str(ROOT / "results" / "tables.md"), str(ROOT / "results" / "tables.md")],
+    "tools/render_scene.py": ["--out-dir", "{tmp}", "--size", "64"],
+}
+
+# script -> its arguments, run in the tiny run's directory ({run}; the default artifact paths are
+# its results/)
+WITH_RUN: dict[str, list[str]] = {
+    "experiments/collection_noise.py": ["{heldout}", "--noise", "0.2:0.95:recorded", "--out", "{tmp}/out.json"],
+    "experiments/selection_vs_heldout_dynamics.py": ["{heldout}", "--val-episodes", "2", "--out", "{tmp}/out.json"],
+    "experiments/averaging_vs_continuous_h.py": ["{heldout}", "--from-step", "0", "--save", "{tmp}/ckpts.pt",
+                                                 "--out", "{tmp}/out.json"],
+    "experiments/decoder_switching.py": ["--profile", "tiny", "--K", "2", "--episodes", "2", "--rules", "0.3:10:12",
+                                         "--ceiling", "--out", "{tmp}/out.json"],
+    "experiments/finetune_steps.py": ["--profile", "tiny", "--steps", "0", "2", "--demos", "1",
+                                      "--out", "{tmp}/out.json"],
+    "experiments/pi_tr_offset_sweep.py": ["--profile", "tiny", "--m", "0", "0.45", "--episodes", "2", "--K", "1",
+                                          "--out", "{tmp}/out.json"],
+    "experiments/true_skill_labels.py": ["--profile", "tiny", "--train", "--set", "skill_transfer.steps=20",
+                                         "--set", "skill_transfer.selection.every=10", "--out", "{tmp}/out.json"],
+    "benchmarks/bench_eval.py": ["--profile", "tiny", "--models", "{run}/results", "--episodes", "2", "--batch", "2",
+                                 "--out", "{tmp}/out.json"],
+    "benchmarks/bench_overheads.py": ["--repo", "{run}", "--profile", "tiny", "--repeat", "1",
+                                      "--out", "{tmp}/out.json"],
+    "tools/compare_runs.py": ["{run}", "{run}", "--profile", "tiny"],
+    "tools/time_budget.py": ["--repo", "{run}", "--profile", "tiny"],
+}
+
+# not run here, with the reason
+ELSEWHERE = {"tools/gpu_smoke.sh": "needs CUDA: tests/test_device.py runs it where a GPU is present"}
+
+
+def _scripts() -> set[str]:
+    out = set()
+    for folder, pattern in (("experiments", "*.py"), ("benchmarks", "*.py"), ("tools", "*")):
+        out |= {f"{folder}/{p.name}" for p in (ROOT / folder).glob(pattern)
+                if p.is_file() and not p.name.startswith("_")}
+    return out
+
+
+def _args(args: list[str], tmp: Path, run: Path | None = None) -> list[str]:
+    out = []
+    for x in args:
+        if x == "{heldout}":
+            out += _heldout()
+        else:
+            out.append(x.replace("{tmp}", str(tmp)).replace("{run}", str(run)))
+    return out
+
+
+def _run(script: str, args: list[str], cwd: Path, env: dict, timeout: int = 300) -> subprocess.CompletedProcess:
+    env = {**env, "PYTHONPATH": str(ROOT), "ONIS_MLFLOW": "0", "OMP_NUM_THREADS": "1", "HF_HUB_OFFLINE": "1",
+           "ONIS_NO_PROGRESS": "1"}
+    p = subprocess.run([sys.executable, str(ROOT / script), *args], cwd=cwd, env=env, capture_output=True,
+                       text=True, timeout=timeout)
+    assert p.returncode == 0, f"{script} {' '.join(args)} failed ({p.returncode}):\n{p.stdout[-4000:]}\n{p.stderr[-4000:]}"
+    return p
+
+
+def _check_result(script: str, tmp: Path) -> None:
+    """The --out file of an experiment or a benchmark: the command, the commit, the numbers."""
+    out = tmp / "out.json"
+    if not script.startswith(("experiments/", "benchmarks/")):
+        return
+    assert out.is_file(), f"{script} wrote no {out}"
+    rec = json.loads(out.read_text())
+    assert rec["argv"][0] == script and rec["git_commit"] and rec["date"] and rec["result"]
+    if script.startswith("experiments/"):
+        assert rec["experiment"] == Path(script).stem and rec["profile"] == "tiny"
+
+
+def test_every_script_is_covered():
+    covered = set(STANDALONE) | set(WITH_RUN) | set(ELSEWHERE)
+    assert _scripts() == covered, {"not run by this file": sorted(_scripts() - covered),
+                                   "gone": sorted(covered - _scripts())}
+
+
+def test_gpu_smoke_script_parses():
+    subprocess.run(["bash", "-n", str(ROOT / "tools" / "gpu_smoke.sh")], check=True)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", sorted(STANDALONE))
+def test_script_runs(script, tmp_path):
+    p = _run(script, _args(STANDALONE[script], tmp_path), tmp_path, sm_env(tmp_path))
+    _check_result(script, tmp_path)
+    if script == "tools/render_scene.py":
+        assert (tmp_path / "scene.png").stat().st_size > 0 and (tmp_path / "long_horizon.png").stat().st_size > 0
+    if script == "tools/compare_tables.py":
+        assert "0 moved" in p.stdout
+
+
+@pytest.mark.e2e
+@pytest.mark.slow
+@pytest.mark.parametrize("script", sorted(WITH_RUN))
+def test_script_runs_on_the_tiny_run(script, tiny_run, tmp_path):
+    repo, env, _ = tiny_run
+    p = _run(script, _args(WITH_RUN[script], tmp_path, repo), repo, env)
+    _check_result(script, tmp_path)
+    if script == "experiments/averaging_vs_continuous_h.py":   # the seed ensembles of the saved checkpoints
+        _run(script, _heldout(["--combine", str(tmp_path / "ckpts.pt"), "--from-step", "0",
+                               "--out", str(tmp_path / "combined.json")]), repo, env)
+        names = [r["name"] for r in json.loads((tmp_path / "combined.json").read_text())["result"]["rows"]]
+        assert names[0] == "ens_seeds_selected"
+    if script == "tools/compare_runs.py":
+        assert " 0 differ, 0 missing" in p.stdout
+    if script == "tools/time_budget.py":
+        assert "jobs" in p.stdout
