@@ -192,9 +192,10 @@ LONG_HORIZON_EVALS: tuple[str, ...] = ("evaluate_s_onis_language", "evaluate_s_o
 _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASKS["long_horizon"]),
                  "env.max_steps_per_subtask": 250,                # its slowest subtasks ~180 steps, + a transit across the scene
                  "evaluation.K": list(range(1, 11)), "evaluation.levels": ["stationary"],
-                 # DART noise: its transitions are tighter than the 4-object scene's; with the noise of
-                 # data.expert_noise (0.2) the expert completed 6.4 of 10 subtasks of the first 8 train
-                 # orders at m = 0.3, with 0.1 8.3 (noise-free 9.5; train orders only)
+                 # DART noise: its transitions are tighter than the 4-object scene's; the expert completes
+                 # 6.6 of 10 subtasks of the chain's train episodes with data.expert_noise's 0.2, 8.9 with
+                 # 0.1 (noise-free 9.4; quick configs, train orders only:
+                 # results/experiments/dart_expert_noise_long_horizon.json)
                  "data.expert_noise": 0.1,
                  # the domain CLIP corpus's clips follow train-order prefixes of up to 9 subtasks (the
                  # 4-object scene: 3), so that its frames show late-episode scenes, most objects moved
