@@ -73,9 +73,9 @@ class _Slots:
         return _Ctx()
 
 
-def _selected_stages(session) -> list[str]:
+def _selected_stages(pytest_run) -> list[str]:
     """The stages of the collected ``test_rerun_gives_identical_bytes`` items (``-k`` selects)."""
-    out = [it.callspec.params["stage"] for it in session.items
+    out = [it.callspec.params["stage"] for it in pytest_run.items
            if getattr(it, "originalname", None) == "test_rerun_gives_identical_bytes"]
     return out or RERUN_STAGES
 
