@@ -18,8 +18,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "results" / "experiments"
-THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS", "NUMEXPR_NUM_THREADS",
-               "VECLIB_MAXIMUM_THREADS")
 
 
 def parser(doc: str, name: str, profile: str = "quick") -> argparse.ArgumentParser:
@@ -41,28 +39,24 @@ def parser(doc: str, name: str, profile: str = "quick") -> argparse.ArgumentPars
 def parse(ap: argparse.ArgumentParser, argv=None) -> argparse.Namespace:
     """Parse, set the thread count before numpy / torch start their pools (torch reads
     ``OMP_NUM_THREADS`` when it is imported), start the clock."""
+    from onis.cli.base import set_threads   # the thread variables of every onis command
+
     a = ap.parse_args(argv)
     a.argv = list(sys.argv[1:] if argv is None else argv)
-    for var in THREAD_VARS:
-        os.environ[var] = str(a.threads)
+    set_threads(a.threads)
     os.environ.setdefault("ONIS_NO_PROGRESS", "1")
-    if "torch" in sys.modules:
-        sys.modules["torch"].set_num_threads(a.threads)
     a.t0 = time.time()
     return a
 
 
 def set_overrides(a) -> dict:
-    """The ``--set KEY=VALUE`` overrides, values parsed as YAML."""
-    import yaml
+    """The ``--set KEY=VALUE`` overrides, values parsed as YAML (as ``onis --set``)."""
+    from onis.config import ConfigError, parse_overrides
 
-    out = {}
-    for kv in a.set:
-        key, sep, value = kv.partition("=")
-        if not sep:
-            raise SystemExit(f"--set {kv!r}: expected KEY=VALUE")
-        out[key] = yaml.safe_load(value)
-    return out
+    try:
+        return parse_overrides(a.set)
+    except ConfigError as e:
+        raise SystemExit(str(e))
 
 
 def variant_overrides(name: str | None, profile: str) -> dict:
