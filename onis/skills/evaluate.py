@@ -10,9 +10,9 @@
 For each encoder (S-OnIS, U-OnIS) and modality (video, language):
 
 * **per-step accuracy**: inferred skill (as a subtask) == the ground-truth subtask of the
-  step, pooled over all steps.  Ground truth (``ground_truth``): S-OnIS, whose skill
-  ``z_t = Phi_enc(v_{t:t+H})`` describes the window of steps t .. t+H-1: the subtask in
-  progress at the window's middle step ``t + (min(t+H, T) - t - 1) // 2``; U-OnIS, whose
+  step, pooled over all steps.  Ground truth (``onis.skills.windows.ground_truth``): S-OnIS,
+  whose skill ``z_t = Phi_enc(v_{t:t+H})`` describes the window of steps t .. t+H-1: the subtask
+  in progress at the window's middle step ``t + (min(t+H, T) - t - 1) // 2``; U-OnIS, whose
   skill is inferred from ``s_{t-H+1} .. s_t``: the subtask in progress at step t.
 * **sequence match**: fraction of demonstrations whose inferred skill sequence, repeats
   collapsed, equals the ground-truth subtask sequence.

@@ -237,7 +237,7 @@ def train(model: UOnISModel, data: TrainData, texts: torch.Tensor, batch: int, s
         video, S, s_t, a_t, pos = data.batch(idx, model)
         out = model.losses(texts, pos, video, S, s_t, a_t, alpha, negatives=negatives, gen=gen)
         used = int(torch.unique(out.codes).numel())
-        return out.total, {"con": float(out.con.detach()), "bc": float(out.bc.detach()), "vq": float(out.vq.detach()), "codes_used": used}
+        return out.total, {"con": float(out.con.detach()), "bc": float(out.bc.detach()), "vq": float(out.vq.detach()), "codes_used": float(used)}
 
     return fit([(model.parameters(), lr)], step, steps, desc)
 
