@@ -152,6 +152,7 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     batcher = FlatBatcher([(e.states - mean) / std for e in episodes], [e.actions for e in episodes],
                           [e.skills for e in episodes], de.input_dims, de.subtraj_len, de.pair_strategy, de.pair_n,
                           executed=[e.actions if e.executed is None else e.executed for e in episodes])
+
     def on_score(step, score, best):
         log.info("skill transfer: step %d, validation score %.3f (best %.3f at step %d)", step, score, *best)
         if on_log:
@@ -160,6 +161,7 @@ def train_transfer(episodes: list[Episode], cfg: TransferConfig, progress: bool 
     select = Selection((enc, dec, pol), st.steps, ema=st.ema, every=st.selection.every, on_score=on_score,
                        validate=None if validate is None else
                        (lambda snap: validate(TransferModel(*snap, mean, std, cfg, {}))))
+
     def step_fn(step):
         b = {k: torch.as_tensor(v) for k, v in batcher.sample(st.batch_size, rng).items()}
         out = enc(b["tau"])
