@@ -46,6 +46,8 @@ STANDALONE: dict[str, list[str]] = {
     "benchmarks/bench_tracking.py": ["--stages", "1", "--out", "{tmp}/out.json"],
     "tools/compare_tables.py": [str(ROOT / "results" / "tables.md"), str(ROOT / "results" / "tables.md")],
     "tools/render_scene.py": ["--out-dir", "{tmp}", "--size", "64"],
+    # job records of its own (the tiny run's are removed by tests/test_e2e_tiny.py's DVC emulation)
+    "tools/time_budget.py": ["--repo", "{tmp}/repo", "--profile", "tiny"],
 }
 
 # script -> its arguments, run in the tiny run's directory ({run}; the default artifact paths are
@@ -68,7 +70,6 @@ WITH_RUN: dict[str, list[str]] = {
     "benchmarks/bench_overheads.py": ["--repo", "{run}", "--profile", "tiny", "--repeat", "1",
                                       "--out", "{tmp}/out.json"],
     "tools/compare_runs.py": ["{run}", "{run}", "--profile", "tiny"],
-    "tools/time_budget.py": ["--repo", "{run}", "--profile", "tiny"],
 }
 
 # not run here, with the reason
@@ -114,6 +115,17 @@ def _check_result(script: str, tmp: Path) -> None:
         assert rec["experiment"] == Path(script).stem and rec["profile"] == "tiny"
 
 
+def _job_records(repo: Path) -> None:
+    """A checkout with two finished Snakemake job records (the fields time_budget.py reads)."""
+    import shutil
+
+    md = repo / ".snakemake" / "metadata"
+    md.mkdir(parents=True)
+    shutil.copy(ROOT / "params.yaml", repo / "params.yaml")
+    for i, (rule, t0, t1) in enumerate((("generate_data", 1000.0, 1060.0), ("train_s_onis", 1060.0, 1180.0))):
+        (md / f"record{i}").write_text(json.dumps({"rule": rule, "starttime": t0, "endtime": t1, "incomplete": False}))
+
+
 def test_every_script_is_covered():
     covered = set(STANDALONE) | set(WITH_RUN) | set(ELSEWHERE)
     assert _scripts() == covered, {"not run by this file": sorted(_scripts() - covered),
@@ -127,8 +139,12 @@ def test_gpu_smoke_script_parses():
 @pytest.mark.slow
 @pytest.mark.parametrize("script", sorted(STANDALONE))
 def test_script_runs(script, tmp_path):
+    if script == "tools/time_budget.py":
+        _job_records(tmp_path / "repo")
     p = _run(script, _args(STANDALONE[script], tmp_path), tmp_path, sm_env(tmp_path))
     _check_result(script, tmp_path)
+    if script == "tools/time_budget.py":
+        assert "2 jobs" in p.stdout and all(g in p.stdout for g in ("data", "skills"))
     if script == "tools/render_scene.py":
         assert (tmp_path / "scene.png").stat().st_size > 0 and (tmp_path / "long_horizon.png").stat().st_size > 0
     if script == "tools/compare_tables.py":
@@ -149,5 +165,4 @@ def test_script_runs_on_the_tiny_run(script, tiny_run, tmp_path):
         assert names[0] == "ens_seeds_selected"
     if script == "tools/compare_runs.py":
         assert " 0 differ, 0 missing" in p.stdout
-    if script == "tools/time_budget.py":
-        assert "jobs" in p.stdout
+
