@@ -97,7 +97,7 @@ skills:
     # not in the paper (ours):
     lr: 2.0e-3                # Adam; CoOp's rate (the paper gives none for theta_p)
     steps: 2000
-    label_at: middle          # the step a window v_{t:t+H} shows, in the prompt pairs AND the labels: start = l_t (the paper; labels then run ~H/2 steps ahead: 8.4% of quick steps wrong, 94% of them the next subtask) | middle (3.6% wrong; results/experiments/true_skill_labels.json)
+    label_at: middle          # the step a window v_{t:t+H} shows, in the prompt pairs AND the labels: start = l_t (the paper; labels then run ~H/2 steps ahead: 8.4% of quick steps wrong, 94% of them the next subtask) | middle (3.6% wrong when chosen, commit 0f3a7c9; 5.95% on the quick artifacts of 8592ac3, pi_tr validation 0.98 vs 1.0 with the true labels: results/experiments/true_skill_labels.json)
     sequence: segment         # skill sequence of a video: segment (each subtask one run) | sticky | argmax (onis/skills/sequence.py)
     switch_penalty: 0.05      # cosine units per skill switch (segment, sticky)
     # label_in_order: false    # optional, ours: the train labels take their skills' ORDER from the episode's instruction and decode only where each begins (absent: false, labels from the video alone, the paper; the variant long_horizon sets it)
@@ -241,8 +241,9 @@ evaluation:
   decoder_hold: 12            # ... for this many consecutive steps (1 = the rising edge, Alg. 2 literally; ours:
                               # Phi_dec rises ~10 steps before the subtask is done, its labels being +-5 steps
                               # wide and the skill labels jittered; chosen on the VALIDATION split,
-                              # experiments/decoder_switching.py -> results/experiments/decoder_switching.json, quick,
-                              # commit cc45c45: K = 4 score 0.51 at (0.5, 1) -> 0.77 at (0.3, 12))
+                              # experiments/decoder_switching.py, quick, commit cc45c45: K = 4 score 0.51 at (0.5, 1)
+                              # -> 0.77 at (0.3, 12); on the artifacts of 8592ac3 0.27 -> 0.875, and 0.92 at (0.2, 14):
+                              # results/experiments/decoder_switching.json)
   min_skill_steps: 10         # a skill runs at least this many steps before a switch
   unseen_m: [-0.6, 0.0]       # table:language_stationary: m ~ U[lo, hi], b = 0 (paper: m from -0.6 to 0)
   # table:novellanguage: the eval instructions rephrased by a held-out variant (onis.data.instructions;
