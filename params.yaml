@@ -289,7 +289,8 @@ domain_shift:
   finetune_episodes: 1        # the paper: a single real-world demonstration with subtask instructions
   finetune_steps: 200          # chosen on VALIDATION (quick; the train tasks' val demos, shifted): S-OnIS skill accuracy
                               # 0.28 / 0.40 / 0.36 / 0.36 / 0.36 after 0 / 200 / 500 / 1000 / 2000 steps (commit a8d7649;
-                              # experiments/finetune_steps.py -> results/experiments/finetune_steps.json)
+                              # experiments/finetune_steps.py); on the artifacts of 8592ac3 0.57 / 0.45 / 0.38 / 0.38 / 0.38,
+                              # no gain (results/experiments/finetune_steps.json, docs/experiments.md)
   finetune_lr: 2.0e-3         # S-OnIS's prompt rate (skills.s_onis.lr)
 
 # table:novellanguage (ours): the offline `domain` text tower knows only its caption grammar's words, so a
