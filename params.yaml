@@ -154,7 +154,7 @@ dynamics_encoder:
   # tasks (experiments/averaging_vs_continuous_h.py -> results/experiments/averaging_vs_continuous_h.json;
   # quick, commit 83cc0a5, 2026-12-18; docs/experiments.md "Averaging does not extrapolate; a continuous h
   # does"): pi_tr trained on |m| <= 0.2 completes 0.93-0.99 of K = 4 at the held-out |m| = 0.3 without
-  # VQ, 0.64-0.85 with it; 0.94-0.98 without VQ on the artifacts of 8592ac3)
+  # VQ, 0.64-0.85 with it; 0.94-0.98 without VQ on the artifacts of 8592ac3
   vq: false
   recon: true
   decoder:
