@@ -54,9 +54,7 @@ def ensemble_policy(models, skill_set, skill_of):
                 acts.append(tr.policy(torch.as_tensor(tr.norm(s[rows]).astype(np.float32)), z, out.z_q).clamp(-1, 1))
             self.tr = self.models[0]
             a = torch.stack(acts).mean(0).cpu().numpy()
-            for j, r in enumerate(rows):
-                self.hist_s[r].append(s[r])
-                self.hist_a[r].append(a[j])
+            self._record(rows, s, a)
             return a, np.full(len(rows), -1)
 
     return EnsembleTrueSkillPolicy()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import subprocess
+import sys
 
 import pytest
 
@@ -28,6 +29,36 @@ def test_cuda_without_a_gpu_is_refused_with_the_key(monkeypatch):
         device.resolve("cuda")
     with pytest.raises(BadInput, match="not one of auto, cpu, cuda"):
         device.resolve("tpu")
+
+
+_CUBLAS_PROBE = r"""
+import os, sys
+os.environ.pop("CUBLAS_WORKSPACE_CONFIG", None)
+if sys.argv[1] == "user":
+    os.environ["CUBLAS_WORKSPACE_CONFIG"] = ":16:8"
+import torch
+from onis.utils import device
+seen = []
+device._gpu_visible = lambda: True                       # a GPU node, as resolve sees it ...
+torch.cuda.is_available = lambda: seen.append(os.environ.get("CUBLAS_WORKSPACE_CONFIG")) or False
+device.resolve("auto")                                    # ... torch's first CUDA question
+from onis.utils.seeding import setup_torch
+os.environ.pop("CUBLAS_WORKSPACE_CONFIG", None) if sys.argv[1] == "stage" else None
+setup_torch(1, 0)                                         # a stage's start: deterministic kernels
+print(seen[0], os.environ.get("CUBLAS_WORKSPACE_CONFIG"), torch.cuda.is_initialized())
+"""
+
+
+@pytest.mark.parametrize("case,expect", [("device", ":4096:8 :4096:8 False"), ("stage", ":4096:8 :4096:8 False"),
+                                         ("user", ":16:8 :16:8 False")])
+def test_cublas_workspace_is_set_before_torch_touches_cuda(case, expect):
+    """Deterministic kernels on CUDA need CUBLAS_WORKSPACE_CONFIG before the first cuBLAS call:
+    the device check sets it before torch's first CUDA question, a stage's setup_torch sets it
+    before any kernel, and a value the user set is kept (runs on the CPU)."""
+    env = {k: v for k, v in os.environ.items() if k != "CUBLAS_WORKSPACE_CONFIG"}
+    out = subprocess.run([sys.executable, "-c", _CUBLAS_PROBE, case], env=env, capture_output=True, text=True,
+                         cwd=ROOT, check=True).stdout.split()
+    assert " ".join(out) == expect
 
 
 def test_cpu_sets_no_default_device():

@@ -196,5 +196,4 @@ def test_deployed_subtrajectory_matches_training():
     for t in range(6):
         tau = act._taus(np.array([0]), S[[t]])
         np.testing.assert_allclose(tau[0], subtrajectories(P, A, np.array([t]), 3)[0], rtol=1e-5, atol=1e-5)
-        act.hist_s[0].append(S[t])
-        act.hist_a[0].append(A[t])
+        act._record(np.array([0]), S[[t]], A[[t]])

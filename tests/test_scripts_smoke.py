@@ -67,6 +67,9 @@ WITH_RUN: dict[str, list[str]] = {
                                          "--set", "skill_transfer.selection.every=10", "--out", "{tmp}/out.json"],
     "benchmarks/bench_eval.py": ["--profile", "tiny", "--models", "{run}/results", "--episodes", "2", "--batch", "2",
                                  "--out", "{tmp}/out.json"],
+    "benchmarks/bench_training.py": ["--artifacts", "{run}", "--profile", "tiny", "--warmup", "1", "--steps", "3",
+                                     "--logs", "{run}/results/logs", "--before-code", str(ROOT),
+                                     "--before-logs", "{run}/results/logs", "--out", "{tmp}/out.json"],
     "benchmarks/bench_overheads.py": ["--repo", "{run}", "--profile", "tiny", "--repeat", "1",
                                       "--out", "{tmp}/out.json"],
     "tools/compare_runs.py": ["{run}", "{run}", "--profile", "tiny"],
@@ -165,4 +168,11 @@ def test_script_runs_on_the_tiny_run(script, tiny_run, tmp_path):
         assert names[0] == "ens_seeds_selected"
     if script == "tools/compare_runs.py":
         assert " 0 differ, 0 missing" in p.stdout
+    if script == "benchmarks/bench_training.py":   # every trainer timed, its matmuls found, its stage split read
+        res = json.loads((tmp_path / "out.json").read_text())["result"]["trainers"]
+        assert set(res) == {"domain_clip", "s_onis", "u_onis", "skill_decoder", "skill_transfer", "bcz", "dt",
+                            "mgdt", "spirl"}
+        for name, r in res.items():
+            assert r["steps_per_s"] > 0 and r["steps_per_s_before"] > 0 and 0 < r["roofline_ratio"], name
+            assert r["stage_split"]["updates"] > 0 and r["stage_s"] >= r["stage_split"]["updates"], name
 

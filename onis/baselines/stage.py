@@ -71,7 +71,7 @@ def rollout_validator(cfg, v, inputs):
     from onis.clip.text import TextEmbedder
     from onis.evaluate.agent import eval_demo_source
     from onis.evaluate.demos import Demonstrations
-    from onis.evaluate.harness import evaluate
+    from onis.evaluate.harness import EnvPool, evaluate
     from onis.evaluate.selection import validation_specs
     from onis.evaluate.stage import env_kwargs
 
@@ -79,11 +79,13 @@ def rollout_validator(cfg, v, inputs):
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("val_demos"), kind="val_demos")
 
     text_embed = TextEmbedder(inputs.backbone)
+    pool = EnvPool(env_kwargs(cfg))   # the validation's environments, built once
+
     def validate(snap) -> float:
         scores = []
         for modality in v.modalities:
             pol = v.impl.policy(snap[0], modality, eval_demo_source(demos, modality), text_embed)
-            res = evaluate(pol, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
+            res = evaluate(pol, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False, pool=pool)
             scores.append(sum(r.score for r in res) / len(res))
         return float(np.mean(scores))
 

@@ -13,6 +13,7 @@ names of ``onis.pipeline.Stage.inputs``) and their outputs too (``--out``, ``--m
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import os
 import sys
@@ -93,11 +94,20 @@ def setup_logging(log_path: str | None, verbose: bool = False) -> None:
         logging.getLogger(noisy).setLevel(logging.WARNING)
 
 
+@contextlib.contextmanager
 def tracked(stage: str, cfg, args, tags: dict | None = None):
+    """The stage's MLflow run, and its clock (:mod:`onis.utils.timing`): where its time went is
+    logged as ``stage time: {...}`` and sent to MLflow as ``time_<part>_s``."""
     from onis import tracking
+    from onis.utils import timing
 
     over = {"overrides": " ".join(getattr(args, "overrides", None) or [])} if getattr(args, "overrides", None) else {}
-    return tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **over, **(tags or {})})
+    with tracking.run(stage, cfg, tags={"command": " ".join(sys.argv[1:])[:5000], **over, **(tags or {})}) as rec, \
+            timing.stage_clock() as clock:
+        yield rec
+        split = clock.summary()
+        log.info("%s: %s", stage, timing.log_line(split))
+        rec.log_metrics({f"time_{k}_s": v for k, v in split.items()})
 
 
 # --------------------------------------------------------------------------- named inputs

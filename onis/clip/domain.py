@@ -49,6 +49,7 @@ from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
+from onis.utils import timing
 from onis.utils.device import generator as torch_generator
 from onis.utils.progress import progress as progress_bar
 
@@ -600,6 +601,8 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
     losses, epoch_losses = [], []
     bar = progress_bar(total=total, desc="train domain CLIP", unit="step", enabled=progress)
     step = 0
+    timing.loop_started()
+    t_loop = time.perf_counter()
     for ep in range(d.epochs):
         model.train()
         perm = train_idx[torch.randperm(len(train_idx), generator=gen).cpu().numpy()]
@@ -641,12 +644,15 @@ def _train_domain_clip(cfg, corpus_path: str, out_path: str, metrics_path: str, 
         model.token_embedding.weight[used] += tok_delta[:-1]
     model.token_embedding.weight.requires_grad_(True)
     train_s = time.time() - t0
+    timing.report("updates", time.perf_counter() - t_loop)
+    t_val = time.perf_counter()
     model.eval()
     held = evaluate_retrieval(model, tok, corpus, size, H)
     rng = np.random.default_rng(seed)
     tr_mask = np.zeros(len(corpus["labels"]), bool)
     tr_mask[rng.choice(train_idx, size=min(len(train_idx), max(1, int(corpus["heldout"].sum()))), replace=False)] = True
     train_eval = evaluate_retrieval(model, tok, corpus, size, H, tr_mask)
+    timing.report("validation", time.perf_counter() - t_val)
     k = max(1, len(losses) // 10)
     metrics = {
         "backbone": "domain", "model_name": name, "model_cfg": mcfg,

@@ -22,7 +22,7 @@ from onis.constants import LEVELS, TASK_ORDERS
 from onis.utils.progress import progress as progress_bar
 from onis.envs import EVAL_TASK_IDS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
-__all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "episode_specs", "run_cell", "evaluate",
+__all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "EnvPool", "episode_specs", "run_cell", "evaluate",
            "summarise", "mean_ci", "wilson_interval"]
 
 
@@ -120,8 +120,9 @@ def run_cell(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
             for sp, i, env in zip(specs, infos, envs)]
 
 
-class _EnvPool:
-    """Environments by task, built once and reused across batches."""
+class EnvPool:
+    """Environments by task, built once and reused across batches (and, given to
+    :func:`evaluate` again, across evaluations: a model selection's validations)."""
 
     def __init__(self, env_kwargs: dict | None):
         self.kw = dict(env_kwargs or {})
@@ -140,14 +141,16 @@ class _EnvPool:
 
 
 def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
-             batch: int = 16, progress: bool = True, on_result: Callable | None = None) -> list[EpisodeResult]:
+             batch: int = 16, progress: bool = True, on_result: Callable | None = None,
+             pool: EnvPool | None = None) -> list[EpisodeResult]:
     """All episodes, grouped by K into lockstep batches of at most ``batch`` envs (results in
-    the order of ``specs``)."""
+    the order of ``specs``).  ``pool``: environments to reuse (built with the same ``env_kwargs``;
+    default: a new pool)."""
     groups: dict[int, list[int]] = {}
     for i, s in enumerate(specs):
         groups.setdefault(s.K, []).append(i)
     results: list = [None] * len(specs)
-    pool = _EnvPool(env_kwargs)
+    pool = EnvPool(env_kwargs) if pool is None else pool
     bar = progress_bar(total=len(specs), desc="evaluate", enabled=progress)
     for K, idx in groups.items():
         for i in range(0, len(idx), batch):

@@ -43,8 +43,13 @@ class TransferActor(BatchPolicy):
             m.eval()
 
     def _reset_history(self, n: int) -> None:
-        self.hist_s: list[list] = [[] for _ in range(n)]
-        self.hist_a: list[list] = [[] for _ in range(n)]
+        de = self.tr.config.dynamics_encoder
+        self._h0, self._d = de.subtraj_len, de.input_dims
+        # tau_t of every env, unnormalised: its last H0 (s[:d], a) pairs, the first state with zero
+        # actions before the episode has H0 steps (set at the env's first step)
+        self._win = np.zeros((n, self._h0, self._d + 4), np.float32)
+        self._started = np.zeros(n, bool)
+        self.hist_s: list[list] = [[] for _ in range(n)]   # the states so far (U-OnIS reads the last H)
         self.trace: list[list[dict]] = [[] for _ in range(n)]
 
     def _skills(self, rows: np.ndarray, s: np.ndarray, infos) -> tuple[torch.Tensor, np.ndarray, list[dict]]:
@@ -60,8 +65,8 @@ class TransferActor(BatchPolicy):
         s = np.asarray(obs, np.float32)
         z, skills, extra = self._skills(rows, s, infos)
         a, codes = self._actions(rows, s, z)
+        out[rows] = a
         for j, r in enumerate(rows):
-            out[r] = a[j]
             self.trace[r].append({"skill": int(skills[j]), "dynamics_code": int(codes[j]),
                                   "stage": int(infos[r]["stage"]), **extra[j]})
         return out
@@ -69,20 +74,24 @@ class TransferActor(BatchPolicy):
     def _taus(self, rows: np.ndarray, s: np.ndarray) -> np.ndarray:
         """tau_t of each row, normalised as in training (onis.dynamics.sampling.subtrajectories
         on the episode so far): steps t-H0 .. t-1, padded with the first state and zero actions."""
-        de = self.tr.config.dynamics_encoder
-        h0, d = de.subtraj_len, de.input_dims
-        taus = np.zeros((len(rows), h0, d + 4), np.float32)
-        for j, r in enumerate(rows):
-            hs, ha = self.hist_s[r], self.hist_a[r]
-            t = len(hs)
-            first = hs[0] if t else s[r]
-            for k, i in enumerate(range(t - h0, t)):
-                if i < 0:
-                    taus[j, k, :d] = first[:d]
-                else:
-                    taus[j, k, :d], taus[j, k, d:] = hs[i][:d], ha[i]
+        d = self._d
+        new = rows[~self._started[rows]]
+        if len(new):
+            self._win[new, :, :d] = s[new, None, :d]
+            self._win[new, :, d:] = 0.0
+            self._started[new] = True
+        taus = self._win[rows]
         taus[..., :d] = (taus[..., :d] - self.tr.state_mean[:d]) / self.tr.state_std[:d]
         return taus
+
+    def _record(self, rows: np.ndarray, s: np.ndarray, a: np.ndarray) -> None:
+        """The step's (s_t, a_t) of each row into its tau window (and s_t into its history)."""
+        d = self._d
+        self._win[rows, :-1] = self._win[rows, 1:]
+        self._win[rows, -1, :d] = s[rows, :d]
+        self._win[rows, -1, d:] = a
+        for r in rows:
+            self.hist_s[r].append(s[r])
 
     @torch.no_grad()
     def _actions(self, rows: np.ndarray, s: np.ndarray, z: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
@@ -92,9 +101,7 @@ class TransferActor(BatchPolicy):
         a = self.tr.policy(torch.as_tensor(self.tr.norm(s[rows]).astype(np.float32)), z, out.z_q)
         a = a.clamp(-1, 1).cpu().numpy()
         codes = out.indices.cpu().numpy()   # -1 where h is continuous (dynamics_encoder.vq: false)
-        for j, r in enumerate(rows):
-            self.hist_s[r].append(s[r])
-            self.hist_a[r].append(a[j])
+        self._record(rows, s, a)
         return a, codes
 
 

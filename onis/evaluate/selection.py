@@ -78,14 +78,15 @@ def validation_policy(cfg, encoder: str, labels_path: str, index_path: str, u_on
 def rollout_validator(cfg, encoder: str, labels_path: str, index_path: str, u_onis: str | None = None,
                       backbone: str | None = None):
     """``validate(model) -> mean score`` (subtasks completed in order / K) on the validation specs."""
-    from .harness import evaluate
+    from .harness import EnvPool, evaluate
     from .stage import env_kwargs
 
     make = validation_policy(cfg, encoder, labels_path, index_path, u_onis, backbone)
     specs = validation_specs(cfg)
+    pool = EnvPool(env_kwargs(cfg))   # the validation's environments, built once
 
     def validate(model) -> float:
-        res = evaluate(make(model), specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False)
+        res = evaluate(make(model), specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False, pool=pool)
         return float(sum(r.score for r in res) / len(res))
 
     return validate

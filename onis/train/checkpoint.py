@@ -4,9 +4,14 @@ from __future__ import annotations
 
 
 def save_checkpoint(path: str, blob: dict) -> None:
+    import time
+
     import torch
 
+    from onis.utils import timing
     from onis.utils.io import atomic_path
 
+    t0 = time.perf_counter()
     with atomic_path(path) as tmp:
         torch.save(blob, tmp)
+    timing.report("saving", time.perf_counter() - t0)

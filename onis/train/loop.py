@@ -15,6 +15,7 @@ from typing import Callable, Iterable, Mapping, Sequence, Union
 
 import torch
 
+from onis.utils import timing
 from onis.utils.progress import progress as progress_bar
 
 log = logging.getLogger(__name__)
@@ -40,7 +41,9 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
     opts = [torch.optim.Adam([p for p in params if p.requires_grad], lr=lr) for params, lr in groups]
     every = max(1, int(record_every))
     curves: dict[str, list[float]] = {"loss": []}
-    t0 = time.time()
+    timing.loop_started()
+    t0 = time.perf_counter()
+    v0 = select.seconds if select is not None else 0.0
     bar = progress_bar(range(steps), desc=desc, unit="step", disable=None if progress is None else not progress)
     for i in bar:
         loss, parts = step_fn(i)
@@ -60,7 +63,9 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
             on_record(row)
         if i % 25 == 0 or i == steps - 1 or every > 1:
             bar.set_postfix(loss=f"{row['loss']:.4f}")
-    log.info("%s: %d steps in %.1fs, loss %.4f -> %.4f", desc, steps, time.time() - t0,
+    elapsed = time.perf_counter() - t0
+    timing.report("updates", elapsed - ((select.seconds - v0) if select is not None else 0.0))
+    log.info("%s: %d steps in %.1fs, loss %.4f -> %.4f", desc, steps, elapsed,
              curves["loss"][0] if steps else float("nan"), curves["loss"][-1] if steps else float("nan"))
     return curves
 

@@ -11,9 +11,12 @@ an exponential moving average of the weights and model selection by a closed-loo
 from __future__ import annotations
 
 import copy
+import time
 from typing import Callable, Sequence
 
 import torch
+
+from onis.utils import timing
 
 __all__ = ["WeightAverage", "Selection", "ema_update"]
 
@@ -64,14 +67,19 @@ class Selection:
         self.validate, self.on_score = validate, on_score
         self.best: tuple[float, int, list] | None = None
         self.history: dict = {"val_step": [], "val_score": []}
+        self.seconds = 0.0   # wall time of the validations (onis.utils.timing: "validation")
 
     def step(self, i: int) -> float | None:
         """After optimiser step ``i`` (0-based): update the EMA; validate when due (the score)."""
         self.average.update()
         if not self.every or not ((i + 1) % self.every == 0 or i == self.steps - 1):
             return None
+        t0 = time.perf_counter()
         snap = self.average.deployed()
         score = float(self.validate(snap))
+        dt = time.perf_counter() - t0
+        self.seconds += dt
+        timing.report("validation", dt)
         self.history["val_step"].append(i + 1)
         self.history["val_score"].append(score)
         if self.best is None or score > self.best[0]:

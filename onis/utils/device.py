@@ -37,6 +37,11 @@ def resolve(spec: str) -> str:
         raise BadInput(f"device: {spec!r} is not one of {', '.join(DEVICES)}")
     if spec == "cpu" or (spec == "auto" and not _gpu_visible()):
         return "cpu"
+    # every stage runs deterministic kernels (onis.utils.seeding.setup_torch): cuBLAS's workspace
+    # setting must be in the environment before torch touches CUDA
+    from onis.utils.seeding import CUBLAS_WORKSPACE
+
+    os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", CUBLAS_WORKSPACE)
     import torch
 
     if torch.cuda.is_available():

@@ -43,11 +43,21 @@ def seed_everything(seed: int) -> None:
     torch.manual_seed(seed)
 
 
+# cuBLAS needs a fixed workspace for deterministic matmuls; torch raises at the first cuBLAS call
+# under deterministic algorithms without it, and cuBLAS reads it when its handle is created
+CUBLAS_WORKSPACE = ":4096:8"
+
+
 def deterministic_kernels(on: bool = True) -> None:
     """``torch.use_deterministic_algorithms`` WITHOUT its NaN-filling of every new tensor
     (``torch.utils.deterministic.fill_uninitialized_memory``): the filling only guards against
     reading uninitialised memory, changes no result of correct code, and made a quick
-    ``train_domain_clip`` step 3.7x slower (3.64 vs 0.97 s on one thread, same losses)."""
+    ``train_domain_clip`` step 3.7x slower (3.64 vs 0.97 s on one thread, same losses).
+
+    On: ``CUBLAS_WORKSPACE_CONFIG`` is set first (a value the user set is kept), before anything
+    here touches CUDA."""
+    if on:
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", CUBLAS_WORKSPACE)
     import torch
     import torch.utils.deterministic
 
