@@ -65,7 +65,7 @@ class Expert:
 
     # -- geometry ------------------------------------------------------------------------
     def _waypoint(self, spec):
-        return self.env.model.body(spec.root).pos + np.asarray(spec.approach)
+        return self.env.model_body(spec.root).pos + np.asarray(spec.approach)
 
     def _engaged(self, spec, hand) -> bool:
         wp, obj = self._waypoint(spec), np.asarray(spec.pos_fn(self.env), dtype=float)

@@ -59,13 +59,13 @@ _DIAL_RADIUS = 0.05
 
 def _dial_pos(env):
     # SawyerDialTurnEnvV3._get_pos_objects: dial centre + 0.05 (sin q, -cos q, 0)
-    q = float(env.data.joint("dial_joint").qpos[0])
-    return env.data.body("dial").xpos.copy() + _DIAL_RADIUS * np.array([np.sin(q), -np.cos(q), 0.0])
+    q = float(env.joint("dial_joint").qpos[0])
+    return env.body("dial").xpos.copy() + _DIAL_RADIUS * np.array([np.sin(q), -np.cos(q), 0.0])
 
 
 def _dial_goal(env):
     # reset_model: target = obj_init_pos + (0, 0.03, 0.03)
-    return env.model.body("dial").pos.copy() + np.array([0.0, 0.03, 0.03])
+    return env.model_body("dial").pos.copy() + np.array([0.0, 0.03, 0.03])
 
 
 def _dial_success(env):
@@ -105,7 +105,7 @@ def _faucet_pos(env):
 
 def _faucet_goal(env):
     # reset_model: target = obj_init_pos + (handle_length, 0, 0.125) (faucet frame)
-    return env.model.body("faucetBase").pos.copy() + _fr([_HANDLE_LENGTH, 0.0, 0.125])
+    return env.model_body("faucetBase").pos.copy() + _fr([_HANDLE_LENGTH, 0.0, 0.125])
 
 
 def _faucet_success(env):
@@ -135,7 +135,7 @@ def _coffee_pos(env):
 
 def _coffee_goal(env):
     # reset_model: target = obj_init_pos + (0, -0.22, 0.3) + (0, max_dist, 0)
-    return env.model.body("coffee_machine").pos.copy() + np.array([0.0, -0.22 + _COFFEE_MAX_DIST, 0.3])
+    return env.model_body("coffee_machine").pos.copy() + np.array([0.0, -0.22 + _COFFEE_MAX_DIST, 0.3])
 
 
 def _coffee_success(env):
@@ -159,7 +159,7 @@ def _window_pos(env):
 
 def _window_goal(env):
     # reset_model: target = obj_init_pos + (0.2, 0, 0)
-    return env.model.body("window").pos.copy() + np.array([0.2, 0.0, 0.0])
+    return env.model_body("window").pos.copy() + np.array([0.2, 0.0, 0.0])
 
 
 def _window_success(env):

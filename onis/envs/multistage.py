@@ -23,6 +23,7 @@ is added to the xyz part before execution.
 from __future__ import annotations
 
 import atexit
+import functools
 from dataclasses import replace
 import weakref
 from typing import Sequence
@@ -173,11 +174,19 @@ class MultiStageMetaWorld(gym.Env):
 
             apply_visual_shift(self.model, camera, visual_shift)
         self.data = mujoco.MjData(self.model)
+        # named views of the data and the model, looked up once: a view reads and writes the live
+        # arrays, and the name lookup was a fifth of a step's Python time
+        self.body, self.geom, self.site, self.joint = (functools.lru_cache(maxsize=None)(f) for f in (
+            self.data.body, self.data.geom, self.data.site, self.data.joint))
+        self.model_body = functools.lru_cache(maxsize=None)(self.model.body)
         self._base_pos = {p.name: np.array(p.pos, dtype=float) + shift[s.name]
                           for s in self.specs for p in s.parts}
         self.offsets = {name: np.zeros(3) for name in self._base_pos}
         self._mocap_id = self.model.body_mocapid[self.model.body("mocap").id]
         self._jnt = {s.name: self.model.joint(s.joint) for s in self.specs}
+        # each object's state block: (its offset, spec, qpos address, qvel address)
+        self._blocks = [(4 + BLOCK_DIM * _block_index(s.name), s, int(self._jnt[s.name].qposadr[0]),
+                         int(self._jnt[s.name].dofadr[0])) for s in self.specs]
         self._arm_qpos = None
         self._renderer = None
 
@@ -257,12 +266,17 @@ class MultiStageMetaWorld(gym.Env):
             off[:2] = rng_layout.uniform(-self.jitter, self.jitter, size=2)
             for p in spec.parts:
                 self.offsets[p.name] = off
-                self.model.body(p.name).pos = self._base_pos[p.name] + off
+                self.model_body(p.name).pos = self._base_pos[p.name] + off
             self.data.qpos[self._jnt[spec.name].qposadr[0]] = spec.init_joint
         self._reset_hand()
         mujoco.mj_forward(self.model, self.data)
         self._init_pos = {s.name: s.pos_fn(self) for s in self.specs}
         self._goal = {s.name: s.goal_fn(self) for s in self.specs}
+        self._obs_static = np.zeros(self.state_dim)   # the episode's constant entries of the state
+        for b, spec, _, _ in self._blocks:
+            self._obs_static[b + 9:b + 12] = self._goal[spec.name]
+            self._obs_static[b + 12:b + 15] = self._init_pos[spec.name]
+            self._obs_static[b + 15] = 1.0
 
         self._w = WProcess(self.dynamics, rng_w)
         self.t = 0
@@ -336,23 +350,19 @@ class MultiStageMetaWorld(gym.Env):
 
     # ------------------------------------------------------------------ observation
     def hand_pos(self) -> np.ndarray:
-        return self.data.body("hand").xpos.copy()
+        return self.body("hand").xpos.copy()
 
     def _obs(self) -> np.ndarray:
-        obs = np.zeros(self.state_dim)
-        obs[0:3] = self.hand_pos()
-        fr, fl = self.data.body("rightclaw").xpos, self.data.body("leftclaw").xpos
+        obs = self._obs_static.copy()
+        obs[0:3] = self.body("hand").xpos
+        fr, fl = self.body("rightclaw").xpos, self.body("leftclaw").xpos
         obs[3] = np.clip(np.linalg.norm(fr - fl) / 0.1, 0.0, 1.0)
-        for k, spec in enumerate(self.specs):
-            b = 4 + BLOCK_DIM * _block_index(spec.name)
-            jnt = self._jnt[spec.name]
+        qpos, qvel = self.data.qpos, self.data.qvel
+        for b, spec, qa, da in self._blocks:
             obs[b:b + 3] = spec.pos_fn(self)
             obs[b + 3:b + 7] = spec.quat_fn(self)
-            obs[b + 7] = self.data.qpos[jnt.qposadr[0]]
-            obs[b + 8] = self.data.qvel[jnt.dofadr[0]]
-            obs[b + 9:b + 12] = self._goal[spec.name]
-            obs[b + 12:b + 15] = self._init_pos[spec.name]
-            obs[b + 15] = 1.0
+            obs[b + 7] = qpos[qa]
+            obs[b + 8] = qvel[da]
         return obs
 
     def _info(self) -> dict:

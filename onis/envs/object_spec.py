@@ -18,7 +18,7 @@ __all__ = ["ObjectSpec", "SLOTS", "site_pos", "geom_quat", "body_quat"]
 
 
 def site_pos(env, name):
-    return env.data.site(name).xpos.copy()
+    return env.site(name).xpos.copy()
 
 
 @dataclass(frozen=True)
@@ -59,14 +59,14 @@ def geom_quat(name):
         q = np.zeros(4)
         import mujoco
 
-        mujoco.mju_mat2Quat(q, env.data.geom(name).xmat)
+        mujoco.mju_mat2Quat(q, env.geom(name).xmat)
         return q
 
     return fn
 
 
 def body_quat(name):
-    return lambda env: env.data.body(name).xquat.copy()
+    return lambda env: env.body(name).xquat.copy()
 
 
 # the four object slots and the objects each may hold (docs/method.md, section 1)

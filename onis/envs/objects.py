@@ -29,11 +29,11 @@ __all__ = ["ObjectSpec", "OBJECTS", "SLOTS", "SCENES"]
 # --------------------------------------------------------------------------------------
 # puck (Meta-world plate-slide-v3)
 def _puck_pos(env):
-    return env.data.geom("puck").xpos.copy()
+    return env.geom("puck").xpos.copy()
 
 
 def _puck_goal(env):
-    return env.data.body("puck_goal").xpos.copy()
+    return env.body("puck_goal").xpos.copy()
 
 
 def _puck_success(env):
@@ -55,11 +55,11 @@ def _puck_skill(env, hand):
 # --------------------------------------------------------------------------------------
 # drawer (Meta-world drawer-close-v3)
 def _drawer_pos(env):
-    return env.data.body("drawer_link").xpos.copy() + np.array([0.0, -0.16, 0.05])
+    return env.body("drawer_link").xpos.copy() + np.array([0.0, -0.16, 0.05])
 
 
 def _drawer_goal(env):
-    return env.model.body("drawer").pos.copy() + np.array([0.0, -0.16, 0.09])
+    return env.model_body("drawer").pos.copy() + np.array([0.0, -0.16, 0.09])
 
 
 def _drawer_success(env):
@@ -83,7 +83,7 @@ def _drawer_skill(env, hand):
 # --------------------------------------------------------------------------------------
 # button (Meta-world button-press-v3)
 def _button_pos(env):
-    return env.data.body("button").xpos.copy() + np.array([0.0, -0.193, 0.0])
+    return env.body("button").xpos.copy() + np.array([0.0, -0.193, 0.0])
 
 
 def _button_goal(env):
@@ -108,11 +108,11 @@ def _button_skill(env, hand):
 # --------------------------------------------------------------------------------------
 # door (Meta-world door-open-v3)
 def _door_pos(env):
-    return env.data.geom("handle").xpos.copy()
+    return env.geom("handle").xpos.copy()
 
 
 def _door_goal(env):
-    return env.model.body("door").pos.copy() + np.array([-0.3, -0.45, 0.0])
+    return env.model_body("door").pos.copy() + np.array([-0.3, -0.45, 0.0])
 
 
 def _door_success(env):

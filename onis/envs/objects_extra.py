@@ -51,11 +51,11 @@ _LID_Z = 0.133   # box-close-v3 goal height (goal_low/high z)
 
 
 def _box_pos(env):
-    return env.data.body("top_link").xpos.copy()           # get_body_com("top_link") (= body frame origin)
+    return env.body("top_link").xpos.copy()           # get_body_com("top_link") (= body frame origin)
 
 
 def _box_goal(env):
-    p = env.model.body("boxbin").pos
+    p = env.model_body("boxbin").pos
     return np.array([p[0], p[1], _LID_Z])
 
 
@@ -123,12 +123,12 @@ def _lever_pos(env):
 
 def _lever_goal(env):
     # SawyerLeverPullEnvV3.reset_model: obj_init_pos + (0.12, 0, 0.25 + LEVER_RADIUS)
-    return env.model.body("lever").pos.copy() + np.array([0.12, 0.0, 0.25 + _LEVER_RADIUS])
+    return env.model_body("lever").pos.copy() + np.array([0.12, 0.0, 0.25 + _LEVER_RADIUS])
 
 
 def _lever_success(env):
     # SawyerLeverPullEnvV3: lever_error = |(-qpos) - pi/2| <= pi/24
-    angle = -float(env.data.joint("LeverAxis").qpos[0])
+    angle = -float(env.joint("LeverAxis").qpos[0])
     return abs(angle - np.pi / 2) <= np.pi / 24
 
 
@@ -153,7 +153,7 @@ def _stick_pos(env):
 
 def _stick_goal(env):
     # SawyerPegInsertionSideEnvV3: target = box pos + (0.03, 0, 0.13) (box frame rotated by 90 deg)
-    return env.model.body("pegblock").pos.copy() + np.array([0.03, 0.0, 0.13])
+    return env.model_body("pegblock").pos.copy() + np.array([0.03, 0.0, 0.13])
 
 
 def _stick_success(env):
