@@ -177,8 +177,8 @@ def test_each_baseline_acts_through_the_harness(name):
         assert isinstance(pol, BatchPolicy)
         res = run_cell(pol, specs, env_kwargs={"max_steps": 12})
         assert [r.steps for r in res] == [12, 12]
-        assert all(len(h) == 12 for h in pol.hist_a)
-        assert all(np.abs(np.stack(h)).max() <= 1.0 for h in pol.hist_a)
+        assert list(pol.t) == [12, 12]
+        assert np.abs(pol.actions[:, :12]).max() <= 1.0 and np.abs(pol.actions[:, :12]).sum(-1).min() > 0
 
 
 def test_spirl_policy_redraws_the_skill_every_h_steps():

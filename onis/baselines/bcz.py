@@ -18,7 +18,6 @@ for BC-Z").
 """
 from __future__ import annotations
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -64,10 +63,8 @@ class BCZPolicy(common.BaselinePolicy):
             self.e = self.model.embed_video(self.ctx) if self.modality == "video" else F.normalize(self.ctx, dim=-1)
 
     def _act(self, rows, s, rtg):
-        L = self.model.history
-        H = [common.history(self.hist_s[r], self.hist_a[r], s[r], L) for r in rows]
-        hs = torch.as_tensor(np.stack([h[0] for h in H]))
-        ha = torch.as_tensor(np.stack([h[1] for h in H]))
+        S, A = self.history(rows, self.model.history)
+        hs, ha = torch.as_tensor(S), torch.as_tensor(A)
         return self.model(torch.as_tensor(s[rows]), hs, ha, self.e[torch.as_tensor(rows)]).cpu().numpy()
 
 

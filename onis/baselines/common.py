@@ -167,21 +167,6 @@ class Steps:
         return lambda: torch.randint(0, n, (min(batch, n),), generator=gen)
 
 
-def history(hs: list, ha: list, s_now: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray]:
-    """The last L (s, a) pairs before now, padded as in :class:`Steps` (first state, zero
-    actions): states (L, S), actions (L, A)."""
-    t = len(hs)
-    S = np.zeros((L, len(s_now)), np.float32)
-    A = np.zeros((L, 4), np.float32)
-    first = hs[0] if t else s_now
-    for k, i in enumerate(range(t - L, t)):
-        if i < 0:
-            S[k] = first
-        else:
-            S[k], A[k] = hs[i], ha[i]
-    return S, A
-
-
 class BaselinePolicy(BatchPolicy):
     """A baseline over a batch of environments: the CLIP conditioning of each env's
     demonstration at reset, the episode history, and ``_act(rows, s, infos)`` for the
@@ -211,10 +196,23 @@ class BaselinePolicy(BatchPolicy):
         n = len(envs)
         self.ctx = torch.as_tensor(np.stack([self.context(sp) for sp in specs]))
         self.K = np.array([sp.K for sp in specs])
-        self.hist_s: list[list] = [[] for _ in range(n)]
-        self.hist_a: list[list] = [[] for _ in range(n)]
-        self.hist_r: list[list] = [[] for _ in range(n)]
+        # each env's episode so far, step t at index t (states standardised; the current step's
+        # state and return-to-go are written before _act, its action after)
+        T = max(int(e.max_steps) for e in envs) + 1
+        self.states = np.zeros((n, T, len(self.mean)), np.float32)
+        self.actions = np.zeros((n, T, 4), np.float32)
+        self.returns = np.zeros((n, T), np.float32)
+        self.t = np.zeros(n, np.int64)
         self._reset(n)
+
+    def history(self, rows: np.ndarray, L: int) -> tuple[np.ndarray, np.ndarray]:
+        """The last L (s, a) pairs before now of each row, padded as in :class:`Steps` (the first
+        state, zero actions): states (B, L, S), actions (B, L, A)."""
+        i = self.t[rows, None] - L + np.arange(L)[None]
+        r = rows[:, None]
+        S = self.states[r, np.maximum(i, 0)]          # index 0: the first state (now, at t = 0)
+        A = np.where((i < 0)[..., None], np.float32(0.0), self.actions[r, np.maximum(i, 0)])
+        return S, A
 
     def _reset(self, n: int) -> None:
         pass
@@ -230,12 +228,14 @@ class BaselinePolicy(BatchPolicy):
             return out
         s = ((np.asarray(obs, np.float32) - self.mean) / self.std).astype(np.float32)
         rtg = np.array([1.0 - float(infos[r].get("n_completed", 0)) / self.K[r] for r in rows], np.float32)
+        t = self.t[rows]
+        self.states[rows, t] = s[rows]
+        self.returns[rows, t] = rtg
         a = np.clip(self._act(rows, s, rtg), -1.0, 1.0)
-        for j, r in enumerate(rows):
-            out[r] = a[j]
-            self.hist_s[r].append(s[r])
-            self.hist_a[r].append(a[j])
-            self.hist_r[r].append(rtg[j])
+        out[rows] = a
+        self.actions[rows, t] = a
+        self.returns[rows, t] = rtg   # as the policy left it (Multi-DT: the return token it chose)
+        self.t[rows] += 1
         return out
 
 

@@ -22,7 +22,6 @@ The causal mask guarantees that nothing at step t sees step t+1 (``tests/test_ba
 """
 from __future__ import annotations
 
-import numpy as np
 import torch
 import torch.nn.functional as F
 from torch import nn
@@ -93,13 +92,14 @@ class DTPolicy(common.BaselinePolicy):
     def _act(self, rows, s, rtg):
         m = self.model
         L = m.context_len
-        n_hist = len(self.hist_s[rows[0]])
-        if any(len(self.hist_s[r]) != n_hist for r in rows):
+        n_hist = int(self.t[rows[0]])
+        if (self.t[rows] != n_hist).any():
             raise ValueError("DTPolicy: the envs of a batch must step in lockstep")
         t0 = max(0, n_hist + 1 - L)
-        S = torch.as_tensor(np.stack([np.stack(self.hist_s[r][t0:] + [s[r]]) for r in rows]))
-        A = torch.as_tensor(np.stack([np.stack(self.hist_a[r][t0:] + [np.zeros(4, np.float32)]) for r in rows]))
-        R = torch.as_tensor(np.stack([np.array(self.hist_r[r][t0:] + [rtg[j]], np.float32) for j, r in enumerate(rows)]))
+        # the window t0 .. now: the current step's state and return written, its action still 0
+        S = torch.as_tensor(self.states[rows, t0:n_hist + 1])
+        A = torch.as_tensor(self.actions[rows, t0:n_hist + 1])
+        R = torch.as_tensor(self.returns[rows, t0:n_hist + 1])
         T = torch.arange(t0, n_hist + 1)[None].expand(len(rows), -1)
         ctx = self.ctx[torch.as_tensor(rows)]
         if m.multigame:  # expert-return conditioning: pick R_t from the model's return distribution
