@@ -7,7 +7,10 @@ episodes (the evaluation specs of the profile, first ``--episodes`` of them).
     python benchmarks/bench_eval.py --profile quick --models results --episodes 32 [--batch 16]
 
 Prints a JSON line: bare env steps/s, harness + zero policy, harness + S-OnIS (language
-and video), and the ratios (target >= 0.7 for OnIS vs bare).
+and video), the rollouts of the model selections (``--validation``: pi_tr with the true skills on
+the validation specs, as ``train_transfer`` validates; every baseline checkpoint under
+``<models>/baselines`` with its own policy and the validation demonstrations, as its training
+stage validates), and each one's ratio to the bare env (target >= 0.8).
 """
 from __future__ import annotations
 
@@ -30,6 +33,7 @@ def main(argv=None) -> int:
     ap.add_argument("--episodes", type=int, default=32)
     ap.add_argument("--batch", type=int, default=None)
     ap.add_argument("--encoder", default="s_onis", choices=("s_onis", "u_onis"))
+    ap.add_argument("--validation", action="store_true", help="also the model selections' rollouts")
     ap.add_argument("--out", default=None, help="also write the result here (JSON)")
     a = ap.parse_args(argv)
 
@@ -40,7 +44,7 @@ def main(argv=None) -> int:
     from onis.envs import DynamicsParams, MultiStageMetaWorld
     from onis.evaluate.agent import OnISAgent, eval_demo_source
     from onis.evaluate.demos import Demonstrations
-    from onis.evaluate.harness import evaluate
+    from onis.evaluate.harness import EnvPool, evaluate
     from onis.evaluate.oracle import ZeroPolicy
     from onis.evaluate.stage import env_kwargs, specs_from_config
 
@@ -50,11 +54,16 @@ def main(argv=None) -> int:
     kw = env_kwargs(cfg)
     r = a.models
 
+    envs = {}
+    for sp in specs:   # built (and their arm pose settled by a first reset) before the clock starts
+        if sp.subtasks not in envs:
+            envs[sp.subtasks] = MultiStageMetaWorld(subtasks=sp.subtasks, **kw)
+            envs[sp.subtasks].reset(seed=0)
+
     def bare():
-        envs = {}
         steps, t0 = 0, time.perf_counter()
         for sp in specs:
-            env = envs.setdefault(sp.subtasks, MultiStageMetaWorld(subtasks=sp.subtasks, **kw))
+            env = envs[sp.subtasks]
             env.reset(seed=sp.seed, options={"dynamics": DynamicsParams(m=sp.m, b=sp.b)})
             rng = np.random.default_rng(sp.seed)
             done = False
@@ -64,9 +73,13 @@ def main(argv=None) -> int:
                 done = term or trunc
         return steps / (time.perf_counter() - t0)
 
-    def harness(policy):
+    def harness(policy, specs=specs):
+        """Steps/s of the second of two runs (the first builds the pool's environments and whatever
+        the policy builds on first use: the steady state of a stage's rollouts) and its mean score."""
+        pool = EnvPool(kw)
+        evaluate(policy, specs, kw, batch=batch, progress=False, pool=pool)
         t0 = time.perf_counter()
-        res = evaluate(policy, specs, kw, batch=batch, progress=False)
+        res = evaluate(policy, specs, kw, batch=batch, progress=False, pool=pool)
         return sum(x.steps for x in res) / (time.perf_counter() - t0), float(np.mean([x.score for x in res]))
 
     agent = OnISAgent(a.encoder, f"{r}/dynamics/transfer_{a.encoder}.pt", evaluation=cfg.evaluation,
@@ -82,6 +95,35 @@ def main(argv=None) -> int:
         out[f"onis_{mod}_mean_score"] = score
         out[f"ratio_onis_{mod}_vs_bare"] = sps / out["bare_env_steps_per_s"]
     out["ratio_harness_zero_vs_bare"] = out["harness_zero_steps_per_s"] / out["bare_env_steps_per_s"]
+    if a.validation:
+        import glob
+
+        from onis.baselines import baseline
+        from onis.baselines.stage import load_baseline
+        from onis.clip.text import TextEmbedder
+        from onis.dynamics.train import load_model
+        from onis.evaluate.selection import validation_policy, validation_specs
+
+        def rollouts(name, policy, vspecs):
+            sps, _ = harness(policy, vspecs)
+            out[f"{name}_steps_per_s"] = sps
+            out[f"ratio_{name}_vs_bare"] = sps / out["bare_env_steps_per_s"]
+
+        vspecs = validation_specs(cfg)[: a.episodes]
+        tr = load_model(torch.load(f"{r}/dynamics/transfer_{a.encoder}.pt", weights_only=False))
+        make = validation_policy(cfg, a.encoder, f"{r}/skills/labels_{a.encoder}.h5", f"{r}/data/index.json",
+                                 f"{r}/skills/u_onis.pt", f"{r}/clip/backbone.json")
+        rollouts("validation_true_skill", make(tr), vspecs)
+        bspecs = validation_specs(cfg, cfg.baselines.selection)[: a.episodes]
+        vdemos = Demonstrations(f"{r}/data/index.json", f"{r}/clip/emb_val_demos.h5", kind="val_demos")
+        text = TextEmbedder(f"{r}/clip/backbone.json")
+        for path in sorted(glob.glob(f"{r}/baselines/*.pt")):
+            name = os.path.basename(path)[:-3]
+            v = baseline(name)
+            model, _ = load_baseline(name, path)
+            for mod in v.modalities:
+                rollouts(f"validation_{name}_{mod}", v.impl.policy(model, mod, eval_demo_source(vdemos, mod), text),
+                         bspecs)
     print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in out.items()}))
     from _common import write_result
 

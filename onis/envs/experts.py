@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from onis.utils.numeric import clip
+
 __all__ = ["Expert", "run_expert"]
 
 RETREAT_Y = 0.52
@@ -37,7 +39,7 @@ AT_OBJECT = 0.08       # the hand is still at the object it carried (release), m
 
 
 def _move(hand, target, p):
-    return np.clip(p * (np.asarray(target) - hand), -1.0, 1.0)
+    return clip(p * (np.asarray(target) - hand), -1.0, 1.0)
 
 
 class Expert:
@@ -110,7 +112,7 @@ class Expert:
                 # a carried object was let go: keep the fingers open while backing away
                 a[3] = -1.0 if phase == "retreat" and prev is not None and prev.release else spec.gripper
         if self.compensate:
-            a[:3] = np.clip(a[:3] - env.w_scale * float(info["w"]), -1.0, 1.0)
+            a[:3] = clip(a[:3] - env.w_scale * float(info["w"]), -1.0, 1.0)
         return a.astype(np.float32)
 
     def _transit_target(self, spec, hand, phase):

@@ -33,6 +33,7 @@ import mujoco
 import numpy as np
 
 from onis.constants import CAMERAS, DEFAULT_OBJECTS, DEFAULT_SUBTASKS, SUBTASK_OBJECTS
+from onis.utils.numeric import clip
 
 from .dynamics import DynamicsParams, WProcess
 from .objects import OBJECTS, SCENES, SLOTS
@@ -310,11 +311,11 @@ class MultiStageMetaWorld(gym.Env):
     def step(self, action):
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        a = np.clip(np.asarray(action, dtype=np.float64).reshape(ACTION_DIM), -1.0, 1.0)
+        a = clip(np.asarray(action, dtype=np.float64).reshape(ACTION_DIM), -1.0, 1.0)
         w = self._w.advance()
         self._w_applied = w
-        delta = np.clip(a[:3] + self.w_scale * w, -1.0, 1.0) * ACTION_SCALE
-        pos = np.clip(self.data.mocap_pos[self._mocap_id] + delta, HAND_LOW, HAND_HIGH)
+        delta = clip(a[:3] + self.w_scale * w, -1.0, 1.0) * ACTION_SCALE
+        pos = clip(self.data.mocap_pos[self._mocap_id] + delta, HAND_LOW, HAND_HIGH)
         self.data.mocap_pos[self._mocap_id] = pos
         self.data.mocap_quat[self._mocap_id] = np.array([1.0, 0.0, 1.0, 0.0])
         self.data.ctrl[:] = [a[3], -a[3]]
@@ -356,7 +357,7 @@ class MultiStageMetaWorld(gym.Env):
         obs = self._obs_static.copy()
         obs[0:3] = self.body("hand").xpos
         fr, fl = self.body("rightclaw").xpos, self.body("leftclaw").xpos
-        obs[3] = np.clip(np.linalg.norm(fr - fl) / 0.1, 0.0, 1.0)
+        obs[3] = min(max(np.linalg.norm(fr - fl) / 0.1, 0.0), 1.0)
         qpos, qvel = self.data.qpos, self.data.qvel
         for b, spec, qa, da in self._blocks:
             obs[b:b + 3] = spec.pos_fn(self)

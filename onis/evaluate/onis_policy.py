@@ -149,34 +149,39 @@ class OnISPolicy(TransferActor):
         if any(len(s) == 0 for s in self.seq):
             raise ValueError("a demonstration gave an empty skill sequence")
         n = len(envs)
+        self._seq = np.zeros((n, max(len(s) for s in self.seq)), np.int64)   # the sequences, padded
+        for r, sq in enumerate(self.seq):
+            self._seq[r, :len(sq)] = sq
+        self._last = np.array([len(s) - 1 for s in self.seq], np.int64)
         self.k = np.zeros(n, dtype=np.int64)            # index into each skill sequence
-        self.s_start: list = [None] * n
+        self.s_start: np.ndarray | None = None          # (n, S): the state where each current skill began
         self.in_skill = np.zeros(n, dtype=np.int64)
         self.above = np.zeros(n, dtype=np.int64)        # consecutive steps with Phi_dec above the threshold
         self._reset_history(n)
 
     def current_skills(self) -> np.ndarray:
-        return np.array([s[k] for s, k in zip(self.seq, self.k)])
+        return self._seq[np.arange(len(self.k)), self.k]
 
     def _skills(self, rows, s, infos):
-        for r in rows:
-            if self.s_start[r] is None:
-                self.s_start[r] = s[r].copy()
+        if self.s_start is None:
+            self.s_start = np.zeros((len(self.k), s.shape[1]), np.float32)
+            self._has_start = np.zeros(len(self.k), bool)
+        new = rows[~self._has_start[rows]]
+        self.s_start[new] = s[new]
+        self._has_start[new] = True
         # skill switching with the decoder
         z = self.skill_set[self.current_skills()[rows]]
-        p = self.dec.prob(torch.as_tensor(np.stack([self.s_start[r] for r in rows])),
-                          torch.as_tensor(s[rows]), z).cpu().numpy()
-        for j, r in enumerate(rows):
-            self.above[r] = self.above[r] + 1 if p[j] > self.threshold else 0
-            if self.above[r] == self.hold and self.in_skill[r] >= self.min_steps \
-                    and self.k[r] < len(self.seq[r]) - 1:
-                self.k[r] += 1
-                self.s_start[r] = s[r].copy()
-                self.in_skill[r] = 0
-            self.in_skill[r] += 1
+        p = self.dec.prob(torch.as_tensor(self.s_start[rows]), torch.as_tensor(s[rows]), z).cpu().numpy()
+        above = np.where(p > self.threshold, self.above[rows] + 1, 0)
+        self.above[rows] = above
+        switch = rows[(above == self.hold) & (self.in_skill[rows] >= self.min_steps) & (self.k[rows] < self._last[rows])]
+        self.k[switch] += 1
+        self.s_start[switch] = s[switch]
+        self.in_skill[switch] = 0
+        self.in_skill[rows] += 1
         skills = self.current_skills()[rows]
-        return self.skill_set[skills], skills, [{"decoder_p": float(x), "k": int(self.k[r])}
-                                                for x, r in zip(p, rows)]
+        k = self.k[rows]
+        return self.skill_set[skills], skills, [{"decoder_p": float(x), "k": int(kk)} for x, kk in zip(p, k)]
 
 
 class UOnISPolicy(TransferActor):
