@@ -49,7 +49,6 @@ class TransferActor(BatchPolicy):
         # actions before the episode has H0 steps (set at the env's first step)
         self._win = np.zeros((n, self._h0, self._d + 4), np.float32)
         self._started = np.zeros(n, bool)
-        self.hist_s: list[list] = [[] for _ in range(n)]   # the states so far (U-OnIS reads the last H)
         self.trace: list[list[dict]] = [[] for _ in range(n)]
 
     def _skills(self, rows: np.ndarray, s: np.ndarray, infos) -> tuple[torch.Tensor, np.ndarray, list[dict]]:
@@ -85,13 +84,11 @@ class TransferActor(BatchPolicy):
         return taus
 
     def _record(self, rows: np.ndarray, s: np.ndarray, a: np.ndarray) -> None:
-        """The step's (s_t, a_t) of each row into its tau window (and s_t into its history)."""
+        """The step's (s_t, a_t) of each row into its tau window."""
         d = self._d
         self._win[rows, :-1] = self._win[rows, 1:]
         self._win[rows, -1, :d] = s[rows, :d]
         self._win[rows, -1, d:] = a
-        for r in rows:
-            self.hist_s[r].append(s[r])
 
     @torch.no_grad()
     def _actions(self, rows: np.ndarray, s: np.ndarray, z: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
@@ -200,28 +197,43 @@ class UOnISPolicy(TransferActor):
     def reset(self, envs, specs):
         self.ctx = [self.context(sp) for sp in specs]
         self._reset_history(len(envs))
+        # each env's context stacked once: (env, ...) tensors indexed by the live rows
+        self._lang = np.array([c[0] == "language" for c in self.ctx])
+        lang, vid = np.flatnonzero(self._lang), np.flatnonzero(~self._lang)
+        self._pos = np.zeros(len(self.ctx), np.int64)   # each env's row in its modality's stack
+        self._pos[lang], self._pos[vid] = np.arange(len(lang)), np.arange(len(vid))
+        self._text = torch.stack([torch.as_tensor(self.ctx[r][1]) for r in lang]) if len(lang) else None
+        self._video = torch.stack([torch.as_tensor(self.ctx[r][1][0]) for r in vid]) if len(vid) else None
+        self._cands = torch.stack([torch.as_tensor(self.ctx[r][1][1]) for r in vid]) if len(vid) else None
+        self._swin = None    # (n, H, S): each env's last H states, the current one last
+
+    def _windows(self, rows, s) -> np.ndarray:
+        """The last H states of each row, now included (before H steps: the first state repeated)."""
+        H = self.model.H
+        if self._swin is None:
+            self._swin = np.zeros((len(self.ctx), H, s.shape[1]), np.float32)
+            self._seen = np.zeros(len(self.ctx), bool)
+        new, old = rows[~self._seen[rows]], rows[self._seen[rows]]
+        self._swin[old, :-1] = self._swin[old, 1:]
+        self._swin[old, -1] = s[old]
+        self._swin[new] = s[new, None]
+        self._seen[new] = True
+        return self._swin[rows]
 
     @torch.no_grad()
     def _codes(self, rows, s) -> np.ndarray:
-        H = self.model.H
-        W = []
-        for r in rows:
-            S = np.asarray((self.hist_s[r] + [s[r]])[-H:], np.float32)
-            if len(S) < H:
-                S = np.concatenate([np.repeat(S[:1], H - len(S), 0), S], 0)
-            W.append(S)
-        W = self.model.norm_states(torch.as_tensor(np.stack(W)))
+        W = self.model.norm_states(torch.as_tensor(self._windows(rows, s)))
         codes = np.zeros(len(rows), np.int64)
-        lang = [j for j, r in enumerate(rows) if self.ctx[r][0] == "language"]
-        if lang:
-            text = torch.stack([torch.as_tensor(self.ctx[rows[j]][1]) for j in lang])
-            codes[lang] = self.model.z_l(text, W[lang]).indices.cpu().numpy()
-        vid = [j for j, r in enumerate(rows) if self.ctx[r][0] == "video"]
-        if vid:
-            video = torch.stack([torch.as_tensor(self.ctx[rows[j]][1][0]) for j in vid])
-            texts = torch.stack([torch.as_tensor(self.ctx[rows[j]][1][1]) for j in vid])
-            cand, vecs = self.model.candidates(texts, W[vid])
-            zv = torch.nn.functional.normalize(self.model.z_v(video, W[vid]), dim=-1)
+        lang = np.flatnonzero(self._lang[rows])
+        if len(lang):
+            text = self._text[torch.as_tensor(self._pos[rows[lang]])]
+            codes[lang] = self.model.z_l(text, W[torch.as_tensor(lang)]).indices.cpu().numpy()
+        vid = np.flatnonzero(~self._lang[rows])
+        if len(vid):
+            at = torch.as_tensor(self._pos[rows[vid]])
+            Wv = W[torch.as_tensor(vid)]
+            cand, vecs = self.model.candidates(self._cands[at], Wv)
+            zv = torch.nn.functional.normalize(self.model.z_v(self._video[at], Wv), dim=-1)
             best = (zv[:, None] * torch.nn.functional.normalize(vecs, dim=-1)).sum(-1).argmax(1)
             codes[vid] = cand[torch.arange(len(vid)), best].cpu().numpy()
         return codes
