@@ -47,7 +47,7 @@ STANDALONE: dict[str, list[str]] = {
     "tools/compare_tables.py": [str(ROOT / "results" / "tables.md"), str(ROOT / "results" / "tables.md")],
     "tools/render_scene.py": ["--out-dir", "{tmp}", "--size", "64"],
     # job records of its own (the tiny run's are removed by tests/test_e2e_tiny.py's DVC emulation)
-    "tools/time_budget.py": ["--repo", "{tmp}/repo", "--profile", "tiny"],
+    "tools/time_budget.py": ["--repo", "{tmp}/repo", "--profile", "tiny", "--out", "{tmp}/budget.json"],
 }
 
 # script -> its arguments, run in the tiny run's directory ({run}; the default artifact paths are
@@ -120,13 +120,15 @@ def _check_result(script: str, tmp: Path) -> None:
 
 
 def _job_records(repo: Path) -> None:
-    """A checkout with two finished Snakemake job records (the fields time_budget.py reads)."""
+    """A checkout with three finished Snakemake job records (the fields time_budget.py reads), the
+    third one in a second part of the run (after an hour with no job)."""
     import shutil
 
     md = repo / ".snakemake" / "metadata"
     md.mkdir(parents=True)
     shutil.copy(ROOT / "params.yaml", repo / "params.yaml")
-    for i, (rule, t0, t1) in enumerate((("generate_data", 1000.0, 1060.0), ("train_s_onis", 1060.0, 1180.0))):
+    for i, (rule, t0, t1) in enumerate((("generate_data", 1000.0, 1060.0), ("train_s_onis", 1060.0, 1180.0),
+                                        ("train_transfer_s_onis", 4780.0, 4840.0))):
         (md / f"record{i}").write_text(json.dumps({"rule": rule, "starttime": t0, "endtime": t1, "incomplete": False}))
 
 
@@ -148,7 +150,10 @@ def test_script_runs(script, tmp_path):
     p = _run(script, _args(STANDALONE[script], tmp_path), tmp_path, sm_env(tmp_path))
     _check_result(script, tmp_path)
     if script == "tools/time_budget.py":
-        assert "2 jobs" in p.stdout and all(g in p.stdout for g in ("data", "skills"))
+        assert "3 jobs in 2 part(s)" in p.stdout and all(g in p.stdout for g in ("data", "skills", "dynamics"))
+        b = json.loads((tmp_path / "budget.json").read_text())   # the parts' spans, not the hour between
+        assert b["parts"] == 2 and b["all_wall_min"] == 4.0 and b["all_job_min"] == 4.0
+        assert b["groups"]["skills"] == {"jobs": 1, "job_min": 2.0, "wall_min": 2.0}
     if script == "tools/render_scene.py":
         assert (tmp_path / "scene.png").stat().st_size > 0 and (tmp_path / "long_horizon.png").stat().st_size > 0
     if script == "tools/compare_tables.py":

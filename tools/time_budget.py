@@ -3,9 +3,14 @@ records Snakemake keeps in ``.snakemake/metadata`` (start and end of every job i
 only touched by ``onis sync`` have none).  Per group of ``onis/pipeline.py`` (data, clip,
 skills, dynamics, baselines, evaluate, ablations, report; a variant's copies count in the
 group of their variant: ``seeds`` or ``ablations``): jobs, the sum of job durations (CPU-side
-cost at 1 job per core) and the wall-clock span; then the whole run's span.
+cost at 1 job per core) and the wall-clock span; then the whole run's wall time.
 
-    python tools/time_budget.py --repo . --profile quick [--since 2026-12-17T09:00]
+A run made in parts (Snakemake stopped and resumed later) has gaps with no job running; a gap
+longer than ``--gap`` seconds ends a part, and the wall time is the sum of the parts' spans (the
+same for a group: the span of its jobs within each part, summed).  ``--out``: the numbers as JSON,
+``{"all_wall_min", "all_job_min", "jobs", "parts", "groups": {group: {"jobs", "job_min", "wall_min"}}}``.
+
+    python tools/time_budget.py --repo . --profile quick [--since 2026-12-17T09:00] [--out FILE]
 """
 from __future__ import annotations
 
@@ -35,6 +40,27 @@ def records(repo: Path, since: float | None = None) -> list[dict]:
     return list(uniq.values())
 
 
+def split_parts(recs: list[dict], gap: float) -> list[tuple[float, float]]:
+    """The run's parts: the busy intervals (jobs overlapping or closer than ``gap`` s)."""
+    parts: list[list[float]] = []
+    for r in sorted(recs, key=lambda r: r["starttime"]):
+        if parts and r["starttime"] - parts[-1][1] <= gap:
+            parts[-1][1] = max(parts[-1][1], r["endtime"])
+        else:
+            parts.append([r["starttime"], r["endtime"]])
+    return [(a, b) for a, b in parts]
+
+
+def wall(recs: list[dict], parts: list[tuple[float, float]]) -> float:
+    """Wall time of some jobs: their span within each part, summed over the parts."""
+    out = 0.0
+    for a, b in parts:
+        inside = [r for r in recs if a <= r["starttime"] <= b]
+        if inside:
+            out += max(r["endtime"] for r in inside) - min(r["starttime"] for r in inside)
+    return out
+
+
 def group_of(rule: str, stages: dict) -> str:
     st = stages.get(rule)
     if st is None:
@@ -51,6 +77,8 @@ def main(argv=None) -> int:
     ap.add_argument("--repo", default=".")
     ap.add_argument("--profile", default=None)
     ap.add_argument("--since", default=None, help="only jobs started after this ISO time")
+    ap.add_argument("--gap", type=float, default=600.0, help="seconds without a running job that end a part")
+    ap.add_argument("--out", default=None, help="also write the numbers here (JSON)")
     a = ap.parse_args(argv)
     repo = Path(a.repo).resolve()
     sys.path.insert(0, str(repo))
@@ -63,19 +91,29 @@ def main(argv=None) -> int:
     if not recs:
         print(f"{repo}: no job records in .snakemake/metadata")
         return 1
+    parts = split_parts(recs, a.gap)
     by = defaultdict(list)
     for r in recs:
         by[group_of(r["rule"], stages)].append(r)
-    print(f"{repo} (profile {pipe.profile}): {len(recs)} jobs")
+    print(f"{repo} (profile {pipe.profile}): {len(recs)} jobs in {len(parts)} part(s)")
     print(f"{'group':12s} {'jobs':>5s} {'sum of jobs':>12s} {'wall span':>10s}")
+    groups = {}
     for g in sorted(by, key=lambda g: min(r["starttime"] for r in by[g])):
         rs = by[g]
         total = sum(r["endtime"] - r["starttime"] for r in rs)
-        span = max(r["endtime"] for r in rs) - min(r["starttime"] for r in rs)
+        span = wall(rs, parts)
+        groups[g] = {"jobs": len(rs), "job_min": round(total / 60, 2), "wall_min": round(span / 60, 2)}
         print(f"{g:12s} {len(rs):5d} {total / 60:10.1f} m {span / 60:8.1f} m")
-    span = max(r["endtime"] for r in recs) - min(r["starttime"] for r in recs)
-    print(f"{'all':12s} {len(recs):5d} {sum(r['endtime'] - r['starttime'] for r in recs) / 60:10.1f} m "
-          f"{span / 60:8.1f} m")
+    total = sum(r["endtime"] - r["starttime"] for r in recs)
+    span = wall(recs, parts)
+    print(f"{'all':12s} {len(recs):5d} {total / 60:10.1f} m {span / 60:8.1f} m")
+    if a.out:
+        from onis.utils.io import atomic_write_json
+
+        atomic_write_json(a.out, {"profile": pipe.profile, "jobs": len(recs), "parts": len(parts),
+                                  "all_wall_min": round(span / 60, 2), "all_job_min": round(total / 60, 2),
+                                  "groups": groups})
+        print(f"time_budget: wrote {a.out}")
     return 0
 
 
