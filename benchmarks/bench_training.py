@@ -21,7 +21,9 @@ timed step):
   ``results/logs``), and ``stage_s_before`` from the logs of a run of earlier code
   (``--before-logs``: the first to the last line of each stage's log);
 * ``steps_per_s_before``: the same measurement with another checkout's ``onis`` (``--before-code
-  DIR``; run in a subprocess with ``PYTHONPATH=DIR``).
+  DIR``; run in a subprocess with ``PYTHONPATH=DIR``);
+* ``steps_per_s_2_threads`` (``--scaling TRAINER...``): the loop with 2 threads instead of the
+  stage's own count (what a second core per job would give).
 
     python benchmarks/bench_training.py --artifacts /path/to/quick/run --logs /path/to/quick/run/results/logs \\
         [--before-code DIR --before-logs DIR] [--trainers skill_transfer dt] --out results/benchmarks/training.json
@@ -207,8 +209,9 @@ class Watch:
         return self.steps / (b - a)
 
 
-def stage_argv(stage_name: str, profile: str, tmp: str) -> list[str]:
-    """The stage's command (this checkout's params.yaml), its log and outputs in ``tmp``."""
+def stage_argv(stage_name: str, profile: str, tmp: str, threads: int | None = None) -> list[str]:
+    """The stage's command (this checkout's params.yaml), its log and outputs in ``tmp``
+    (``threads``: instead of the stage's own thread count)."""
     import onis
     from onis.pipeline import Pipeline
 
@@ -224,10 +227,12 @@ def stage_argv(stage_name: str, profile: str, tmp: str) -> list[str]:
         out.append(a)
         if a in ("--log", "--out", "--metrics"):
             skip = os.path.join(tmp, f"{a[2:]}_{os.path.basename(argv[i + 1])}")
+        elif a == "--threads" and threads:
+            skip = str(threads)
     return out
 
 
-def measure(trainer: str, profile: str, warmup: int, steps: int) -> dict:
+def measure(trainer: str, profile: str, warmup: int, steps: int, threads: int | None = None) -> dict:
     """Steps/s and the roofline of one trainer's real loop (cwd: a finished run's directory)."""
     import importlib
 
@@ -242,7 +247,7 @@ def measure(trainer: str, profile: str, warmup: int, steps: int) -> dict:
         saved[m] = mod.progress_bar
         mod.progress_bar = watch.bar
     with tempfile.TemporaryDirectory() as tmp:
-        argv = stage_argv(stage_name, profile, tmp)
+        argv = stage_argv(stage_name, profile, tmp, threads)
         t0 = time.perf_counter()
         try:
             rc = onis.cli.main(argv)
@@ -299,6 +304,8 @@ def main(argv=None) -> int:
     ap.add_argument("--logs", default=None, help="results/logs of the timed pipeline run (stage split)")
     ap.add_argument("--before-code", default=None, help="a checkout of the earlier code (steps_per_s_before)")
     ap.add_argument("--before-logs", default=None, help="results/logs of a run of the earlier code (stage_s_before)")
+    ap.add_argument("--scaling", nargs="*", default=[], choices=list(TRAINERS),
+                    help="these trainers also with 2 threads (steps_per_s_2_threads)")
     ap.add_argument("--json-only", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
@@ -311,6 +318,8 @@ def main(argv=None) -> int:
         rows = {}
         for t in a.trainers:
             rows[t] = measure(t, a.profile, a.warmup, a.steps)
+            if t in a.scaling:
+                rows[t]["steps_per_s_2_threads"] = measure(t, a.profile, a.warmup, a.steps, threads=2)["steps_per_s"]
             if not a.json_only:
                 r = rows[t]
                 print(f"{t:15s} batch {r['batch']!s:>5} {r['steps_per_s']:8.2f} steps/s  step {r['step_ms']:8.2f} ms  "

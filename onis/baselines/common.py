@@ -220,7 +220,7 @@ class BaselinePolicy(BatchPolicy):
     def _act(self, rows: np.ndarray, s: np.ndarray, rtg: np.ndarray) -> np.ndarray:
         raise NotImplementedError
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def act(self, obs, infos, alive):
         rows = np.flatnonzero(alive)
         out = np.zeros((len(obs), 4), np.float32)

@@ -55,7 +55,7 @@ class TransferActor(BatchPolicy):
         """z_t for the live rows: (skill vectors, skill ids, extra trace fields per row)."""
         raise NotImplementedError
 
-    @torch.no_grad()
+    @torch.inference_mode()   # no autograd state per op: the cheapest inference torch has
     def act(self, obs, infos, alive):
         rows = np.flatnonzero(alive)
         out = np.zeros((len(obs), 4), dtype=np.float32)
