@@ -171,7 +171,8 @@ class OnISPolicy(TransferActor):
         p = self.dec.prob(torch.as_tensor(self.s_start[rows]), torch.as_tensor(s[rows]), z).cpu().numpy()
         above = np.where(p > self.threshold, self.above[rows] + 1, 0)
         self.above[rows] = above
-        switch = rows[(above == self.hold) & (self.in_skill[rows] >= self.min_steps) & (self.k[rows] < self._last[rows])]
+        switch = rows[(above == self.hold) & (self.in_skill[rows] >= self.min_steps)
+                      & (self.k[rows] < self._last[rows])]
         self.k[switch] += 1
         self.s_start[switch] = s[switch]
         self.in_skill[switch] = 0
