@@ -1,16 +1,17 @@
 #!/usr/bin/env python
 """Evaluation throughput: env steps/s of the one-shot evaluation harness with a
 trained OnIS agent (batched policy inference, environments in lockstep) relative to the
-bare environment stepped in a plain loop, both measured in this process on the same
-episodes (the evaluation specs of the profile, first ``--episodes`` of them).
+bare environment stepped in a plain loop with the SAME actions (recorded from the rollouts and
+replayed on the same seeds: the same trajectories and physics), both in this process, on the
+evaluation specs of the profile (the first ``--episodes`` of them).
 
     python benchmarks/bench_eval.py --profile quick --models results --episodes 32 [--batch 16]
 
-Prints a JSON line: bare env steps/s, harness + zero policy, harness + S-OnIS (language
-and video), the rollouts of the model selections (``--validation``: pi_tr with the true skills on
-the validation specs, as ``train_transfer`` validates; every baseline checkpoint under
+Prints a JSON line: for the harness with a zero policy, with S-OnIS (language and video) and,
+with ``--validation``, the rollouts of the model selections (pi_tr with the true skills on the
+validation specs, as ``train_transfer`` validates; every baseline checkpoint under
 ``<models>/baselines`` with its own policy and the validation demonstrations, as its training
-stage validates), and each one's ratio to the bare env (target >= 0.8).
+stage validates): each one's steps/s, its replay's, and their ratio (target >= 0.8).
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=None)
     ap.add_argument("--encoder", default="s_onis", choices=("s_onis", "u_onis"))
     ap.add_argument("--validation", action="store_true", help="also the model selections' rollouts")
+    ap.add_argument("--repeats", type=int, default=3, help="timed runs of each (the best is kept)")
     ap.add_argument("--out", default=None, help="also write the result here (JSON)")
     a = ap.parse_args(argv)
 
@@ -44,7 +46,7 @@ def main(argv=None) -> int:
     from onis.envs import DynamicsParams, MultiStageMetaWorld
     from onis.evaluate.agent import OnISAgent, eval_demo_source
     from onis.evaluate.demos import Demonstrations
-    from onis.evaluate.harness import EnvPool, evaluate
+    from onis.evaluate.harness import BatchPolicy, EnvPool, evaluate
     from onis.evaluate.oracle import ZeroPolicy
     from onis.evaluate.stage import env_kwargs, specs_from_config
 
@@ -55,46 +57,73 @@ def main(argv=None) -> int:
     r = a.models
 
     envs = {}
-    for sp in specs:   # built (and their arm pose settled by a first reset) before the clock starts
+
+    def env_of(sp):   # built (and its arm pose settled by a first reset) before any clock starts
         if sp.subtasks not in envs:
             envs[sp.subtasks] = MultiStageMetaWorld(subtasks=sp.subtasks, **kw)
             envs[sp.subtasks].reset(seed=0)
+        return envs[sp.subtasks]
 
-    def bare():
-        steps, t0 = 0, time.perf_counter()
-        for sp in specs:
-            env = envs[sp.subtasks]
-            env.reset(seed=sp.seed, options={"dynamics": DynamicsParams(m=sp.m, b=sp.b)})
-            rng = np.random.default_rng(sp.seed)
-            done = False
-            while not done:
-                _, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 4).astype(np.float32))
-                steps += 1
-                done = term or trunc
-        return steps / (time.perf_counter() - t0)
+    class Recorded(BatchPolicy):
+        """The policy, with the actions it sends to each episode's env kept for the replay."""
 
-    def harness(policy, specs=specs):
+        def __init__(self, policy):
+            self.policy, self.actions = policy, {}
+
+        def reset(self, envs_, specs_):
+            self.specs = list(specs_)
+            for sp in self.specs:
+                self.actions[sp] = []
+            self.policy.reset(envs_, specs_)
+
+        def act(self, obs, infos, alive):
+            a = np.asarray(self.policy.act(obs, infos, alive), np.float32)
+            for k in np.flatnonzero(alive):
+                self.actions[self.specs[k]].append(a[k])
+            return a
+
+    def bare(actions: dict):
+        """The bare env replaying the recorded actions on the same episodes (the same trajectories:
+        the same physics, contacts included, as the rollouts it is compared with)."""
+        for sp in actions:
+            env_of(sp)
+        best = 0.0
+        for _ in range(a.repeats):
+            steps, t0 = 0, time.perf_counter()
+            for sp, acts in actions.items():
+                env = envs[sp.subtasks]
+                env.reset(seed=sp.seed, options={"dynamics": DynamicsParams(m=sp.m, b=sp.b)})
+                for x in acts:
+                    env.step(x)
+                steps += len(acts)
+            best = max(best, steps / (time.perf_counter() - t0))
+        return best
+
+    def harness(name, policy, specs=specs):
         """Steps/s of the second of two runs (the first builds the pool's environments and whatever
-        the policy builds on first use: the steady state of a stage's rollouts) and its mean score."""
+        the policy builds on first use: the steady state of a stage's rollouts; the best of ``--repeats``), its mean score,
+        and the bare env replaying its actions; ``out[name + ...]``."""
         pool = EnvPool(kw)
         evaluate(policy, specs, kw, batch=batch, progress=False, pool=pool)
-        t0 = time.perf_counter()
-        res = evaluate(policy, specs, kw, batch=batch, progress=False, pool=pool)
-        return sum(x.steps for x in res) / (time.perf_counter() - t0), float(np.mean([x.score for x in res]))
+        sps = 0.0
+        for _ in range(a.repeats):   # the best of the repeats (this machine's timings vary by +-25%)
+            rec = Recorded(policy)
+            t0 = time.perf_counter()
+            res = evaluate(rec, specs, kw, batch=batch, progress=False, pool=pool)
+            sps = max(sps, sum(x.steps for x in res) / (time.perf_counter() - t0))
+        base = bare(rec.actions)
+        out[f"{name}_steps_per_s"], out[f"{name}_bare_steps_per_s"] = sps, base
+        out[f"ratio_{name}_vs_bare"] = sps / base
+        return float(np.mean([x.score for x in res]))
 
     agent = OnISAgent(a.encoder, f"{r}/dynamics/transfer_{a.encoder}.pt", evaluation=cfg.evaluation,
                       skills=cfg.skills, s_onis=f"{r}/skills/s_onis.pt", decoder=f"{r}/skills/decoder_s_onis.pt",
                       u_onis=f"{r}/skills/u_onis.pt", backbone=f"{r}/clip/backbone.json")
     demos = Demonstrations(f"{r}/data/index.json", f"{r}/clip/emb_eval_demos.h5")
     out = {"profile": a.profile, "episodes": len(specs), "batch": batch, "encoder": a.encoder}
-    out["bare_env_steps_per_s"] = bare()
-    out["harness_zero_steps_per_s"], _ = harness(ZeroPolicy())
+    harness("harness_zero", ZeroPolicy())
     for mod in ("language", "video"):
-        sps, score = harness(agent.policy(eval_demo_source(demos, mod)))
-        out[f"onis_{mod}_steps_per_s"] = sps
-        out[f"onis_{mod}_mean_score"] = score
-        out[f"ratio_onis_{mod}_vs_bare"] = sps / out["bare_env_steps_per_s"]
-    out["ratio_harness_zero_vs_bare"] = out["harness_zero_steps_per_s"] / out["bare_env_steps_per_s"]
+        out[f"onis_{mod}_mean_score"] = harness(f"onis_{mod}", agent.policy(eval_demo_source(demos, mod)))
     if a.validation:
         import glob
 
@@ -105,9 +134,7 @@ def main(argv=None) -> int:
         from onis.evaluate.selection import validation_policy, validation_specs
 
         def rollouts(name, policy, vspecs):
-            sps, _ = harness(policy, vspecs)
-            out[f"{name}_steps_per_s"] = sps
-            out[f"ratio_{name}_vs_bare"] = sps / out["bare_env_steps_per_s"]
+            harness(name, policy, vspecs)
 
         vspecs = validation_specs(cfg)[: a.episodes]
         tr = load_model(torch.load(f"{r}/dynamics/transfer_{a.encoder}.pt", weights_only=False))

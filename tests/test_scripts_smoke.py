@@ -63,7 +63,7 @@ WITH_RUN: dict[str, list[str]] = {
                                           "--out", "{tmp}/out.json"],
     "experiments/true_skill_labels.py": ["--profile", "tiny", "--train", "--set", "skill_transfer.steps=20",
                                          "--set", "skill_transfer.selection.every=10", "--out", "{tmp}/out.json"],
-    "benchmarks/bench_eval.py": ["--profile", "tiny", "--models", "{run}/results", "--episodes", "2", "--batch", "2",
+    "benchmarks/bench_eval.py": ["--profile", "tiny", "--models", "{run}/results", "--episodes", "2", "--batch", "2", "--repeats", "1",
                                  "--validation",
                                  "--out", "{tmp}/out.json"],
     "benchmarks/bench_training.py": ["--artifacts", "{run}", "--profile", "tiny", "--warmup", "1", "--steps", "3",
