@@ -370,6 +370,10 @@ stages:
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - skills.selection
+    - evaluation.u_onis_codes
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
     outs:
     - results/skills/semantic_eval.json
   finetune_prompt:
@@ -493,7 +497,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --stage evaluate_u_onis_video --encoder u_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_video.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --stage evaluate_u_onis_video --encoder u_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_video.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -505,6 +509,7 @@ stages:
     - results/clip/emb_eval_demos.h5
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -517,7 +522,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --stage evaluate_u_onis_language --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --stage evaluate_u_onis_language --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -528,6 +533,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -590,7 +596,7 @@ stages:
     outs:
     - results/eval/unseen_s_onis_language.json
   evaluate_unseen_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --stage evaluate_unseen_u_onis_language --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/unseen_u_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --stage evaluate_unseen_u_onis_language --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/unseen_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -601,6 +607,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -1196,7 +1203,7 @@ stages:
     outs:
     - results/eval/robust_s_onis_language.json
   evaluate_robust_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_u_onis_language.log --stage evaluate_robust_u_onis_language --encoder u_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/robust_u_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_u_onis_language.log --stage evaluate_robust_u_onis_language --encoder u_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/robust_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -1207,6 +1214,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -1858,7 +1866,7 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/eval/bcz_video.json
   evaluate_u_onis_video__noisy_color_jitter:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_color_jitter.log --stage evaluate_u_onis_video__noisy_color_jitter --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_color_jitter/eval/onis_u_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_color_jitter.log --stage evaluate_u_onis_video__noisy_color_jitter --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_color_jitter/eval/onis_u_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -1870,6 +1878,7 @@ stages:
     - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -1969,7 +1978,7 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/eval/bcz_video.json
   evaluate_u_onis_video__noisy_gaussian_noise:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_gaussian_noise.log --stage evaluate_u_onis_video__noisy_gaussian_noise --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_gaussian_noise.log --stage evaluate_u_onis_video__noisy_gaussian_noise --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -1981,6 +1990,7 @@ stages:
     - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2080,7 +2090,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/eval/bcz_video.json
   evaluate_u_onis_video__noisy_cutout:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_cutout.log --stage evaluate_u_onis_video__noisy_cutout --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_cutout/eval/onis_u_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_cutout.log --stage evaluate_u_onis_video__noisy_cutout --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_cutout/eval/onis_u_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2092,6 +2102,7 @@ stages:
     - results/variants/noisy_cutout/clip/emb_eval_demos.h5
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2128,7 +2139,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/eval/onis_s_onis_video.json
   evaluate_u_onis_language__instr_verb_replacement:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement.log --stage evaluate_u_onis_language__instr_verb_replacement --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement.log --stage evaluate_u_onis_language__instr_verb_replacement --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement
     deps:
     - onis/evaluate
     - onis/envs
@@ -2139,6 +2150,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2177,7 +2189,7 @@ stages:
     outs:
     - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_modifier_extension:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension.log --stage evaluate_u_onis_language__instr_modifier_extension --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension.log --stage evaluate_u_onis_language__instr_modifier_extension --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension
     deps:
     - onis/evaluate
     - onis/envs
@@ -2188,6 +2200,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2226,7 +2239,7 @@ stages:
     outs:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verbose_instruction:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction.log --stage evaluate_u_onis_language__instr_verbose_instruction --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction.log --stage evaluate_u_onis_language__instr_verbose_instruction --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction
     deps:
     - onis/evaluate
     - onis/envs
@@ -2237,6 +2250,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2275,7 +2289,7 @@ stages:
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verb_replacement_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_u_onis_language__instr_verb_replacement_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_u_onis_language__instr_verb_replacement_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -2286,6 +2300,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2324,7 +2339,7 @@ stages:
     outs:
     - results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_modifier_extension_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_u_onis_language__instr_modifier_extension_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_u_onis_language__instr_modifier_extension_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -2335,6 +2350,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -2373,7 +2389,7 @@ stages:
     outs:
     - results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verbose_instruction_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_u_onis_language__instr_verbose_instruction_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_u_onis_language__instr_verbose_instruction_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -2384,6 +2400,7 @@ stages:
     - results/data/index.json
     - results/clip/backbone.json
     - results/skills/u_onis.pt
+    - results/skills/decoder_u_onis.pt
     - results/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -3687,6 +3704,23 @@ stages:
     - skills.decoder.done_window
     outs:
     - results/seeds/seed1/skills/labels_u_onis.h5
+  train_skill_decoder_u_onis__seed1:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed1.log --stage train_skill_decoder_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/skills/decoder_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed1/skills/labels_u_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/seeds/seed1/skills/decoder_u_onis.pt
   train_transfer_u_onis__seed1:
     cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --u-onis results/seeds/seed1/skills/u_onis.pt --backbone results/seeds/seed1/clip/backbone.json --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -3712,7 +3746,7 @@ stages:
     outs:
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -3724,6 +3758,7 @@ stages:
     - results/seeds/seed1/clip/emb_eval_demos.h5
     - results/seeds/seed1/clip/backbone.json
     - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/skills/decoder_u_onis.pt
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -3736,7 +3771,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -3747,6 +3782,7 @@ stages:
     - results/data/index.json
     - results/seeds/seed1/clip/backbone.json
     - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/skills/decoder_u_onis.pt
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -4029,6 +4065,23 @@ stages:
     - skills.decoder.done_window
     outs:
     - results/seeds/seed2/skills/labels_u_onis.h5
+  train_skill_decoder_u_onis__seed2:
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed2.log --stage train_skill_decoder_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/skills/decoder_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    deps:
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - results/data/index.json
+    - results/seeds/seed2/skills/labels_u_onis.h5
+    params:
+    - profile
+    - skills.seed
+    - skills.decoder
+    - profiles.quick.skills.decoder
+    outs:
+    - results/seeds/seed2/skills/decoder_u_onis.pt
   train_transfer_u_onis__seed2:
     cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --u-onis results/seeds/seed2/skills/u_onis.pt --backbone results/seeds/seed2/clip/backbone.json --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
@@ -4054,7 +4107,7 @@ stages:
     outs:
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -4066,6 +4119,7 @@ stages:
     - results/seeds/seed2/clip/emb_eval_demos.h5
     - results/seeds/seed2/clip/backbone.json
     - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/skills/decoder_u_onis.pt
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
     params:
     - profile
@@ -4078,7 +4132,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -4089,6 +4143,7 @@ stages:
     - results/data/index.json
     - results/seeds/seed2/clip/backbone.json
     - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/skills/decoder_u_onis.pt
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
     params:
     - profile

@@ -120,6 +120,10 @@ skills:
     vq_beta: 0.25             # commitment weight (VQ-VAE's)
     negatives: 0              # loss:unsup negatives per row: 0 = every other instruction of L (the paper); k = k drawn
     steps: 20000
+    # language_context: sentence   # optional, ours: theta_l's Phi_L(l) as ONE embedding of the whole instruction (sentence,
+                                   # absent: the paper) or its clauses' embeddings in order (clauses; onis/skills/u_onis.py)
+    # prefixes: false              # optional, ours: train also on the k-subtask prefixes of the episodes, cut where the
+                                   # per-subtask reward says subtask k was done, with the first k clauses (onis/data/prefixes.py)
   decoder:                    # semantic skill decoder Phi_dec (both variants)
     n_layers: 4
     hidden: 128
@@ -249,6 +253,8 @@ evaluation:
   # table:novellanguage: the eval instructions rephrased by a held-out variant (onis.data.instructions;
   # none | verb_replacement | modifier_extension | verbose_instruction); the main run uses none
   instruction_variant: none
+  u_onis_codes: online        # ours: U-OnIS's code re-inferred at every step (online, absent: Algorithm 2 as
+                              # written) or held while Phi_dec says its skill goes on, switched as S-OnIS's (held)
 
 # fig:dynamics_robustness (an ablation): the eval tasks in stationary dynamics, evaluation.K x
 # evaluation.episodes_per_cell episodes per K, for S-OnIS, U-OnIS and every language baseline.

@@ -29,6 +29,8 @@ timed step):
         [--before-code DIR --before-logs DIR] [--trainers skill_transfer dt] --out results/benchmarks/training.json
 
 The stages stop after the recorded step (nothing is written into ``--artifacts``).
+``--stage-logs-into FILE --logs DIR`` measures nothing: it takes FILE's step measurements and
+refreshes every trainer's stage split from a later timed run's logs (``result.stage_logs``).
 """
 from __future__ import annotations
 
@@ -294,9 +296,31 @@ def stage_split(logs: Path | None, stage_name: str) -> tuple[dict | None, float 
     return split, (split or {}).get("total", log_span(p))
 
 
+def refresh_stage_logs(a, argv) -> int:
+    """``--stage-logs-into``: the step measurements of an earlier result, the stage split and
+    ``stage_s`` of each trainer's stage from the logs of a later timed run (``stage_logs`` says which)."""
+    if not a.logs:
+        raise SystemExit("--stage-logs-into needs --logs")
+    with open(a.stage_logs_into) as f:
+        rec = json.load(f)
+    result = rec["result"]
+    logs, blogs = Path(a.logs), Path(a.before_logs) if a.before_logs else None
+    for t, r in result["trainers"].items():
+        r["stage_split"], r["stage_s"] = stage_split(logs, r["stage"])
+        if blogs is not None:
+            r["stage_s_before"] = stage_split(blogs, r["stage"])[1]
+        print(f"{t:15s} stage {r['stage_s']} s (before {r['stage_s_before']} s)")
+    result["stage_logs"] = {"logs": str(logs.resolve()), "steps_measured_at": {k: rec.get(k) for k in ("git_commit", "date", "argv")}}
+    sys.path.insert(0, str(HERE))
+    from _common import write_result
+
+    write_result(a.out or a.stage_logs_into, "bench_training", result, argv)
+    return 0
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--artifacts", required=True, help="a finished run's directory (the stages' inputs)")
+    ap.add_argument("--artifacts", default=None, help="a finished run's directory (the stages' inputs)")
     ap.add_argument("--profile", default="quick")
     ap.add_argument("--trainers", nargs="+", default=list(TRAINERS), choices=list(TRAINERS))
     ap.add_argument("--warmup", type=int, default=5)
@@ -307,8 +331,15 @@ def main(argv=None) -> int:
     ap.add_argument("--scaling", nargs="*", default=[], choices=list(TRAINERS),
                     help="these trainers also with 2 threads (steps_per_s_2_threads)")
     ap.add_argument("--json-only", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--stage-logs-into", default=None, metavar="JSON",
+                    help="measure nothing: refresh the stage split / stage_s of this earlier result from --logs "
+                         "(a later timed run's logs), written to --out (default: the same file)")
     ap.add_argument("--out", default=None)
     a = ap.parse_args(argv)
+    if a.stage_logs_into:
+        return refresh_stage_logs(a, argv)
+    if not a.artifacts:
+        ap.error("--artifacts is required (unless --stage-logs-into)")
     os.environ.setdefault("ONIS_MLFLOW", "0")
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     art = Path(a.artifacts).resolve()

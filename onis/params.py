@@ -22,6 +22,9 @@ SUBTASK_NAMES = tuple(sorted(SUBTASKS))
 SEQUENCES = ("segment", "sticky", "argmax")
 BACKBONES = ("auto", "openai", "domain", "random")
 RECURRENT = ("lstm", "gru")
+LANGUAGE_CONTEXTS = ("sentence", "clauses")
+U_ONIS_CODES = ("online", "held")
+HOLDS = ("step", "horizon", "reward")
 
 _lr = Float(0.0, 1.0, min_exclusive=True)
 _batch = Int(1, 1 << 16)
@@ -175,6 +178,14 @@ class UOnIS(Params):
     vq_beta: float = param(Float(0.0, 10.0))
     negatives: int = param(Int(0, 100_000))
     steps: int = param(_steps)
+    # ours, optional (absent: the paper): Phi_L(l) as one embedding of the whole instruction (sentence) or
+    # as its clauses' embeddings in order (clauses); train also on the k-subtask prefixes of the episodes,
+    # cut where the per-subtask reward says subtask k was done (prefixes)
+    language_context: str | None = param(Opt(Str(LANGUAGE_CONTEXTS)))
+    prefixes: bool | None = param(Opt(Bool()))
+    # ours, optional (absent: step, the paper): how long a code holds, in training, labelling and deployment --
+    # one step | horizon (H = subtraj_len steps, LISA's options) | reward (until the next per-subtask reward)
+    hold: str | None = param(Opt(Str(HOLDS)))
 
     def validate(self):
         _multiple_of_heads(self, "d_model")
@@ -330,6 +341,9 @@ class Evaluation(Params):
     min_skill_steps: int = param(Int(0, 10_000))
     unseen_m: list = param(interval(-5.0, 5.0))
     instruction_variant: str = param(Str(("none",) + INSTRUCTION_VARIANTS))
+    # ours, optional: U-OnIS's code at deployment, re-inferred at every step (online, absent: Algorithm 2 as
+    # written) or held while Phi_dec says its skill goes on, with the S-OnIS switching rule above (held)
+    u_onis_codes: str | None = param(Opt(Str(U_ONIS_CODES)))
 
 
 @section

@@ -174,8 +174,8 @@ def _eval_inputs(enc: str, mod: str) -> dict:
     if mod == "language" or enc == "u_onis":
         # the text tower embeds instructions (both encoders) and U-OnIS's candidate instructions
         inp["backbone"] = BACKBONE_JSON
-    inp.update({"s_onis": S_ONIS_PT, "decoder_s_onis": SKILL_DECODER_PT.format(enc=enc)} if enc == "s_onis"
-               else {"u_onis": U_ONIS_PT})
+    inp.update({"s_onis": S_ONIS_PT} if enc == "s_onis" else {"u_onis": U_ONIS_PT})
+    inp[f"decoder_{enc}"] = SKILL_DECODER_PT.format(enc=enc)   # U-OnIS: read with evaluation.u_onis_codes: held
     inp[f"transfer_{enc}"] = TRANSFER_PT.format(enc=enc)
     return inp
 
@@ -318,7 +318,10 @@ STAGES: tuple[Stage, ...] = (
                 "decoder_u_onis": SKILL_DECODER_PT.format(enc="u_onis")},
         outs=(Out(SEMANTIC_EVAL_JSON),),
         params=("env.subtasks", "skills.seed", "skills.decoder.done_window", "skills.u_onis.codebook_size",
-                "skills.s_onis.sequence", "skills.s_onis.switch_penalty", "skills.selection"),
+                "skills.s_onis.sequence", "skills.s_onis.switch_penalty", "skills.selection",
+                # U-OnIS's codes held as deployment holds them (evaluation.u_onis_codes: held)
+                "evaluation.u_onis_codes", "evaluation.decoder_threshold", "evaluation.decoder_hold",
+                "evaluation.min_skill_steps"),
         code=_SKILLS_CODE,
         doc="skill accuracy / sequence match / decoder boundaries on the validation (selection) and eval demos",
     ),

@@ -96,6 +96,26 @@ def test_metrics_json_has_every_cell_and_its_schema(tmp_path):
         metrics.check_schema(bad)
 
 
+def test_metrics_skills_block_from_semantic_eval():
+    row = {"accuracy": 0.9, "sequence_match": 0.75}
+    sem = {"encoders": {"u_onis": {"video": dict(row), "language": {**row, "clause_accuracy": 0.5}}},
+           "validation": {"encoders": {"s_onis": {"video": dict(row), "language": {**row, "clause_accuracy": 1.0}}}}}
+    m = metrics.collect("tiny", "random", [])
+    m["skills"] = metrics.skills_block(sem)
+    metrics.check_schema(m)
+    assert m["skills"]["U-OnIS"]["language"]["eval"] == {"per_step": 90.0, "sequence_match": 75.0, "clause_accuracy": 50.0}
+    assert m["skills"]["U-OnIS"]["video"]["eval"]["clause_accuracy"] is None
+    assert m["skills"]["S-OnIS"]["language"]["val"]["clause_accuracy"] == 100.0
+    bad = copy.deepcopy(m)
+    bad["skills"]["U-OnIS"]["video"]["eval"]["per_step"] = 190.0
+    with pytest.raises(ValueError, match="skills.U-OnIS.video.eval.per_step"):
+        metrics.check_schema(bad)
+    bad = copy.deepcopy(m)
+    del bad["skills"]["U-OnIS"]["video"]["eval"]["sequence_match"]
+    with pytest.raises(ValueError, match="skills.U-OnIS.video.eval"):
+        metrics.check_schema(bad)
+
+
 def test_ceiling_table_sits_beside_the_demonstration_rows(tmp_path):
     paths = [_results(tmp_path, "S-OnIS", "video", {(1, "stationary"): 0.75}),
              _results(tmp_path, "S-OnIS", CEILING_MODALITY, {(1, "stationary"): 1.0})]

@@ -141,6 +141,51 @@ def test_u_onis_policy_infers_the_skill_online_from_recent_states():
     assert len(pol_v.trace[0]) == 5
 
 
+class _XDecoder:
+    """Phi_dec stand-in: "done" once the hand x of the current state > 0.5."""
+
+    def prob(self, s0, s, z):
+        return (s[:, 0] > 0.5).float()
+
+
+def _stub_transfer():
+    from types import SimpleNamespace
+
+    de = SimpleNamespace(subtraj_len=3, input_dims=4)
+    return SimpleNamespace(encoder=torch.nn.Identity(), policy=torch.nn.Identity(), decoder=torch.nn.Identity(),
+                           config=SimpleNamespace(dynamics_encoder=de))
+
+
+def test_u_onis_held_code_is_kept_until_the_decoder_ends_its_skill():
+    """evaluation.u_onis_codes: held -- theta's code flickers, the held one does not; once Phi_dec has
+    fired (hold steps, after min_steps), the next code theta gives that differs from the ended one is held."""
+    from onis.evaluate.onis_policy import UOnISPolicy
+
+    pol = UOnISPolicy(_stub_transfer(), _FakeUOnIS(), lambda sp: ("language", np.zeros(3, np.float32)),
+                      decoder=_XDecoder(), threshold=0.5, min_steps=2, hold=2)
+    pol.reset([None], [None])
+    rows = np.array([0])
+    xs = [-1, 0.2, -1, 0.3, -1, 0.8, 0.9, 0.9, -1, 0.3]
+    #  theta: 0    1   0    1   0    1    1    1   0    1   (code 1 where x > 0)
+    got = []
+    for x in xs:
+        s = np.zeros((1, 140), np.float32)
+        s[0, 0] = x
+        got.append(int(pol._skills(rows, s, [{}])[1][0]))
+    # held 0 through the flicker; Phi_dec above 0.5 from x = 0.8 on fires at its 2nd step (x = 0.9): the
+    # next code differing from 0 (theta's 1, at once) is held through theta's later 0
+    assert got == [0, 0, 0, 0, 0, 0, 1, 1, 1, 1]
+    # without a decoder: theta's code at every step (the paper's Algorithm 2 as written)
+    online = UOnISPolicy(_stub_transfer(), _FakeUOnIS(), lambda sp: ("language", np.zeros(3, np.float32)))
+    online.reset([None], [None])
+    out = []
+    for x in xs:
+        s = np.zeros((1, 140), np.float32)
+        s[0, 0] = x
+        out.append(int(online._skills(rows, s, [{}])[1][0]))
+    assert out == [int(x > 0) for x in xs]
+
+
 def test_oneshot_table_cells_show_ours_interval_and_paper(tmp_path):
     from onis.report.oneshot import load_results, oneshot_table
 

@@ -180,4 +180,9 @@ def test_script_runs_on_the_tiny_run(script, tiny_run, tmp_path):
         for name, r in res.items():
             assert r["steps_per_s"] > 0 and r["steps_per_s_before"] > 0 and 0 < r["roofline_ratio"], name
             assert r["stage_split"]["updates"] > 0 and r["stage_s"] >= r["stage_split"]["updates"], name
+        # --stage-logs-into: the same step measurements, the stage split re-read from (here: the same) logs
+        _run(script, ["--stage-logs-into", str(tmp_path / "out.json"), "--logs", f"{repo}/results/logs",
+                      "--out", str(tmp_path / "refreshed.json")], repo, env)
+        again = json.loads((tmp_path / "refreshed.json").read_text())["result"]
+        assert again["trainers"] == res and again["stage_logs"]["logs"].endswith("results/logs")
 

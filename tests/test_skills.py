@@ -202,6 +202,69 @@ def test_u_onis_inference_shapes():
     assert model.encode_video(v, st, texts).shape == (40,)
 
 
+def test_instruction_context_clauses_sentence_and_prefix_views():
+    from onis.data.prefixes import episode_views, instruction_prefix
+    from onis.skills.u_onis import instruction_context
+
+    emb = {"slide puck": np.ones(3), "open door": np.full(3, 2.0), "slide puck, then open door": np.full(3, 5.0)}
+    c = instruction_context("slide puck, then open door", emb.__getitem__, "clauses", 4)
+    assert c.shape == (4, 3) and (c[0] == 1).all() and (c[1] == 2).all() and (c[2:] == 0).all()
+    s = instruction_context("slide puck, then open door", emb.__getitem__, "sentence", 1)
+    assert s.shape == (1, 3) and (s == 5).all()
+    with pytest.raises(ValueError, match="at most 1"):
+        instruction_context("slide puck, then open door", emb.__getitem__, "clauses", 1)
+    assert instruction_prefix("slide puck, then close drawer, then push button", 2) == "slide puck, then close drawer"
+    # views: the episode, then its k-prefixes cut after the step whose action completed subtask k (the reward)
+    assert episode_views(100, [9, 29, 59, 99], 4, True) == [(4, 100), (1, 10), (2, 30), (3, 60)]
+    assert episode_views(80, [9, 29], 4, True) == [(4, 80), (1, 10), (2, 30)]     # failed after 2 subtasks
+    assert episode_views(100, [9, 29, 59, 99], 4, False) == [(4, 100)]
+
+
+def test_hold_gives_each_step_the_code_of_its_anchor():
+    """skills.u_onis.hold: step t carries the code of the window ending at its anchor -- t (step),
+    H * (t // H) (horizon), the first step after the last subtask reward (reward) -- in labelling
+    (encode_language) and in training (TrainData's windows)."""
+    from onis.skills.u_onis import code_anchors
+
+    assert code_anchors(7, "step", 3).tolist() == list(range(7))
+    assert code_anchors(7, "horizon", 3).tolist() == [0, 0, 0, 3, 3, 3, 6]
+    assert code_anchors(8, "reward", 3, boundaries=[2, 5]).tolist() == [0, 0, 0, 3, 3, 3, 6, 6]
+    assert code_anchors(6, "reward", 3, boundaries=[2, 5]).tolist() == [0, 0, 0, 3, 3, 3]   # last reward at the end
+    eps, texts = _toy_episodes()
+    horizon = _toy_model().eval()
+    horizon.hold = "horizon"             # H = 5
+    per_step = _toy_model().eval()       # the same weights (same seed), a code at every step
+    with torch.no_grad():
+        horizon.vq.codebook.weight.normal_()
+        per_step.vq.codebook.weight.copy_(horizon.vq.codebook.weight)
+    st = torch.from_numpy(eps[0]["states"])
+    z1, z5 = per_step.encode_language(texts[0], st), horizon.encode_language(texts[0], st)
+    starts = torch.as_tensor(code_anchors(len(st), "horizon", 5))
+    assert torch.equal(z5, z1[starts]) and len(set(z5[:5].tolist())) == 1
+    anch = code_anchors(len(st), "reward", 5, boundaries=[12, 30])
+    assert torch.equal(per_step.encode_language(texts[0], st, anchors=anch), z1[torch.as_tensor(anch)])
+    data = TrainData([{**e, "anchor": code_anchors(len(e["states"]), "horizon", 5)} for e in eps], H=5)
+    ref = TrainData(eps, H=5)
+    idx = torch.arange(0, 12)
+    assert torch.equal(data.batch(idx, per_step)[1], ref.batch(starts[idx], per_step)[1])   # episode 0's rows
+
+
+def test_padded_context_tokens_are_masked_out():
+    from onis.skills.u_onis import CausalTransformer
+
+    torch.manual_seed(0)
+    net = CausalTransformer(5, 6, n_ctx=3, H=4, d_model=16, n_heads=4, n_layers=2, out_dim=7).eval()
+    ctx = torch.randn(2, 3, 5)
+    ctx[:, 2] = 0.0                       # one clause slot of padding
+    S = torch.randn(2, 4, 6)
+    with torch.no_grad():
+        ref = net(ctx, S)
+        net.pos[2] += 10.0                # whatever the padded slot holds does not reach the output ...
+        torch.testing.assert_close(net(ctx, S), ref)
+        net.pos[1] += torch.randn(16)       # ... a real clause does
+        assert not torch.allclose(net(ctx, S), ref)
+
+
 # --------------------------------------------------------------------------- decoder
 def test_decoder_bce_falls():
     g = np.random.default_rng(0)

@@ -43,7 +43,7 @@ def cmd_train_transfer(args, cfg):
 
 @command("evaluate", "one-shot imitation of the eval tasks (K x levels x episodes) by a trained agent",
          ENCODER, MODALITY, SPECS,
-         *inputs("index", "emb", "backbone", "s_onis", "decoder_s_onis", "u_onis", "transfer_s_onis", "transfer_u_onis"),
+         *inputs("index", "emb", "backbone", "s_onis", "decoder_s_onis", "decoder_u_onis", "u_onis", "transfer_s_onis", "transfer_u_onis"),
          arg("--out", required=True, help="results JSON, e.g. results/eval/onis_s_onis_video.json"))
 def cmd_evaluate(args, cfg):
     from onis.evaluate import stage

@@ -72,6 +72,11 @@ class OnISAgent:
 
             self.model, self.ck = umod.load(need(u_onis, "U-OnIS encoder"))
             self.H = self.model.H
+            self.dec = None
+            if (evaluation.u_onis_codes or "online") == "held":
+                from onis.skills import decoder as decmod
+
+                self.dec, _ = decmod.load(need(decoder, "U-OnIS skill decoder (evaluation.u_onis_codes: held)"))
             self.text_embedding = TextEmbedder(backbone, umod.instruction_texts(self.ck))
             self._candidates = None
 
@@ -97,7 +102,7 @@ class OnISAgent:
 
         if self._candidates is None:
             instr = sorted({episode_instruction(t[:k]) for t in self.tasks for k in range(1, len(t) + 1)})
-            self._candidates = np.stack([self.text_embedding(s) for s in instr])
+            self._candidates = np.stack([self.model.context(s, self.text_embedding) for s in instr])
         return self._candidates
 
     # ---------------------------------------------------------------- Phi_enc of one demonstration
@@ -117,7 +122,7 @@ class OnISAgent:
         from onis.clip.embed import video_tokens
 
         if demo.modality == "language":
-            return ("language", self.text_embedding(demo.instruction))
+            return ("language", self.model.context(demo.instruction, self.text_embedding))
         return ("video", (video_tokens(demo.frame_emb, int(self.model.n_video_tokens)), self.candidate_texts()))
 
     def demo_skills(self, demo: DemoContext) -> list[int]:
@@ -136,7 +141,8 @@ class OnISAgent:
         if self.encoder == "s_onis":
             return OnISPolicy(self.transfer, self.dec, self.enc.z_L, lambda sp: self.demo_skills(demo_of(sp)), self.threshold, self.min_steps,
                               self.hold)
-        return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)))
+        return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)), self.dec, self.threshold,
+                           self.min_steps, self.hold)
 
     def ceiling_policy(self, subtask_codes: dict[str, int] | None = None) -> TrueSkillPolicy:
         """pi_tr with the true current subtask's skill at every step (the ceiling).  S-OnIS:

@@ -31,6 +31,8 @@ import torch
 
 from onis.dynamics.train import TransferModel
 
+from onis.skills.switching import HeldCodes, SkillSwitch
+
 from .harness import BatchPolicy, EpisodeSpec
 
 
@@ -133,13 +135,9 @@ class OnISPolicy(TransferActor):
                  demo_skills: Callable[[EpisodeSpec], Sequence[int]], threshold: float = 0.5,
                  min_steps: int = 10, hold: int = 1):
         super().__init__(transfer)
-        self.dec = decoder
-        if hasattr(decoder, "eval"):
-            decoder.eval()
+        self.switch = SkillSwitch(decoder, threshold, min_steps, hold)
         self.skill_set = torch.as_tensor(np.asarray(skill_set, np.float32))
-        if int(hold) < 1:
-            raise ValueError(f"hold must be >= 1 (got {hold})")
-        self.demo_skills, self.threshold, self.min_steps, self.hold = demo_skills, threshold, min_steps, int(hold)
+        self.demo_skills = demo_skills
 
     def reset(self, envs, specs):
         self.seq = [list(self.demo_skills(sp)) for sp in specs]
@@ -151,32 +149,21 @@ class OnISPolicy(TransferActor):
             self._seq[r, :len(sq)] = sq
         self._last = np.array([len(s) - 1 for s in self.seq], np.int64)
         self.k = np.zeros(n, dtype=np.int64)            # index into each skill sequence
-        self.s_start: np.ndarray | None = None          # (n, S): the state where each current skill began
-        self.in_skill = np.zeros(n, dtype=np.int64)
-        self.above = np.zeros(n, dtype=np.int64)        # consecutive steps with Phi_dec above the threshold
+        self._has_start = np.zeros(n, bool)
+        self.switch.reset(n)
         self._reset_history(n)
 
     def current_skills(self) -> np.ndarray:
         return self._seq[np.arange(len(self.k)), self.k]
 
     def _skills(self, rows, s, infos):
-        if self.s_start is None:
-            self.s_start = np.zeros((len(self.k), s.shape[1]), np.float32)
-            self._has_start = np.zeros(len(self.k), bool)
         new = rows[~self._has_start[rows]]
-        self.s_start[new] = s[new]
+        self.switch.start(new, s)
         self._has_start[new] = True
-        # skill switching with the decoder
+        # skill switching with the decoder; the last skill of the sequence is kept to the end
         z = self.skill_set[self.current_skills()[rows]]
-        p = self.dec.prob(torch.as_tensor(self.s_start[rows]), torch.as_tensor(s[rows]), z).cpu().numpy()
-        above = np.where(p > self.threshold, self.above[rows] + 1, 0)
-        self.above[rows] = above
-        switch = rows[(above == self.hold) & (self.in_skill[rows] >= self.min_steps)
-                      & (self.k[rows] < self._last[rows])]
+        p, switch = self.switch.step(rows, s, z, can=self.k[rows] < self._last[rows])
         self.k[switch] += 1
-        self.s_start[switch] = s[switch]
-        self.in_skill[switch] = 0
-        self.in_skill[rows] += 1
         skills = self.current_skills()[rows]
         k = self.k[rows]
         return self.skill_set[skills], skills, [{"decoder_p": float(x), "k": int(kk)} for x, kk in zip(p, k)]
@@ -189,11 +176,21 @@ class UOnISPolicy(TransferActor):
     ``("video", (video_tokens (n, Dv), candidate_texts (M, Dt)))``.
     """
 
-    def __init__(self, transfer: TransferModel, model, context: Callable[[EpisodeSpec], tuple]):
+    def __init__(self, transfer: TransferModel, model, context: Callable[[EpisodeSpec], tuple], decoder=None,
+                 threshold: float = 0.5, min_steps: int = 10, hold: int = 1, env_rewards: bool = False):
         super().__init__(transfer)
         self.model = model.eval()
         self.context = context
         self.codebook = self.model.vq.codebook.weight.detach()
+        # held codes (ours, ``evaluation.u_onis_codes: held``): with a decoder, a code is kept while
+        # Phi_dec says its skill goes on (the S-OnIS switching rule); then the next code is taken
+        self.held = None if decoder is None else HeldCodes(SkillSwitch(decoder, threshold, min_steps, hold), self.codebook)
+        # the validation's true skills of a model trained with hold: reward re-infer the code where the
+        # environment rewards a subtask (its stage counter), as the labels do; deployment has no reward
+        self.env_rewards = bool(env_rewards) and getattr(model, "hold", "step") == "reward"
+        if self.held is None and not self.env_rewards and getattr(model, "hold", "step") == "reward":
+            raise ValueError("a U-OnIS trained with hold: reward needs evaluation.u_onis_codes: held (the decoder "
+                             "ends its skills; no reward is seen at deployment)")
 
     def reset(self, envs, specs):
         self.ctx = [self.context(sp) for sp in specs]
@@ -207,6 +204,9 @@ class UOnISPolicy(TransferActor):
         self._video = torch.stack([torch.as_tensor(self.ctx[r][1][0]) for r in vid]) if len(vid) else None
         self._cands = torch.stack([torch.as_tensor(self.ctx[r][1][1]) for r in vid]) if len(vid) else None
         self._swin = None    # (n, H, S): each env's last H states, the current one last
+        self._code = None
+        if self.held is not None:
+            self.held.reset(len(envs))
 
     def _windows(self, rows, s) -> np.ndarray:
         """The last H states of each row, now included (before H steps: the first state repeated)."""
@@ -239,6 +239,31 @@ class UOnISPolicy(TransferActor):
             codes[vid] = cand[torch.arange(len(vid)), best].cpu().numpy()
         return codes
 
-    def _skills(self, rows, s, infos):
+    def _online(self, rows, s, infos) -> np.ndarray:
+        """theta's code of each row: inferred from its last H states at every step (``hold: step``,
+        Algorithm 2 as written; ``reward``: the held codes start from these) or at every H-th step of
+        the episode and kept in between (``horizon``)."""
         codes = self._codes(rows, s)
-        return self.codebook[torch.as_tensor(codes)], codes, [{} for _ in rows]
+        horizon = getattr(self.model, "hold", "step") == "horizon"
+        if not (horizon or self.env_rewards):
+            return codes
+        if self._code is None:
+            self._code = np.zeros(len(self.ctx), np.int64)
+            self._t = np.zeros(len(self.ctx), np.int64)
+            self._stage = np.full(len(self.ctx), -1, np.int64)
+        if horizon:
+            due = self._t[rows] % int(self.model.H) == 0
+        else:   # env_rewards: at the start and after every subtask the environment rewards
+            stage = np.array([int(infos[r]["stage"]) for r in rows], np.int64)
+            due = stage != self._stage[rows]
+            self._stage[rows] = stage
+        self._code[rows[due]] = codes[due]
+        self._t[rows] += 1
+        return self._code[rows]
+
+    def _skills(self, rows, s, infos):
+        codes = self._online(rows, s, infos)
+        if self.held is None:
+            return self.codebook[torch.as_tensor(codes)], codes, [{} for _ in rows]
+        cur, p = self.held.step(rows, codes, s)
+        return self.codebook[torch.as_tensor(cur)], cur, [{"decoder_p": float(x)} for x in p]

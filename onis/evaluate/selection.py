@@ -8,7 +8,9 @@ S-OnIS's true skill is the current subtask's z_L.  U-OnIS's skills are codes of 
 last H states), so its true skills are what labelled its training data: the codes its
 language encoder theta_l gives at every step for the validation task's own instruction
 (:class:`~onis.evaluate.onis_policy.UOnISPolicy` on the language path; the instruction texts of
-the U-OnIS checkpoint).  A fixed code per subtask is not what its pi_tr was trained on.
+the U-OnIS checkpoint) at the steps its labels take them (``skills.u_onis.hold``; ``reward``: where
+the environment rewards a subtask, as in the labels).  A fixed code per subtask is not what its
+pi_tr was trained on.
 
 ``skill_transfer.selection``: ``every`` steps (0: off, the final weights are deployed),
 ``episodes`` per K, the ``K`` values.  :func:`rollout_validator` returns the callable
@@ -68,9 +70,9 @@ def validation_policy(cfg, encoder: str, labels_path: str, index_path: str, u_on
         text = TextEmbedder(backbone, umod.instruction_texts(ck))
 
         def context(sp):
-            return "language", text(episode_instruction(sp.subtasks))
+            return "language", model.context(episode_instruction(sp.subtasks), text)
 
-        return lambda tr: UOnISPolicy(tr, model, context)
+        return lambda tr: UOnISPolicy(tr, model, context, env_rewards=True)
     skill_set, skill_of = true_skills(cfg, encoder, labels_path, index_path)
     return lambda tr: TrueSkillPolicy(tr, skill_set, skill_of)
 

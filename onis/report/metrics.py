@@ -18,6 +18,16 @@
                                            "methods": {METHOD: {"trained": CELL, "cells": {BIN: CELL},
                                                                 "relative": {BIN: ratio | null}}}}}}
 
+     "skills":    {ENCODER: {MODALITY: {"eval" | "val": {"per_step", "sequence_match", "clause_accuracy"}}}}
+
+"skills" (present when the report reads ``semantic_eval.json``): how well each skill encoder's
+skills follow the demonstrations' subtasks (``onis.skills.evaluate``), in percent, on the eval-task
+demonstrations (``eval``) and the validation demonstrations of the train tasks (``val``):
+``per_step`` the steps whose skill is the step's true subtask, ``sequence_match`` the demonstrations
+whose skill sequence (repeats collapsed) is their subtask sequence, ``clause_accuracy`` the
+instruction clauses given their true subtask (language only; ``null`` for video).  ENCODER:
+``S-OnIS`` | ``U-OnIS``.
+
 VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``with_vq``, ...); ROW: a
 row of that table (``Unseen Stationary`` | ``Non-Stationary``, ``K | LEVEL``, or for ``long_horizon``
 ``MODALITY | K = k``); "ablations"
@@ -83,10 +93,33 @@ def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
             "paper": {"oneshot": _sorted(paper)}}
 
 
-def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], ablations: dict | None = None) -> dict:
+SKILL_METRICS = {"per_step": "accuracy", "sequence_match": "sequence_match", "clause_accuracy": "clause_accuracy"}
+
+
+def skills_block(semantic_eval: dict) -> dict:
+    """The "skills" entry from ``semantic_eval.json`` (see the module docstring)."""
+    from onis.constants import MODALITIES, method_name
+
+    splits = {"eval": semantic_eval.get("encoders", {}), "val": semantic_eval.get("validation", {}).get("encoders", {})}
+    out: dict = {}
+    for sp, encs in splits.items():
+        for enc, r in sorted(encs.items()):
+            for mod in MODALITIES:
+                row = r.get(mod)
+                if row is None:
+                    continue
+                out.setdefault(method_name(enc), {}).setdefault(mod, {})[sp] = {
+                    k: (None if row.get(src) is None else round(100 * float(row[src]), 2)) for k, src in SKILL_METRICS.items()}
+    return out
+
+
+def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], ablations: dict | None = None,
+                  skills: dict | None = None) -> dict:
     from onis.utils.io import atomic_write_json
 
     m = collect(profile, backbone, paths)
+    if skills:
+        m["skills"] = skills
     if ablations:
         m["ablations"] = ablations
     check_schema(m)   # a malformed file is never written
@@ -113,6 +146,17 @@ def check_schema(m: dict) -> None:
                         lo, hi = m["intervals"][sec][method][mod][k][lv]
                         if not lo <= v <= hi:
                             raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: {v} outside [{lo}, {hi}]")
+    for enc, mods in m.get("skills", {}).items():
+        for mod, splits in mods.items():
+            if mod not in ("video", "language"):
+                raise ValueError(f"metrics.json: skills.{enc}: unknown modality {mod!r}")
+            for sp, row in splits.items():
+                if sp not in ("eval", "val") or set(row) != set(SKILL_METRICS):
+                    raise ValueError(f"metrics.json: skills.{enc}.{mod}.{sp}: need the split eval | val with the keys "
+                                     f"{sorted(SKILL_METRICS)}")
+                for k, v in row.items():
+                    if v is not None and not (isinstance(v, (int, float)) and 0 <= v <= 100):
+                        raise ValueError(f"metrics.json: skills.{enc}.{mod}.{sp}.{k} = {v!r}")
     for name, a in m.get("ablations", {}).items():
         tables = a.values() if name == "main" else a["methods"].values() if name == "dynamics_robustness" else [a]
         for t in tables:

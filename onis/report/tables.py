@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import logging
 import math
 import os
@@ -196,8 +197,14 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     if metrics_path:
         from onis.report.metrics import write_metrics
 
+        from onis.report.metrics import skills_block
+
+        skills = None
+        if semantic_eval_path:
+            with open(semantic_eval_path) as f:
+                skills = skills_block(json.load(f))
         write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)],
-                      ablations=ablations)
+                      ablations=ablations, skills=skills)
     plots = []
     if plots_dir:
         from onis.report.plots import write_plots

@@ -39,6 +39,9 @@ Modalities:
   Codes are mapped to subtasks by **majority vote on the TRAIN data only**: code c ->
   the most frequent ground-truth subtask (U-OnIS definition) among the train steps that
   ``labels_u_onis.h5`` labels c; codes never used on train data map to no subtask (wrong).
+  ``clause_accuracy`` (language): the instruction's clauses whose position in the code sequence
+  (mapped to subtasks, repeats collapsed) holds their true subtask; 0 for a demonstration whose
+  sequence has another length than its instruction (as for S-OnIS).
 """
 
 from __future__ import annotations
@@ -202,23 +205,37 @@ def _s_onis_split(enc, dec, demos, emb, names, tol, seq_method, seq_pen, text_en
     return out
 
 
-def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol) -> dict:
+def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol, switch=None) -> dict:
+    """``switch``: a :class:`~onis.skills.switching.SkillSwitch` where deployment holds the codes
+    (``evaluation.u_onis_codes: held``): theta's per-step codes are then held as deployment would
+    hold them along the demonstration's states."""
+    from onis.skills import u_onis
+    from onis.skills.switching import held_sequence
+
     book = model.vq.codebook.weight.detach()
-    texts_all = ck["texts"]
-    text_of = {s: texts_all[i] for i, s in enumerate(ck["instructions"])}
+    texts_all = u_onis.contexts(model, ck, ck["instructions"])
     acc = {m: _Acc() for m in MODALITIES}
+    clause_ok = clauses = 0
     for ep in demos:
         st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
         fe, _ = emb.frames(ep.key)
         vt = torch.as_tensor(video_tokens(fe, int(model.n_video_tokens)))
-        codes_v = model.encode_video(vt, st, texts_all).cpu().numpy()
-        if ep.instruction not in text_of:
-            raise ValueError(f"instruction {ep.instruction!r} not among the stored instruction set")
-        codes_l = model.encode_language(text_of[ep.instruction], st).cpu().numpy()
+        # hold: reward -- deployment sees no reward: per-step codes, which the decoder holds
+        anchors = np.arange(len(st)) if model.hold == "reward" else None
+        codes_v = model.encode_video(vt, st, texts_all, anchors=anchors).cpu().numpy()
+        codes_l = model.encode_language(u_onis.contexts(model, ck, [ep.instruction])[0], st,
+                                        anchors=anchors).cpu().numpy()
+        if switch is not None:
+            codes_v, codes_l = (held_sequence(switch, book, c, st.numpy()) for c in (codes_v, codes_l))
         for m, codes in (("video", codes_v), ("language", codes_l)):
             sub = cmap[codes]
             acc[m].add(sub, gt, collapse(sub), gseq, _decoder_boundaries(dec, st, codes, book), tb, tol)
-    return {m: a.result() for m, a in acc.items()}
+        seq, true = collapse(cmap[codes_l]), [names.index(s) for s in ep.subtasks]
+        clauses += len(true)
+        clause_ok += sum(int(a == b) for a, b in zip(seq, true)) if len(seq) == len(true) else 0
+    out = {m: a.result() for m, a in acc.items()}
+    out["language"]["clause_accuracy"] = clause_ok / max(1, clauses)
+    return out
 
 
 def decoding_selection(enc, demos, emb, names, sequences, penalties) -> list[dict]:
@@ -298,8 +315,14 @@ def run_stage(cfg, inputs: "Inputs", out: str, threads: int, rec) -> dict:
         model, ck = u_onis.load(inputs.u_onis)
         dec, _ = decmod.load(inputs.decoders["u_onis"])
         cmap, counts = code_to_subtask(cfg, inputs.labels["u_onis"], idx, model.H)
+        ev = cfg.evaluation
+        switch = None
+        if (ev.u_onis_codes or "online") == "held":
+            from onis.skills.switching import SkillSwitch
+
+            switch = SkillSwitch(dec, ev.decoder_threshold, ev.min_skill_steps, ev.decoder_hold)
         for sp in SPLITS:
-            r = _u_onis_split(model, ck, dec, cmap, demos[sp], emb[sp], names, tol)
+            r = _u_onis_split(model, ck, dec, cmap, demos[sp], emb[sp], names, tol, switch)
             r.update(backbone=ck.get("backbone", "?"), H=model.H, code_to_subtask=cmap.tolist(),
                      codes_used_train=int((counts.sum(1) > 0).sum()), codebook_size=int(cfg.skills.u_onis.codebook_size))
             where[sp]["u_onis"] = r

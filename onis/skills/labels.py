@@ -6,7 +6,8 @@ the skill-done label.
   with ``middle`` step t gets the skill of the window centred on it, ``Phi_enc(v_{t-H/2:t+H/2})``
   (:func:`onis.skills.window_of_step`), the same alignment the prompt was trained with.
 * U-OnIS: ``z_t = theta_l(Phi_L(l), s_{t-H:t})``, the quantized skill of the episode's own
-  instruction (the code the BC objective shaped; theta_v is trained to reproduce it).
+  instruction (the code the BC objective shaped; theta_v is trained to reproduce it); with
+  ``skills.u_onis.hold`` the window ends at step t's anchor (``onis.skills.u_onis.code_anchors``).
 * ``done_t = 1`` iff the inferred skill changes at some i in [t-w, t+w] (``skills.decoder.done_window``).
 
 File ``results/skills/labels_<enc>.h5``::
@@ -59,8 +60,6 @@ class _Labeller:
             self.H = self.model.H
             self.names = None
             self.backbone = self.ck.get("backbone", "?")
-            self.text_of = {s: self.ck["texts"][i] for i, s in enumerate(self.ck["instructions"])}
-            self.text_of.update({s: self.ck["train_texts"][i] for i, s in enumerate(self.ck["train_instructions"])})
 
     def label(self, ep, d: dict, emb: "Embeddings") -> np.ndarray:
         if self.encoder == "s_onis":
@@ -70,10 +69,12 @@ class _Labeller:
             if self.in_order:
                 return self.enc.encode_video_in_order(phi, [self.names.index(s) for s in ep.subtasks], self.penalty)
             return self.enc.encode_video(phi, self.sequence, self.penalty)
-        text = self.text_of.get(ep.instruction)
-        if text is None:
-            raise ValueError(f"instruction {ep.instruction!r} has no stored text embedding")
-        return self.model.encode_language(text, torch.as_tensor(d["states"].astype(np.float32))).cpu().numpy()
+        from onis.skills import u_onis
+
+        ctx = u_onis.contexts(self.model, self.ck, [ep.instruction])[0]
+        anchors = self.model.anchors(len(d["states"]), d.get("skill_boundaries"))
+        return self.model.encode_language(ctx, torch.as_tensor(d["states"].astype(np.float32)),
+                                          anchors=anchors).cpu().numpy()
 
 
 def run_stage(cfg, encoder: str, inputs: "Inputs", out: str, threads: int, rec) -> dict:
@@ -100,7 +101,9 @@ def run_stage(cfg, encoder: str, inputs: "Inputs", out: str, threads: int, rec) 
             key = emb_key(ep.kind, ep.config_id)
             if encoder == "s_onis" and key not in embs:
                 embs[key] = Embeddings(inputs.emb[key])
-            d = ep.load(["states"]) if encoder == "u_onis" else {}
+            # U-OnIS holding its codes until the next subtask reward (skills.u_onis.hold: reward) reads the reward
+            d = ep.load(["states"] + (["skill_boundaries"] if lab.model.hold == "reward" else [])) \
+                if encoder == "u_onis" else {}
             z = np.asarray(lab.label(ep, d, embs.get(key)), np.int64)
             done = done_labels(z, w)
             g = f.require_group(f"data/cfg{ep.config_id}").create_group(ep.key)
