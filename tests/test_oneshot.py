@@ -186,6 +186,22 @@ def test_u_onis_held_code_is_kept_until_the_decoder_ends_its_skill():
     assert out == [int(x > 0) for x in xs]
 
 
+def test_u_onis_horizon_codes_are_taken_every_h_steps():
+    """skills.u_onis.hold: horizon -- the code is inferred at every H-th step (H = 2 here) and kept between."""
+    from onis.evaluate.onis_policy import UOnISPolicy
+
+    model = _FakeUOnIS()
+    model.hold = "horizon"
+    pol = UOnISPolicy(_stub_transfer(), model, lambda sp: ("language", np.zeros(3, np.float32)))
+    pol.reset([None], [None])
+    got = []
+    for x in [-1, 1, 1, -1, -1, 1, 1]:
+        s = np.zeros((1, 140), np.float32)
+        s[0, 0] = x
+        got.append(int(pol._skills(np.array([0]), s, [{"stage": 0}])[1][0]))
+    assert got == [0, 0, 1, 1, 0, 0, 1]   # theta's codes at steps 0, 2, 4, 6
+
+
 def test_oneshot_table_cells_show_ours_interval_and_paper(tmp_path):
     from onis.report.oneshot import load_results, oneshot_table
 

@@ -222,8 +222,19 @@ class UOnISPolicy(TransferActor):
         return self._swin[rows]
 
     @torch.no_grad()
-    def _codes(self, rows, s) -> np.ndarray:
-        W = self.model.norm_states(torch.as_tensor(self._windows(rows, s)))
+    def _codes(self, rows, s, due: np.ndarray | None = None) -> np.ndarray:
+        """theta's codes of ``rows`` (every row's window is advanced; only the ``due`` ones are
+        encoded, the others get 0)."""
+        W = self._windows(rows, s)
+        if due is None:
+            return self._codes_of(rows, W)
+        out = np.zeros(len(rows), np.int64)
+        if due.any():
+            out[due] = self._codes_of(rows[due], W[due])
+        return out
+
+    def _codes_of(self, rows, W) -> np.ndarray:
+        W = self.model.norm_states(torch.as_tensor(W))
         codes = np.zeros(len(rows), np.int64)
         lang = np.flatnonzero(self._lang[rows])
         if len(lang):
@@ -243,10 +254,9 @@ class UOnISPolicy(TransferActor):
         """theta's code of each row: inferred from its last H states at every step (``hold: step``,
         Algorithm 2 as written; ``reward``: the held codes start from these) or at every H-th step of
         the episode and kept in between (``horizon``)."""
-        codes = self._codes(rows, s)
         horizon = getattr(self.model, "hold", "step") == "horizon"
         if not (horizon or self.env_rewards):
-            return codes
+            return self._codes(rows, s)
         if self._code is None:
             self._code = np.zeros(len(self.ctx), np.int64)
             self._t = np.zeros(len(self.ctx), np.int64)
@@ -257,6 +267,7 @@ class UOnISPolicy(TransferActor):
             stage = np.array([int(infos[r]["stage"]) for r in rows], np.int64)
             due = stage != self._stage[rows]
             self._stage[rows] = stage
+        codes = self._codes(rows, s, due)   # only the due rows are encoded
         self._code[rows[due]] = codes[due]
         self._t[rows] += 1
         return self._code[rows]

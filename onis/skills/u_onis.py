@@ -254,10 +254,6 @@ def _windows(states: torch.Tensor, H: int) -> torch.Tensor:
     return torch.as_tensor(state_windows(states.cpu().numpy(), H))
 
 
-def build_model(p, text_dim, video_dim, state_dim, action_dim, n_text_tokens: int = 1) -> UOnISModel:
-    return UOnISModel(**architecture(p, text_dim, video_dim, state_dim, action_dim, n_text_tokens))
-
-
 def architecture(p, text_dim, video_dim, state_dim, action_dim, n_text_tokens: int = 1) -> dict:
     """The model's constructor arguments from its params section (stored in the checkpoint)."""
     return dict(text_dim=int(text_dim), video_dim=int(video_dim), state_dim=int(state_dim), action_dim=int(action_dim),
