@@ -120,10 +120,16 @@ skills:
     vq_beta: 0.25             # commitment weight (VQ-VAE's)
     negatives: 0              # loss:unsup negatives per row: 0 = every other instruction of L (the paper); k = k drawn
     steps: 20000
-    # language_context: sentence   # optional, ours: theta_l's Phi_L(l) as ONE embedding of the whole instruction (sentence,
-                                   # absent: the paper) or its clauses' embeddings in order (clauses; onis/skills/u_onis.py)
-    # prefixes: false              # optional, ours: train also on the k-subtask prefixes of the episodes, cut where the
-                                   # per-subtask reward says subtask k was done, with the first k clauses (onis/data/prefixes.py)
+    # ours, optional (absent: the paper as written, which completes 8-25% at K = 1 here; chosen on the VALIDATION
+    # split, experiments/u_onis_deployment.py, results/experiments/u_onis_deployment.json, docs/method.md):
+    language_context: clauses # theta_l's Phi_L(l) as its clauses' embeddings in order (absent / sentence: ONE
+                              # embedding of the whole instruction, which cannot tell the orders apart:
+                              # results/experiments/instruction_embeddings.json)
+    prefixes: true            # train also on the k-subtask prefixes of the episodes, cut where the per-subtask
+                              # reward says subtask k was done, with the first k clauses (onis/data/prefixes.py)
+    hold: reward              # a code holds until the next per-subtask reward in training and labelling, and while
+                              # Phi_dec says its skill goes on in deployment (absent / step: re-inferred each step;
+                              # horizon: every H steps, LISA's options)
   decoder:                    # semantic skill decoder Phi_dec (both variants)
     n_layers: 4
     hidden: 128
@@ -253,8 +259,9 @@ evaluation:
   # table:novellanguage: the eval instructions rephrased by a held-out variant (onis.data.instructions;
   # none | verb_replacement | modifier_extension | verbose_instruction); the main run uses none
   instruction_variant: none
-  u_onis_codes: online        # ours: U-OnIS's code re-inferred at every step (online, absent: Algorithm 2 as
-                              # written) or held while Phi_dec says its skill goes on, switched as S-OnIS's (held)
+  u_onis_codes: held          # ours: U-OnIS's code held while Phi_dec says its skill goes on, switched as S-OnIS's
+                              # (held; needed by skills.u_onis.hold: reward) or re-inferred at every step (online,
+                              # absent: Algorithm 2 as written)
 
 # fig:dynamics_robustness (an ablation): the eval tasks in stationary dynamics, evaluation.K x
 # evaluation.episodes_per_cell episodes per K, for S-OnIS, U-OnIS and every language baseline.
@@ -347,7 +354,7 @@ profiles:
       frame_stride: 5
     skills:
       s_onis: {steps: 300}
-      u_onis: {batch_size: 128, steps: 600, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
+      u_onis: {batch_size: 128, steps: 3000, negatives: 4, d_model: 32, lr: 1.0e-3}   # fewer steps: larger lr (paper 5e-5)
       decoder: {steps: 2000}
     # fewer steps than the paper's scale: larger learning rates for pi_tr / psi_dec (paper 1e-4)
     skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}

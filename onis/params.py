@@ -428,6 +428,10 @@ class OnisParams(Params):
         for i, t in enumerate(self.data.task_ids or ()):
             if t not in train:
                 fail(f"data.task_ids[{i}]", t, f"must be a train task of the scene {scene}: one of {list(train)}")
+        if self.skills.u_onis.hold == "reward" and (self.evaluation.u_onis_codes or "online") != "held":
+            # deployment sees no reward: Phi_dec must end the held codes (onis.evaluate.onis_policy.UOnISPolicy)
+            fail("evaluation.u_onis_codes", self.evaluation.u_onis_codes,
+                 "must be held where skills.u_onis.hold is reward (no reward is seen at deployment)")
 
 
 SCHEMA = OnisParams.schema()

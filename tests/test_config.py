@@ -204,8 +204,7 @@ def test_typed_sections_are_named_as_the_params_keys():
     cfg = resolve(RAW, profile="quick")
     file_keys = _keys({k: v for k, v in RAW.items() if k != "profiles"})
     optional = {"data.task_ids", "clip.openai_path", "skills.s_onis.annotations", "env.scene",
-                "skills.s_onis.label_in_order", "skills.u_onis.language_context", "skills.u_onis.prefixes",
-                "skills.u_onis.hold"}   # optional keys params.yaml leaves out
+                "skills.s_onis.label_in_order"}   # optional keys params.yaml leaves out
     assert _fields(cfg._params) - optional == file_keys
     assert set(params.SCHEMA.fields) == {f.name for f in __import__("dataclasses").fields(params.OnisParams)}
 
@@ -215,6 +214,8 @@ def test_typed_sections_are_named_as_the_params_keys():
     ({"baselines__dt__embed_dim": 130}, r"baselines\.dt\.embed_dim = 130: must be a multiple of n_heads = 4"),
     ({"profiles__quick__clip__domain__text_width": 100},
      r"clip\.domain\.text_width = 100: must be a multiple of 64"),
+    ({"evaluation__u_onis_codes": "online"},   # a code held until a reward needs Phi_dec to end it at deployment
+     r"evaluation\.u_onis_codes = 'online': must be held where skills\.u_onis\.hold is reward"),
 ])
 def test_cross_field_checks_live_in_the_sections(edits, pattern):
     with pytest.raises(ConfigError, match=pattern):

@@ -62,6 +62,7 @@ WITH_RUN: dict[str, list[str]] = {
     "experiments/pi_tr_offset_sweep.py": ["--profile", "tiny", "--m", "0", "0.45", "--episodes", "2", "--K", "1",
                                           "--out", "{tmp}/out.json"],
     "experiments/instruction_embeddings.py": ["--profile", "tiny", "--out", "{tmp}/out.json"],
+    "experiments/u_onis_deployment.py": ["--profile", "tiny", "--K", "1", "--episodes", "2", "--out", "{tmp}/out.json"],
     "experiments/true_skill_labels.py": ["--profile", "tiny", "--train", "--set", "skill_transfer.steps=20",
                                          "--set", "skill_transfer.selection.every=10", "--out", "{tmp}/out.json"],
     "benchmarks/bench_eval.py": ["--profile", "tiny", "--models", "{run}/results", "--episodes", "2", "--batch", "2", "--repeats", "1",
