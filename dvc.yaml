@@ -465,10 +465,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/onis_s_onis_video.json
   evaluate_s_onis_language:
@@ -489,11 +499,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
@@ -515,10 +535,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
@@ -539,11 +570,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/onis_u_onis_language.json
   evaluate_s_onis_video_finetuned:
@@ -564,10 +606,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/onis_s_onis_video_finetuned.json
   evaluate_unseen_s_onis_language:
@@ -588,11 +640,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/unseen_s_onis_language.json
   evaluate_unseen_u_onis_language:
@@ -613,11 +675,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/unseen_u_onis_language.json
   evaluate_ceiling_s_onis:
@@ -637,8 +710,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/ceiling_s_onis.json
   evaluate_ceiling_u_onis:
@@ -658,8 +741,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/ceiling_u_onis.json
   rollout_gallery:
@@ -681,10 +774,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - paper_figures/gallery.json:
         cache: false
@@ -709,12 +812,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - data.render_size
     - data.frame_stride
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     - profiles.quick.data.render_size
     - profiles.quick.data.frame_stride
     outs:
@@ -976,8 +1089,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/bcz_video.json
   evaluate_bcz_language:
@@ -997,9 +1120,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/bcz_language.json
   evaluate_dt_video:
@@ -1019,8 +1152,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/dt_video.json
   evaluate_dt_language:
@@ -1040,9 +1183,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/dt_language.json
   evaluate_mgdt_language:
@@ -1062,9 +1215,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/mgdt_language.json
   evaluate_spirl_video:
@@ -1084,8 +1247,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/spirl_video.json
   evaluate_spirl_language:
@@ -1105,9 +1278,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/spirl_language.json
   evaluate_unseen_bcz_language:
@@ -1127,9 +1310,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/unseen_bcz_language.json
   evaluate_unseen_dt_language:
@@ -1149,9 +1342,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/unseen_dt_language.json
   evaluate_unseen_spirl_language:
@@ -1171,9 +1374,19 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/unseen_spirl_language.json
   evaluate_robust_s_onis_language:
@@ -1194,12 +1407,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - robustness
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/robust_s_onis_language.json
   evaluate_robust_u_onis_language:
@@ -1220,12 +1443,23 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - robustness
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/robust_u_onis_language.json
   evaluate_robust_bcz_language:
@@ -1245,10 +1479,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - robustness
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/robust_bcz_language.json
   evaluate_robust_dt_language:
@@ -1268,10 +1512,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - robustness
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/robust_dt_language.json
   evaluate_robust_mgdt_language:
@@ -1291,10 +1545,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - robustness
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/robust_mgdt_language.json
   evaluate_robust_spirl_language:
@@ -1314,10 +1578,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - robustness
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/eval/robust_spirl_language.json
   train_transfer_s_onis__pairs_fixed1:
@@ -1360,11 +1634,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
   evaluate_unseen_s_onis_language__pairs_fixed1:
@@ -1385,11 +1669,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
   train_transfer_s_onis__pairs_fixed10:
@@ -1432,11 +1726,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
   evaluate_unseen_s_onis_language__pairs_fixed10:
@@ -1457,11 +1761,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
   train_transfer_s_onis__pairs_random10:
@@ -1504,11 +1818,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
   evaluate_unseen_s_onis_language__pairs_random10:
@@ -1529,11 +1853,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
   train_transfer_s_onis__with_vq:
@@ -1576,11 +1910,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/with_vq/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_contra_with_vq:
@@ -1623,11 +1967,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_contra:
@@ -1670,11 +2024,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/no_contra/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_recon:
@@ -1717,11 +2081,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/no_recon/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_h:
@@ -1764,11 +2138,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/no_h/eval/onis_s_onis_language.json
   embedding_maps__no_h:
@@ -1792,12 +2176,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - data.render_size
     - data.frame_stride
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     - profiles.quick.data.render_size
     - profiles.quick.data.frame_stride
     outs:
@@ -1840,8 +2234,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_color_jitter/eval/spirl_video.json
   evaluate_bcz_video__noisy_color_jitter:
@@ -1861,8 +2265,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_color_jitter/eval/bcz_video.json
   evaluate_u_onis_video__noisy_color_jitter:
@@ -1884,10 +2298,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_color_jitter/eval/onis_u_onis_video.json
   evaluate_s_onis_video__noisy_color_jitter:
@@ -1908,10 +2333,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
   embed_eval_demos__noisy_gaussian_noise:
@@ -1952,8 +2387,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_gaussian_noise/eval/spirl_video.json
   evaluate_bcz_video__noisy_gaussian_noise:
@@ -1973,8 +2418,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_gaussian_noise/eval/bcz_video.json
   evaluate_u_onis_video__noisy_gaussian_noise:
@@ -1996,10 +2451,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json
   evaluate_s_onis_video__noisy_gaussian_noise:
@@ -2020,10 +2486,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json
   embed_eval_demos__noisy_cutout:
@@ -2064,8 +2540,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_cutout/eval/spirl_video.json
   evaluate_bcz_video__noisy_cutout:
@@ -2085,8 +2571,18 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
-    - profiles.quick.evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_cutout/eval/bcz_video.json
   evaluate_u_onis_video__noisy_cutout:
@@ -2108,10 +2604,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_cutout/eval/onis_u_onis_video.json
   evaluate_s_onis_video__noisy_cutout:
@@ -2132,10 +2639,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/noisy_cutout/eval/onis_s_onis_video.json
   evaluate_u_onis_language__instr_verb_replacement:
@@ -2156,11 +2673,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verb_replacement/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verb_replacement:
@@ -2181,11 +2709,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_modifier_extension:
@@ -2206,11 +2744,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_modifier_extension/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_modifier_extension:
@@ -2231,11 +2780,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verbose_instruction:
@@ -2256,11 +2815,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verbose_instruction:
@@ -2281,11 +2851,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verb_replacement_wordllama:
@@ -2306,11 +2886,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verb_replacement_wordllama:
@@ -2331,11 +2922,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_modifier_extension_wordllama:
@@ -2356,11 +2957,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_modifier_extension_wordllama:
@@ -2381,11 +2993,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verbose_instruction_wordllama:
@@ -2406,11 +3028,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verbose_instruction_wordllama:
@@ -2431,11 +3064,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json
   train_s_onis__annot4:
@@ -2546,10 +3189,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/annot4/eval/onis_s_onis_video.json
   train_s_onis__annot8:
@@ -2660,10 +3313,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/annot8/eval/onis_s_onis_video.json
   train_s_onis__annot16:
@@ -2774,10 +3437,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/annot16/eval/onis_s_onis_video.json
   embed_eval_demos__shift_clean:
@@ -2819,10 +3492,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/shift_clean/eval/onis_s_onis_video.json
   finetune_prompt__shift_clean:
@@ -2868,10 +3551,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json
   embed_eval_demos__shift_noisy:
@@ -2913,10 +3606,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/shift_noisy/eval/onis_s_onis_video.json
   finetune_prompt__shift_noisy:
@@ -2962,10 +3665,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
   embed_eval_demos__shift_very_noisy:
@@ -3007,10 +3720,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
   finetune_prompt__shift_very_noisy:
@@ -3056,10 +3779,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
   generate_data__long_horizon:
@@ -3319,11 +4052,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_language.json
   embed_eval_demos__long_horizon:
@@ -3366,10 +4109,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_video.json
   ablations:
@@ -3626,10 +4379,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed1/eval/onis_s_onis_video.json
   evaluate_s_onis_language__seed1:
@@ -3650,11 +4413,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed1/eval/onis_s_onis_language.json
   train_u_onis__seed1:
@@ -3764,10 +4537,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed1/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed1:
@@ -3788,11 +4572,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed1/eval/onis_u_onis_language.json
   train_domain_clip__seed2:
@@ -3987,10 +4782,20 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed2/eval/onis_s_onis_video.json
   evaluate_s_onis_language__seed2:
@@ -4011,11 +4816,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed2/eval/onis_s_onis_language.json
   train_u_onis__seed2:
@@ -4125,10 +4940,21 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed2/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed2:
@@ -4149,11 +4975,22 @@ stages:
     - profile
     - env
     - dynamics
-    - evaluation
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
     - skills.s_onis.sequence
     - skills.s_onis.switch_penalty
     - word_knowledge
-    - profiles.quick.evaluation
+    - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed2/eval/onis_u_onis_language.json
   seeds:

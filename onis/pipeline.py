@@ -42,7 +42,7 @@ from typing import Any, Iterable, Mapping
 
 from onis.baselines.registry import BASELINES
 from onis.constants import ENCODERS, MODALITIES
-from onis.params import DomainShift
+from onis.params import DomainShift, Evaluation
 from onis.report.plots import ONESHOT as _PLOT_ONESHOT, PLOTS_DIR, TRAINING as _PLOT_TRAINING, \
     VALIDATION as _PLOT_VALIDATION, dvc_plots, plot_files
 from onis.variants import VARIANTS
@@ -154,7 +154,17 @@ CEILING_JSON = "results/eval/ceiling_{enc}.json"
 GALLERY_JSON = "paper_figures/gallery.json"
 SEED_SPREAD_JSON = "results/seeds/spread.json"
 _EVAL_CODE = ("onis/evaluate", "onis/envs", "onis/dynamics", "onis/skills", "onis/nn", "onis/train")
-_EVAL_PARAMS = ("env", "dynamics", "evaluation", "skills.s_onis.sequence", "skills.s_onis.switch_penalty")
+# evaluation.* as the evaluations read it: every key but U-OnIS's deployment rule, which only U-OnIS's read
+_EVALUATION = tuple(f"evaluation.{f.name}" for f in fields(Evaluation) if f.name != "u_onis_codes")
+_EVAL_BASE = ("env", "dynamics", *_EVALUATION)
+
+
+def _eval_params(enc: str = "s_onis") -> tuple[str, ...]:
+    """What an OnIS evaluation of ``enc`` reads: S-OnIS's decoding keys; U-OnIS also evaluation.u_onis_codes."""
+    own = ("evaluation.u_onis_codes",) if enc == "u_onis" else ()
+    return _EVAL_BASE + own + ("skills.s_onis.sequence", "skills.s_onis.switch_penalty")
+
+
 # what the model selection's validation rollouts read of evaluation.* (onis.evaluate.selection): the
 # train tasks' count, the seed and the lockstep batch -- not how S-OnIS switches skills at deployment
 _SELECTION_PARAMS = ("env", "dynamics", "evaluation.seed", "evaluation.tasks", "evaluation.batch")
@@ -162,7 +172,7 @@ _EMBED_PARAMS = ("clip.precision", "clip.embed_batch")
 
 
 def _language(mod: str) -> tuple[str, ...]:
-    """What a language evaluation reads beyond _EVAL_PARAMS: how it reads an instruction's words."""
+    """What a language evaluation reads beyond _eval_params: how it reads an instruction's words."""
     return ("word_knowledge",) if mod == "language" else ()
 
 
@@ -352,34 +362,34 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_{enc}_{mod}", group="evaluate", command="evaluate",
         args=f"--encoder {enc} --modality {mod}",
         inputs=_eval_inputs(enc, mod), outs=(Out(ONESHOT_JSON.format(enc=enc, mod=mod)),),
-        params=_EVAL_PARAMS + _language(mod), code=_EVAL_CODE,
+        params=_eval_params(enc) + _language(mod), code=_EVAL_CODE,
         doc=f"{enc}, {mod} demonstrations: one-shot imitation of the eval tasks, K x levels x episodes",
     ) for enc in ENCODERS for mod in MODALITIES),
     Stage(
         name="evaluate_s_onis_video_finetuned", group="evaluate", command="evaluate",
         args="--encoder s_onis --modality video",
         inputs={**_eval_inputs("s_onis", "video"), "s_onis": S_ONIS_FINETUNED_PT},
-        outs=(Out(FINETUNED_JSON),), params=_EVAL_PARAMS, code=_EVAL_CODE,
+        outs=(Out(FINETUNED_JSON),), params=_eval_params(), code=_EVAL_CODE,
         doc="S-OnIS w/ fine-tune, video demonstrations: Table 1's episodes with the fine-tuned prompt",
     ),
     *(Stage(
         name=f"evaluate_unseen_{enc}_language", group="evaluate", command="evaluate",
         args=f"--encoder {enc} --modality language --specs unseen_stationary",
         inputs=_eval_inputs(enc, "language"), outs=(Out(UNSEEN_JSON.format(name=enc)),),
-        params=_EVAL_PARAMS + _language("language"), code=_EVAL_CODE,
+        params=_eval_params(enc) + _language("language"), code=_EVAL_CODE,
         doc=f"{enc}, language: the eval tasks in unseen stationary dynamics (table:language_stationary)",
     ) for enc in ENCODERS),
     *(Stage(
         name=f"evaluate_ceiling_{enc}", group="evaluate", command="evaluate-ceiling", args=f"--encoder {enc}",
         inputs=_ceiling_inputs(enc), outs=(Out(CEILING_JSON.format(enc=enc)),),
-        params=_EVAL_PARAMS[:3], code=_EVAL_CODE,
+        params=_EVAL_BASE, code=_EVAL_CODE,
         doc=f"{enc}: the ceiling, pi_tr with the true skill at every step, on the Tables 1/2 episodes",
     ) for enc in ENCODERS),
     Stage(
         name="rollout_gallery", group="evaluate", command="rollout-gallery",
         inputs={**{k: v for k, v in _eval_inputs("s_onis", "video").items() if k != "backbone"},
                 "results": ONESHOT_JSON.format(enc="s_onis", mod="video")},
-        outs=(Out(GALLERY_JSON, cache=False),), params=_EVAL_PARAMS, code=_EVAL_CODE,
+        outs=(Out(GALLERY_JSON, cache=False),), params=_eval_params(), code=_EVAL_CODE,
         doc="GIFs of S-OnIS rollouts (video): the first success and failure of each K of Table 1's run, replayed",
     ),
     Stage(
@@ -387,7 +397,7 @@ STAGES: tuple[Stage, ...] = (
         inputs={**{k: v for k, v in _eval_inputs("s_onis", "video").items() if k != "emb"},
                 "emb": (EMB_EVAL_DEMOS_H5, EMB_ANNOTATED_H5), "backbone": BACKBONE_JSON},
         outs=(Out(EMBEDDING_MAPS_JSON),),
-        params=_EVAL_PARAMS + ("data.render_size", "data.frame_stride"), code=_EVAL_CODE + ("onis/clip",),
+        params=_eval_params() + ("data.render_size", "data.frame_stride"), code=_EVAL_CODE + ("onis/clip",),
         doc="fig:an1 / fig:tsne-feat-appendix: semantic-space points of video demonstrations, the S-OnIS rollouts "
             "imitating them (the variant no_h: OnIS wo/h) and the dataset's skills; 6 eval tasks",
     ),
@@ -405,14 +415,14 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_{v.eval_name}_{mod}", group="baselines", command="evaluate-baseline",
         args=f"--baseline {name} --modality {mod}",
         inputs=_baseline_eval_inputs(name, mod), outs=(Out(BASELINE_EVAL_JSON.format(name=v.eval_name, mod=mod)),),
-        params=_EVAL_PARAMS[:3] + _language(mod), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        params=_EVAL_BASE + _language(mod), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, {mod} demonstrations: the same one-shot episodes and harness as OnIS",
     ) for name, v in BASELINES.items() for mod in v.modalities),
     *(Stage(
         name=f"evaluate_unseen_{BASELINES[name].eval_name}_language", group="baselines",
         command="evaluate-baseline", args=f"--baseline {name} --modality language --specs unseen_stationary",
         inputs=_baseline_eval_inputs(name, "language"), outs=(Out(UNSEEN_JSON.format(name=BASELINES[name].eval_name)),),
-        params=_EVAL_PARAMS[:3] + _language("language"), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        params=_EVAL_BASE + _language("language"), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, language: unseen stationary dynamics (table:language_stationary)",
     ) for name in UNSEEN_BASELINES),
     # ---------------------------------------------------------------- fig:dynamics_robustness (ablations)
@@ -420,7 +430,7 @@ STAGES: tuple[Stage, ...] = (
         name=f"evaluate_robust_{enc}_language", group="ablations", command="evaluate",
         args=f"--encoder {enc} --modality language --specs robustness",
         inputs=_eval_inputs(enc, "language"), outs=(Out(ROBUST_JSON.format(name=enc)),),
-        params=_EVAL_PARAMS + ("robustness",) + _language("language"), code=_EVAL_CODE,
+        params=_eval_params(enc) + ("robustness",) + _language("language"), code=_EVAL_CODE,
         doc=f"{enc}, language: stationary dynamics with |m| inside and beyond the trained range (fig:dynamics_robustness)",
     ) for enc in ENCODERS),
     *(Stage(
@@ -428,7 +438,7 @@ STAGES: tuple[Stage, ...] = (
         command="evaluate-baseline", args=f"--baseline {name} --modality language --specs robustness",
         inputs=_baseline_eval_inputs(name, "language"),
         outs=(Out(ROBUST_JSON.format(name=BASELINES[name].eval_name)),),
-        params=_EVAL_PARAMS[:3] + ("robustness",) + _language("language"), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
+        params=_EVAL_BASE + ("robustness",) + _language("language"), code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}, language: |m| inside and beyond the trained range (fig:dynamics_robustness)",
     ) for name in ROBUST_BASELINES),
     # ---------------------------------------------------------------- variants' aggregates (onis/variants.py)
