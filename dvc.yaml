@@ -863,6 +863,7 @@ stages:
     - baselines.seed
     - baselines.ema
     - baselines.selection
+    - baselines.prefixes
     - baselines.bcz
     - env
     - dynamics
@@ -903,6 +904,7 @@ stages:
     - baselines.seed
     - baselines.ema
     - baselines.selection
+    - baselines.prefixes
     - baselines.dt
     - env
     - dynamics
@@ -943,6 +945,7 @@ stages:
     - baselines.seed
     - baselines.ema
     - baselines.selection
+    - baselines.prefixes
     - baselines.dt
     - env
     - dynamics
@@ -983,6 +986,7 @@ stages:
     - baselines.seed
     - baselines.ema
     - baselines.selection
+    - baselines.prefixes
     - baselines.dt
     - env
     - dynamics
@@ -1023,6 +1027,7 @@ stages:
     - baselines.seed
     - baselines.ema
     - baselines.selection
+    - baselines.prefixes
     - baselines.spirl
     - env
     - dynamics
@@ -1063,6 +1068,7 @@ stages:
     - baselines.seed
     - baselines.ema
     - baselines.selection
+    - baselines.prefixes
     - baselines.spirl
     - env
     - dynamics

@@ -198,6 +198,9 @@ baselines:
     every: 1000               #   tasks, own seeds, training dynamics; the baseline's own policy given the
     episodes: 16              #   instruction or a val_demos video of the task); 0: off
     K: [1, 4]
+  prefixes: false             # ours (absent: false): train also on the k-subtask prefixes of the episodes (cut where the
+                              # per-subtask reward says subtask k was done, the first k clauses, the video up to the
+                              # cut), the augmentation skills.u_onis.prefixes gives U-OnIS (onis/data/prefixes.py)
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
     n_layers: 5               # language regression network: 5 FC ...

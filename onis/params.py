@@ -322,6 +322,9 @@ class Baselines(Params):
     seed: int = param(_seed)
     ema: float = param(Float(0.0, 0.99999))   # as skill_transfer.ema: the EMA of the weights is the model
     selection: RolloutSelection               # as skill_transfer.selection, with the baseline's own policy
+    # ours, optional (absent: false, the episodes only): train also on the k-subtask prefixes of the
+    # episodes (the augmentation skills.u_onis.prefixes gives U-OnIS; onis.baselines.common.load_train_set)
+    prefixes: bool | None = param(Opt(Bool()))
     bcz: BCZ
     dt: DT
     spirl: SPiRL

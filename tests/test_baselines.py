@@ -290,3 +290,37 @@ def test_action_histories_read_the_executed_actions_labels_the_recorded():
     assert torch.equal(w["a"], clean["a"]) and torch.equal(clean["x"], clean["a"])
     real = w["valid"]
     torch.testing.assert_close(w["x"][real], w["a"][real] + 0.25)
+
+
+def test_prefix_views_of_the_train_set(tiny_run, monkeypatch):
+    """baselines.prefixes: each train episode also as its k-subtask prefixes -- cut one step after the
+    k-th subtask reward, with the first k clauses, the video up to the cut and the returns-to-go of a
+    k-subtask task; without it, the episodes only (what the baselines have always read)."""
+    from onis.clip import load_backbone
+    from onis.data.index import DatasetIndex
+    from onis.data.instructions import split_clauses
+
+    repo, _, _ = tiny_run
+    monkeypatch.chdir(repo)   # backbone.json names its weights relative to the repository
+    emb = {p.stem.removeprefix("emb_"): str(p) for p in (repo / "results" / "clip").glob("emb_cfg*.h5")}
+    bb = load_backbone("results/clip/backbone.json")
+    index = "results/data/index.json"
+    eps = list(DatasetIndex(index))
+    plain = common.load_train_set(index, emb, bb)
+    views = common.load_train_set(index, emb, bb, prefixes=True)
+    assert len(plain.states) == len(eps)
+    i = 0
+    for e, ep in enumerate(eps):
+        b = ep.load(["skill_boundaries"])["skill_boundaries"]
+        n = 1 + min(len(b), ep.K - 1)          # the episode, then one view per completed subtask k < K
+        full = views.instructions[views.instr[i]]
+        assert full == ep.instruction and np.array_equal(views.states[i], plain.states[e])
+        assert np.array_equal(views.rtg[i], plain.rtg[e]) and np.allclose(views.video[i], plain.video[e])
+        for k in range(1, n):
+            s, r, text = views.states[i + k], views.rtg[i + k], views.instructions[views.instr[i + k]]
+            assert len(s) == b[k - 1] + 1 and np.array_equal(s, plain.states[e][: len(s)])
+            assert split_clauses(text) == split_clauses(ep.instruction)[:k]
+            assert r[0] == 1.0 and np.isclose(r[-1], 1.0 / k)      # a k-subtask task: 1 -> 1/k before its reward
+            assert not np.allclose(views.video[i + k], plain.video[e])   # the video up to the cut
+        i += n
+    assert i == len(views.states)

@@ -5,7 +5,8 @@ Conventions (same training data and CLIP backbone as OnIS):
 
 * **Training data**: every TRAIN episode of the index (all dynamics configs), its
   episode-level instruction ``ep.instruction`` and its video, the episode's CLIP frame
-  embeddings (``emb_cfg<c>.h5``).
+  embeddings (``emb_cfg<c>.h5``); with ``baselines.prefixes`` (ours) also its k-subtask prefixes
+  (:func:`load_train_set`).
 * **CLIP conditioning** ``c``: language = ``Phi_L(l)``, the backbone's normalised text
   embedding of the instruction; video = ``Phi_V(v)``, the normalised mean of the video's
   frame embeddings (:func:`video_embedding`).  At evaluation the video is the eval
@@ -75,11 +76,17 @@ class TrainSet:
         return st.mean(0).astype(np.float32), np.where(std < 1e-6, 1.0, std).astype(np.float32)
 
 
-def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int | None = None) -> TrainSet:
-    """Every train episode of the index with its instruction embedding and video embedding."""
+def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int | None = None,
+                   prefixes: bool = False) -> TrainSet:
+    """Every train episode of the index with its instruction embedding and video embedding;
+    ``prefixes`` (``baselines.prefixes``, ours): also each episode's k-subtask prefixes, cut where
+    the per-subtask reward says subtask k was done, with the instruction's first k clauses, the
+    video up to the cut and the returns-to-go of a k-subtask task (:mod:`onis.data.prefixes`, as
+    U-OnIS's ``skills.u_onis.prefixes``)."""
     from onis.clip.backbone import backbone_name
     from onis.clip.embed import Embeddings
     from onis.data.index import DatasetIndex
+    from onis.data.prefixes import episode_views, instruction_prefix
     from onis.stage_io import emb_key
 
     idx = DatasetIndex(index_path)
@@ -92,14 +99,16 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
                 if key not in emb_paths:
                     raise ValueError(f"no embedding file for {key} among the inputs")
                 embs[key] = Embeddings(emb_paths[key])
-            d = ep.load(["states", "actions", "executed_actions", "subtask_ids"])
-            fe, _ = embs[key].frames(ep.key)
-            S.append(d["states"].astype(np.float32))
-            A.append(d["actions"].astype(np.float32))
-            X.append(d["executed_actions"].astype(np.float32))
-            R.append(returns_to_go(d["subtask_ids"], ep.n_completed, ep.K))
-            names.append(ep.instruction)
-            V.append(video_embedding(fe))
+            d = ep.load(["states", "actions", "executed_actions", "subtask_ids", "skill_boundaries"])
+            fe, fi = embs[key].frames(ep.key)
+            for k, end in episode_views(len(d["states"]), d["skill_boundaries"], ep.K, prefixes):
+                full = k == ep.K
+                S.append(d["states"][:end].astype(np.float32))
+                A.append(d["actions"][:end].astype(np.float32))
+                X.append(d["executed_actions"][:end].astype(np.float32))
+                R.append(returns_to_go(d["subtask_ids"][:end], ep.n_completed if full else k, ep.K if full else k))
+                names.append(ep.instruction if full else instruction_prefix(ep.instruction, k))
+                V.append(video_embedding(fe if full else fe[np.asarray(fi) < end]))
             if max_episodes and len(S) >= max_episodes:
                 break
     finally:

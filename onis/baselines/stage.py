@@ -35,7 +35,7 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     if not inputs.index or not inputs.backbone:
         raise SystemExit(f"train {name}: needs index.json, backbone.json and the emb_cfg<c>.h5 files")
     bb = load_backbone(inputs.backbone)
-    ts = common.load_train_set(inputs.index, inputs.emb or {}, bb)
+    ts = common.load_train_set(inputs.index, inputs.emb or {}, bb, prefixes=bool(cfg.baselines.prefixes))
     p = fam.params(cfg)
     batch, steps, lr = int(p.batch_size), int(p.steps), float(p.lr)
     torch.manual_seed(seed)
