@@ -62,6 +62,8 @@ def test_tiny_pipeline_outputs(tiny_run):
     assert "### Model selection (validation split)" in tables
     assert set(ev["validation"]["encoders"]) == {"s_onis", "u_onis"} and ev["validation"]["val_demos"] == 16
     assert ev["encoders"]["s_onis"]["language"]["clause_accuracy"] is not None
+    # U-OnIS (skills.u_onis.hold: reward): theta's sequence at the demonstrations' rewards, beside the held one
+    assert all(0 <= ev["validation"]["encoders"]["u_onis"][m]["sequence_match_rewarded"] <= 1 for m in ("video", "language"))
     for name in ("s_onis", "u_onis"):   # table:language_stationary runs the SEEN (train) tasks
         r = json.loads((repo / "results" / "eval" / f"unseen_{name}_language.json").read_text())
         assert {e["task_id"] for e in r["episodes"]} <= set(TRAIN_TASK_IDS)

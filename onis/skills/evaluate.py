@@ -42,6 +42,12 @@ Modalities:
   ``clause_accuracy`` (language): the instruction's clauses whose position in the code sequence
   (mapped to subtasks, repeats collapsed) holds their true subtask; 0 for a demonstration whose
   sequence has another length than its instruction (as for S-OnIS).
+  ``sequence_match_rewarded`` (U-OnIS with ``skills.u_onis.hold: reward``; a diagnostic): the
+  sequence match of theta's codes taken where the demonstration's per-subtask reward falls (the
+  labels' rule), i.e. theta's choice of skill given the true switch times.  With ``evaluation.
+  u_onis_codes: held`` the ``sequence_match`` above holds the codes by Phi_dec along the recorded
+  states, where the expert moves on right after each subtask; the deployed agent, holding its
+  skill, stays at the done state until Phi_dec ends it, so the two bracket deployment.
 """
 
 from __future__ import annotations
@@ -216,15 +222,21 @@ def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol, switch=None) -> 
     texts_all = u_onis.contexts(model, ck, ck["instructions"])
     acc = {m: _Acc() for m in MODALITIES}
     clause_ok = clauses = 0
+    rewarded = {m: 0 for m in MODALITIES}
     for ep in demos:
         st, gt, gseq, tb = _demo_truth(ep, names, "u_onis", model.H)
         fe, _ = emb.frames(ep.key)
         vt = torch.as_tensor(video_tokens(fe, int(model.n_video_tokens)))
+        ctx_l = u_onis.contexts(model, ck, [ep.instruction])[0]
         # hold: reward -- deployment sees no reward: per-step codes, which the decoder holds
         anchors = np.arange(len(st)) if model.hold == "reward" else None
         codes_v = model.encode_video(vt, st, texts_all, anchors=anchors).cpu().numpy()
-        codes_l = model.encode_language(u_onis.contexts(model, ck, [ep.instruction])[0], st,
-                                        anchors=anchors).cpu().numpy()
+        codes_l = model.encode_language(ctx_l, st, anchors=anchors).cpu().numpy()
+        if model.hold == "reward":   # theta's codes where the demonstration's rewards fall (module docstring)
+            at = model.anchors(len(st), ep.load(["skill_boundaries"])["skill_boundaries"])
+            for m, c in (("video", model.encode_video(vt, st, texts_all, anchors=at)),
+                         ("language", model.encode_language(ctx_l, st, anchors=at))):
+                rewarded[m] += int(list(collapse(cmap[c.cpu().numpy()])) == list(gseq))
         if switch is not None:
             codes_v, codes_l = (held_sequence(switch, book, c, st.numpy()) for c in (codes_v, codes_l))
         for m, codes in (("video", codes_v), ("language", codes_l)):
@@ -235,6 +247,9 @@ def _u_onis_split(model, ck, dec, cmap, demos, emb, names, tol, switch=None) -> 
         clause_ok += sum(int(a == b) for a, b in zip(seq, true)) if len(seq) == len(true) else 0
     out = {m: a.result() for m, a in acc.items()}
     out["language"]["clause_accuracy"] = clause_ok / max(1, clauses)
+    if model.hold == "reward":
+        for m in MODALITIES:
+            out[m]["sequence_match_rewarded"] = rewarded[m] / max(1, out[m]["demos"])
     return out
 
 
