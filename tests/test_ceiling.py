@@ -199,3 +199,25 @@ def test_u_onis_is_selected_by_its_language_path(tmp_path):
     assert pol.trace[0][-1]["skill"] == want
     with pytest.raises(Exception, match="U-OnIS encoder"):
         validation_policy(cfg, "u_onis", "unused.h5", "unused.json", u_onis=None)
+
+
+def test_u_onis_ceiling_reads_no_decoder_the_held_policy_does(tiny_run, monkeypatch):
+    """evaluate_ceiling_u_onis has no Phi_dec among its inputs: the agent loads it only for the
+    deployed policy of held codes (evaluation.u_onis_codes: held)."""
+    from conftest import ROOT
+    from onis.config import load_config
+    from onis.evaluate.agent import OnISAgent
+    from onis.utils.errors import ModelNotTrained
+
+    repo, _, _ = tiny_run
+    monkeypatch.chdir(repo)
+    cfg = load_config(ROOT / "params.yaml", "tiny", overrides={"evaluation.u_onis_codes": "held"})
+    agent = OnISAgent("u_onis", "results/dynamics/transfer_u_onis.pt", evaluation=cfg.evaluation, skills=cfg.skills,
+                      u_onis="results/skills/u_onis.pt", backbone="results/clip/backbone.json")
+    assert agent.ceiling_policy({"slide puck": 0}) is not None
+    with pytest.raises(ModelNotTrained, match="U-OnIS skill decoder"):
+        agent.policy(lambda sp: None)
+    held = OnISAgent("u_onis", "results/dynamics/transfer_u_onis.pt", evaluation=cfg.evaluation, skills=cfg.skills,
+                     u_onis="results/skills/u_onis.pt", decoder="results/skills/decoder_u_onis.pt",
+                     backbone="results/clip/backbone.json")
+    assert held.policy(lambda sp: None).held is not None

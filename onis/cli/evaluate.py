@@ -122,7 +122,7 @@ def cmd_imitate(args, cfg):
 
     s_onis = pl.S_ONIS_FINETUNED_PT if args.finetuned_prompt else pl.S_ONIS_PT
     paths = {"transfer": under(pl.TRANSFER_PT.format(enc=args.encoder)), "s_onis": under(s_onis),
-             "decoder": under(pl.SKILL_DECODER_PT.format(enc="s_onis")), "u_onis": under(pl.U_ONIS_PT),
+             "decoder": under(pl.SKILL_DECODER_PT.format(enc=args.encoder)), "u_onis": under(pl.U_ONIS_PT),
              "backbone": under(pl.BACKBONE_JSON)}
     try:
         agent = OnISAgent(args.encoder, paths["transfer"], evaluation=cfg.evaluation, skills=cfg.skills,

@@ -72,11 +72,8 @@ class OnISAgent:
 
             self.model, self.ck = umod.load(need(u_onis, "U-OnIS encoder"))
             self.H = self.model.H
-            self.dec = None
-            if (evaluation.u_onis_codes or "online") == "held":
-                from onis.skills import decoder as decmod
-
-                self.dec, _ = decmod.load(need(decoder, "U-OnIS skill decoder (evaluation.u_onis_codes: held)"))
+            self.dec = None   # Phi_dec, loaded by policy() where the codes are held (the ceiling needs none)
+            self._held, self._decoder_path = (evaluation.u_onis_codes or "online") == "held", decoder
             self.text_embedding = TextEmbedder(backbone, umod.instruction_texts(self.ck))
             self._candidates = None
 
@@ -141,6 +138,10 @@ class OnISAgent:
         if self.encoder == "s_onis":
             return OnISPolicy(self.transfer, self.dec, self.enc.z_L, lambda sp: self.demo_skills(demo_of(sp)), self.threshold, self.min_steps,
                               self.hold)
+        if self._held and self.dec is None:
+            from onis.skills import decoder as decmod
+
+            self.dec, _ = decmod.load(need(self._decoder_path, "U-OnIS skill decoder (evaluation.u_onis_codes: held)"))
         return UOnISPolicy(self.transfer, self.model, lambda sp: self.u_context(demo_of(sp)), self.dec, self.threshold,
                            self.min_steps, self.hold)
 
