@@ -273,8 +273,13 @@ class UOnISPolicy(TransferActor):
         return self._code[rows]
 
     def _skills(self, rows, s, infos):
-        codes = self._online(rows, s, infos)
         if self.held is None:
+            codes = self._online(rows, s, infos)
             return self.codebook[torch.as_tensor(codes)], codes, [{} for _ in rows]
-        cur, p = self.held.step(rows, codes, s)
+        p = self.held.release(rows, s)
+        if getattr(self.model, "hold", "step") == "horizon" or self.env_rewards:
+            codes = self._online(rows, s, infos)
+        else:   # theta is read only where no code is held (every row's window still advances)
+            codes = self._codes(rows, s, due=self.held.held[rows] < 0)
+        cur = self.held.take(rows, codes, s)
         return self.codebook[torch.as_tensor(cur)], cur, [{"decoder_p": float(x)} for x in p]

@@ -67,20 +67,30 @@ class HeldCodes:
 
     def step(self, rows: np.ndarray, codes: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """theta's ``codes`` of ``rows`` at states ``s`` (all envs' rows) -> (the codes in force, Phi_dec's outputs)."""
+        p = self.release(rows, s)
+        return self.take(rows, codes, s), p
+
+    def release(self, rows: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Phi_dec on the held skills of ``rows``; those it ends are let go. Its outputs (0 where none
+        is held); afterwards ``self.held[rows] < 0`` marks the rows that need theta's code."""
         p = np.zeros(len(rows), np.float32)
         j = np.flatnonzero(self.held[rows] >= 0)
-        if len(j):   # Phi_dec on the held skills; those it ends are let go
+        if len(j):
             held = rows[j]
             p[j], ended = self.switch.step(held, s, self.codebook[torch.as_tensor(self.held[held])])
             self.done[ended] = self.held[ended]
             self.held[ended] = -1
+        return p
+
+    def take(self, rows: np.ndarray, codes: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """After :meth:`release`: theta's ``codes`` (read where no code is held) -> the codes in force."""
         # a row without a held code holds theta's code as soon as it differs from the ended one
         j = np.flatnonzero((self.held[rows] < 0) & (codes != self.done[rows]))
         take = rows[j]
         self.held[take] = codes[j]
         self.switch.start(take, s)
         self.switch.above[take] = 0
-        return np.where(self.held[rows] >= 0, self.held[rows], codes), p
+        return np.where(self.held[rows] >= 0, self.held[rows], codes)
 
 
 def held_sequence(switch: SkillSwitch, codebook: torch.Tensor, codes: np.ndarray, states: np.ndarray) -> np.ndarray:
