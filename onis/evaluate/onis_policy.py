@@ -250,13 +250,13 @@ class UOnISPolicy(TransferActor):
             codes[vid] = cand[torch.arange(len(vid)), best].cpu().numpy()
         return codes
 
-    def _online(self, rows, s, infos) -> np.ndarray:
+    def _online(self, rows, s, infos, need: np.ndarray | None = None) -> np.ndarray:
         """theta's code of each row: inferred from its last H states at every step (``hold: step``,
-        Algorithm 2 as written; ``reward``: the held codes start from these) or at every H-th step of
-        the episode and kept in between (``horizon``)."""
+        Algorithm 2 as written; ``reward``: the held codes start from these; ``need``: only those rows
+        are read, the others get 0) or at every H-th step of the episode and kept in between (``horizon``)."""
         horizon = getattr(self.model, "hold", "step") == "horizon"
         if not (horizon or self.env_rewards):
-            return self._codes(rows, s)
+            return self._codes(rows, s, need)
         if self._code is None:
             self._code = np.zeros(len(self.ctx), np.int64)
             self._t = np.zeros(len(self.ctx), np.int64)
@@ -277,9 +277,6 @@ class UOnISPolicy(TransferActor):
             codes = self._online(rows, s, infos)
             return self.codebook[torch.as_tensor(codes)], codes, [{} for _ in rows]
         p = self.held.release(rows, s)
-        if getattr(self.model, "hold", "step") == "horizon" or self.env_rewards:
-            codes = self._online(rows, s, infos)
-        else:   # theta is read only where no code is held (every row's window still advances)
-            codes = self._codes(rows, s, due=self.held.held[rows] < 0)
-        cur = self.held.take(rows, codes, s)
+        # theta is read only where no code is held (every row's window still advances)
+        cur = self.held.take(rows, self._online(rows, s, infos, need=self.held.held[rows] < 0), s)
         return self.codebook[torch.as_tensor(cur)], cur, [{"decoder_p": float(x)} for x in p]
