@@ -864,6 +864,7 @@ stages:
     - baselines.ema
     - baselines.selection
     - baselines.prefixes
+    - baselines.video_tokens
     - baselines.bcz
     - env
     - dynamics
@@ -905,6 +906,7 @@ stages:
     - baselines.ema
     - baselines.selection
     - baselines.prefixes
+    - baselines.video_tokens
     - baselines.dt
     - env
     - dynamics
@@ -946,6 +948,7 @@ stages:
     - baselines.ema
     - baselines.selection
     - baselines.prefixes
+    - baselines.video_tokens
     - baselines.dt
     - env
     - dynamics
@@ -987,6 +990,7 @@ stages:
     - baselines.ema
     - baselines.selection
     - baselines.prefixes
+    - baselines.video_tokens
     - baselines.dt
     - env
     - dynamics
@@ -1028,6 +1032,7 @@ stages:
     - baselines.ema
     - baselines.selection
     - baselines.prefixes
+    - baselines.video_tokens
     - baselines.spirl
     - env
     - dynamics
@@ -1069,6 +1074,7 @@ stages:
     - baselines.ema
     - baselines.selection
     - baselines.prefixes
+    - baselines.video_tokens
     - baselines.spirl
     - env
     - dynamics

@@ -198,9 +198,12 @@ baselines:
     every: 1000               #   tasks, own seeds, training dynamics; the baseline's own policy given the
     episodes: 16              #   instruction or a val_demos video of the task); 0: off
     K: [1, 4]
+    converge_delta: 0.0       # ours: stop once two consecutive validation scores differ by less (0: run all the steps)
+    min_steps: 0              #   ... not before this many updates
   prefixes: false             # ours (absent: false): train also on the k-subtask prefixes of the episodes (cut where the
                               # per-subtask reward says subtask k was done, the first k clauses, the video up to the
                               # cut), the augmentation skills.u_onis.prefixes gives U-OnIS (onis/data/prefixes.py)
+  video_tokens: 1             # ours: the video context as this many ordered chunk means (1: the mean of all frames)
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
     n_layers: 5               # language regression network: 5 FC ...
@@ -211,6 +214,7 @@ baselines:
     policy_layers: 5          # BC policy MLP
     policy_hidden: 256
     action_history_dropout: 0.0   # >0: zero the past actions of a training sample w.p. p (against copying the last action)
+    conditioning: concat      # how the policy reads the task embedding: concat (appended to its input) | film (BC-Z's FiLM)
     steps: 20000
   dt:                         # Table "Hyperparameters for DT" (V-DT, L-DT and Multi-DT)
     batch_size: 64
@@ -224,6 +228,9 @@ baselines:
     return_bins: 13           # Multi-DT return tokens: R in {0, 1/12, ..., 1} (exact for K = 1, 2, 3, 4)
     expert_kappa: 10.0        # Multi-DT expert-return conditioning P(R) exp(kappa R) (Multi-game DT's kappa)
     steps: 20000
+    weight_decay: 0.0         # > 0: AdamW (the reference DT: 1e-4)
+    warmup_steps: 0           # linear lr warm-up (the reference DT: 10k)
+    grad_clip: 0.0            # > 0: clip the gradient norm (the reference DT: 0.25)
   spirl:                      # Table "Hyperparameters for SPiRL"
     batch_size: 1024
     encoder_fc_layers: 1      # skill encoder: 1 FC with LSTM

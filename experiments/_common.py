@@ -80,6 +80,21 @@ def load_cfg(a, overrides: dict | None = None):
                                                        **(overrides or {}), **set_overrides(a)})
 
 
+def score_rows(modality: str, results, Ks) -> list[dict]:
+    """One row per K of a modality's episode results: the mean score and the full completions
+    (percent), printed as they come."""
+    import numpy as np
+
+    rows = []
+    for K in Ks:
+        s = [r.score for r in results if r.K == K]
+        row = {"modality": modality, "K": K, "episodes": len(s), "score": round(100 * float(np.mean(s)), 1),
+               "full_completion": round(100 * float(np.mean([x == 1 for x in s])), 1)}
+        rows.append(row)
+        print(row, flush=True)
+    return rows
+
+
 def write_result(a, result) -> Path:
     """Write the result file of ``a.experiment`` (``--out`` or the default); returns its path."""
     from onis.utils.gitinfo import git_commit

@@ -15,9 +15,7 @@ from __future__ import annotations
 import dataclasses
 import os
 
-import numpy as np
-
-from _common import load_cfg, parse, parser, write_result
+from _common import load_cfg, parse, parser, score_rows, write_result
 
 
 def main(argv=None) -> int:
@@ -61,12 +59,7 @@ def main(argv=None) -> int:
     for modality in a.modalities:
         res = evaluate(agent.policy(eval_demo_source(demos, modality)), specs, env_kwargs(cfg),
                        batch=int(cfg.evaluation.batch), progress=False)
-        for K in a.K:
-            s = [r.score for r in res if r.K == K]
-            row = {"modality": modality, "K": K, "episodes": len(s), "score": round(100 * float(np.mean(s)), 1),
-                   "full_completion": round(100 * float(np.mean([x == 1 for x in s])), 1)}
-            rows.append(row)
-            print(row, flush=True)
+        rows += score_rows(modality, res, a.K)
     demos.close()
     write_result(a, {"u_onis_codes": cfg.evaluation.u_onis_codes, "paths": paths, "rows": rows})
     return 0

@@ -25,6 +25,7 @@ RECURRENT = ("lstm", "gru")
 LANGUAGE_CONTEXTS = ("sentence", "clauses")
 U_ONIS_CODES = ("online", "held")
 HOLDS = ("step", "horizon", "reward")
+CONDITIONINGS = ("concat", "film")   # how BC-Z's policy reads the task embedding
 
 _lr = Float(0.0, 1.0, min_exclusive=True)
 _batch = Int(1, 1 << 16)
@@ -257,6 +258,16 @@ class RolloutSelection(Params):
 
 
 @section
+class BaselineSelection(RolloutSelection):
+    """The baselines' rollout selection, with the convergence rule (ours): stop once two
+    consecutive validation scores differ by less than ``converge_delta`` (0: off, run all the
+    steps), not before ``min_steps`` updates."""
+
+    converge_delta: float = param(Float(0.0, 1.0))
+    min_steps: int = param(Int(0, 10_000_000))
+
+
+@section
 class SkillTransfer(Params):
     batch_size: int = param(_batch)
     n_layers: int = param(_layers)
@@ -281,6 +292,7 @@ class BCZ(Params):
     policy_layers: int = param(_layers)
     policy_hidden: int = param(_hidden)
     action_history_dropout: float = param(Float(0.0, 1.0))
+    conditioning: str = param(Str(CONDITIONINGS))
     steps: int = param(_steps)
 
 
@@ -296,6 +308,10 @@ class DT(Params):
     return_bins: int = param(Int(2, 1000))
     expert_kappa: float = param(Float(0.0, 1000.0))
     steps: int = param(_steps)
+    # ours, optional (absent: 0, plain Adam at a constant lr): the reference DT's optimiser
+    weight_decay: float | None = param(Opt(Float(0.0, 1.0)))     # > 0: AdamW
+    warmup_steps: int | None = param(Opt(Int(0, 10_000_000)))    # linear lr warm-up
+    grad_clip: float | None = param(Opt(Float(0.0, 1000.0)))     # > 0: clip the gradient norm
 
     def validate(self):
         _multiple_of_heads(self, "embed_dim")
@@ -321,10 +337,12 @@ class SPiRL(Params):
 class Baselines(Params):
     seed: int = param(_seed)
     ema: float = param(Float(0.0, 0.99999))   # as skill_transfer.ema: the EMA of the weights is the model
-    selection: RolloutSelection               # as skill_transfer.selection, with the baseline's own policy
+    selection: BaselineSelection              # as skill_transfer.selection, with the baseline's own policy
     # ours, optional (absent: false, the episodes only): train also on the k-subtask prefixes of the
     # episodes (the augmentation skills.u_onis.prefixes gives U-OnIS; onis.baselines.common.load_train_set)
     prefixes: bool | None = param(Opt(Bool()))
+    # ours, optional (absent: 1, the mean of the frames): a video context of this many ordered chunk means
+    video_tokens: int | None = param(Opt(Int(1, 64)))
     bcz: BCZ
     dt: DT
     spirl: SPiRL

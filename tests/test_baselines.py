@@ -39,8 +39,8 @@ def _trainset(n_eps: int = 6, T: int = 40, seed: int = 0) -> common.TrainSet:
     return common.TrainSet(S, A, R, np.array(instr), np.stack(V), ["a", "b"], texts, "test")
 
 
-def _Cfg():
-    """The real params (tiny) with small networks for these unit tests."""
+def _Cfg(**extra):
+    """The real params (tiny) with small networks for these unit tests (``extra``: more overrides)."""
     from onis.config import load_config
 
     small = {"baselines.bcz.subtraj_len": 4, "baselines.bcz.n_layers": 2, "baselines.bcz.hidden": 32,
@@ -53,7 +53,7 @@ def _Cfg():
              "baselines.spirl.hidden": 32, "baselines.spirl.n_layers": 3, "baselines.spirl.prior_layers": 2,
              "baselines.spirl.prior_hidden": 32, "baselines.spirl.beta": 5e-4, "baselines.spirl.encoder": "lstm",
              "env.max_steps_per_subtask": 20}
-    return load_config(ROOT / "params.yaml", "tiny", overrides=small)
+    return load_config(ROOT / "params.yaml", "tiny", overrides={**small, **extra})
 
 
 def _first_last(curves, k=10):
@@ -324,3 +324,66 @@ def test_prefix_views_of_the_train_set(tiny_run, monkeypatch):
             assert not np.allclose(views.video[i + k], plain.video[e])   # the video up to the cut
         i += n
     assert i == len(views.states)
+
+
+def test_film_conditioning_changes_bcz_actions_with_the_task_embedding():
+    """BC-Z with ``conditioning: film``: every hidden layer is modulated by the task embedding, so
+    two embeddings give two actions for the same state and history (and the modulation is
+    trained: its weights move from their zero start)."""
+    torch.manual_seed(0)
+    ts = _trainset()
+    cfg = _Cfg(**{"baselines.bcz.conditioning": "film"})
+    spec = BASELINES["bcz"]
+    model = spec.impl.build(cfg, ts, spec)
+    assert model.conditioning == "film" and hasattr(model.policy, "film")
+    assert model.policy.film.weight.abs().sum() == 0          # starts as the unconditioned MLP
+    spec.impl.train(model, ts, spec, 32, 60, 3e-3, 0)
+    assert model.policy.film.weight.abs().sum() > 0
+    s, hs, ha = torch.randn(3, S_DIM), torch.randn(3, 4, S_DIM), torch.randn(3, 4, 4)
+    e0, e1 = (torch.as_tensor(ts.texts[k]).expand(3, -1) for k in (0, 1))
+    with torch.no_grad():
+        assert not torch.allclose(model(s, hs, ha, e0), model(s, hs, ha, e1), atol=1e-4)
+
+
+def test_the_reference_dt_optimiser_warms_up_decays_and_clips():
+    """fit's AdamW + warm-up + clipping: the first step of a warm-up of n moves the weights by
+    about lr / n (Adam's first step is lr per weight), a clip bounds what the gradient feeds the
+    optimiser, and weight decay shrinks weights that get no gradient."""
+    from onis.train import fit
+
+    def moved(**kw):
+        torch.manual_seed(0)
+        w = torch.nn.Parameter(torch.ones(5))
+        fit([([w], 0.1)], lambda i: ((w * torch.arange(5.0)).sum() * 0.0 + (w[:4] ** 2).sum(), {}), 1, "t",
+            progress=False, **kw)
+        return (1.0 - w.detach())
+
+    plain, warm = moved(), moved(warmup_steps=10)
+    torch.testing.assert_close(plain[:4], torch.full((4,), 0.1))
+    torch.testing.assert_close(warm[:4], torch.full((4,), 0.01))
+    assert plain[4] == 0 and moved(weight_decay=0.5)[4] > 0      # decoupled decay of an idle weight
+    g = torch.nn.Parameter(torch.ones(3))
+    fit([([g], 1.0)], lambda i: ((g * 100.0).sum(), {}), 1, "t", progress=False, grad_clip=1e-3,
+        weight_decay=1e-9)
+    assert torch.all(g < 1.0)                                     # clipped, still a step
+
+
+def test_selection_stops_training_when_two_validations_agree():
+    """The convergence rule: two consecutive validation scores within ``converge_delta`` (from
+    ``min_steps`` on) stop the loop at that validation; without it every step runs."""
+    from onis.train import Selection, fit
+
+    def run(scores, **kw):
+        w = torch.nn.Parameter(torch.ones(2))
+        it = iter(scores)
+        sel = Selection((torch.nn.Linear(1, 1),), 100, every=10, validate=lambda snap: next(it), **kw)
+        calls = []
+        fit([([w], 0.01)], lambda i: (calls.append(i) or (w ** 2).sum(), {}), 100, "t", select=sel, progress=False)
+        return len(calls), sel.finish()
+
+    n, hist = run([0.1, 0.3, 0.31, 0.5] + [0.0] * 6, converge_delta=0.03)
+    assert n == 30 and hist["val_step"] == [10, 20, 30] and hist["selected_step"] == 30
+    n, _ = run([0.1, 0.11, 0.3, 0.31] + [0.0] * 6, converge_delta=0.03, min_steps=25)
+    assert n == 40                                                # 0.10 ~ 0.11 came before min_steps
+    n, _ = run([0.1, 0.11, 0.3, 0.31] + [0.0] * 6)
+    assert n == 100

@@ -9,6 +9,10 @@ for BC-Z").
   embedding ``e``; behaviour cloning (MSE).  As in BC-Z the policy is trained conditioned
   on *either* embedding: ``e = Phi_L(l)`` for half of each batch and ``e = g(Phi_V(v))`` for
   the other half (normalised), so one model serves both modalities.
+* ``conditioning`` (``baselines.bcz.conditioning``; the paper is silent): ``film``, BC-Z's own
+  design, modulates every hidden layer of the policy by the task embedding
+  (:class:`onis.nn.FiLMMLP`); ``concat`` appends it to the policy's input, where the ~1,700-d
+  state-action history dominates it.
 * ``action_history_dropout`` (ours, default 0 = the paper's full history): zero the past
   actions of a training sample with this probability.  With the last actions in its input a
   BC policy learns to copy the previous action (the copycat problem: on the quick data,
@@ -21,7 +25,8 @@ from __future__ import annotations
 import torch
 import torch.nn.functional as F
 
-from onis.nn import MLP
+from onis.nn import MLP, FiLMMLP
+from onis.params import CONDITIONINGS
 from onis.utils.device import generator as torch_generator
 
 from . import common
@@ -31,12 +36,19 @@ from .family import BaselineFamily
 class BCZ(common.StateNorm):
     def __init__(self, state_dim: int, action_dim: int, video_dim: int, text_dim: int, history: int = 10,
                  reg_layers: int = 5, reg_hidden: int = 512, policy_layers: int = 5, policy_hidden: int = 256,
-                 action_history_dropout: float = 0.0):
+                 action_history_dropout: float = 0.0, conditioning: str = "concat"):
         super().__init__()
-        self.history, self.action_history_dropout = history, action_history_dropout
+        if conditioning not in CONDITIONINGS:
+            raise ValueError(f"conditioning {conditioning!r} not one of {list(CONDITIONINGS)}")
+        self.history, self.action_history_dropout, self.conditioning = history, action_history_dropout, conditioning
         self.regress = MLP(video_dim, text_dim, hidden=reg_hidden, n_layers=reg_layers, activation="relu")
-        self.policy = MLP(state_dim + history * (state_dim + action_dim) + text_dim, action_dim,
-                          hidden=policy_hidden, n_layers=policy_layers, activation="relu")
+        obs_dim = state_dim + history * (state_dim + action_dim)
+        if conditioning == "film":
+            self.policy = FiLMMLP(obs_dim, action_dim, text_dim, hidden=policy_hidden, n_layers=policy_layers,
+                                  activation="relu")
+        else:
+            self.policy = MLP(obs_dim + text_dim, action_dim, hidden=policy_hidden, n_layers=policy_layers,
+                              activation="relu")
         self._init_norm(state_dim, locals())
 
     def embed_video(self, video: torch.Tensor) -> torch.Tensor:
@@ -44,7 +56,10 @@ class BCZ(common.StateNorm):
 
     def forward(self, s: torch.Tensor, hs: torch.Tensor, ha: torch.Tensor, e: torch.Tensor) -> torch.Tensor:
         """s (B, S), history states (B, L, S), actions (B, L, A), embedding (B, D) -> actions."""
-        return self.policy(torch.cat([s, hs.flatten(1), ha.flatten(1), e], 1))
+        obs = torch.cat([s, hs.flatten(1), ha.flatten(1)], 1)
+        if self.conditioning == "film":
+            return self.policy(obs, e)
+        return self.policy(torch.cat([obs, e], 1))
 
     def losses(self, s, hs, ha, a, video, text, gen=None) -> dict:
         ev = self.embed_video(video)
@@ -78,7 +93,7 @@ class BCZFamily(BaselineFamily):
         return BCZ(state_dim=ts.states[0].shape[1], action_dim=ts.actions[0].shape[1], video_dim=ts.video.shape[1],
                    text_dim=ts.texts.shape[1], history=int(p.subtraj_len), reg_layers=int(p.n_layers),
                    reg_hidden=int(p.hidden), policy_layers=int(p.policy_layers), policy_hidden=int(p.policy_hidden),
-                   action_history_dropout=float(p.action_history_dropout))
+                   action_history_dropout=float(p.action_history_dropout), conditioning=str(p.conditioning))
 
     def window(self, model: BCZ) -> int:
         return model.history

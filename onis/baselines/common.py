@@ -9,7 +9,8 @@ Conventions (same training data and CLIP backbone as OnIS):
   (:func:`load_train_set`).
 * **CLIP conditioning** ``c``: language = ``Phi_L(l)``, the backbone's normalised text
   embedding of the instruction; video = ``Phi_V(v)``, the normalised mean of the video's
-  frame embeddings (:func:`video_embedding`).  At evaluation the video is the eval
+  frame embeddings (:func:`video_embedding`; ``baselines.video_tokens`` > 1: that many ordered
+  chunk means, concatenated, so that the context tells the order of the subtasks).  At evaluation the video is the eval
   task's demonstration cut at its K-th subtask (``onis.evaluate.demos``) and the language
   the episode instruction of the K subtasks, as for OnIS.
 * **Rewards from subtask progress** (DT, Multi-DT): ``r_t = 1/K`` when action t completes
@@ -35,11 +36,13 @@ log = logging.getLogger(__name__)
 
 
 
-def video_embedding(frame_emb: np.ndarray) -> np.ndarray:
-    """Phi_V(v): the normalised mean of a video's frame embeddings (D,)."""
+def video_embedding(frame_emb: np.ndarray, n_tokens: int = 1) -> np.ndarray:
+    """Phi_V(v): the normalised mean of a video's frame embeddings (D,); ``n_tokens > 1``
+    (``baselines.video_tokens``, ours): the video cut into that many contiguous chunks in order,
+    each chunk's normalised mean, concatenated (n_tokens D,) (:func:`onis.clip.embed.video_tokens`)."""
     from onis.clip.embed import video_tokens
 
-    return video_tokens(np.asarray(frame_emb, np.float32), 1)[0]
+    return video_tokens(np.asarray(frame_emb, np.float32), int(n_tokens)).reshape(-1)
 
 
 def returns_to_go(subtask_ids: np.ndarray, n_completed: int, K: int) -> np.ndarray:
@@ -61,6 +64,7 @@ class TrainSet:
     backbone: str = ""
     executed: list | None = None   # [(T, A)] the actions sent to the env (DART; None: = actions): the
     #                                action HISTORIES read them, as at deployment; the labels stay `actions`
+    video_tokens: int = 1          # chunks of each video (video_embedding)
 
     def context(self, modality: str) -> np.ndarray:
         """(E, D) the CLIP conditioning of each episode in ``modality``."""
@@ -77,12 +81,12 @@ class TrainSet:
 
 
 def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int | None = None,
-                   prefixes: bool = False) -> TrainSet:
+                   prefixes: bool = False, video_tokens: int = 1) -> TrainSet:
     """Every train episode of the index with its instruction embedding and video embedding;
     ``prefixes`` (``baselines.prefixes``, ours): also each episode's k-subtask prefixes, cut where
     the per-subtask reward says subtask k was done, with the instruction's first k clauses, the
     video up to the cut and the returns-to-go of a k-subtask task (:mod:`onis.data.prefixes`, as
-    U-OnIS's ``skills.u_onis.prefixes``)."""
+    U-OnIS's ``skills.u_onis.prefixes``); ``video_tokens``: :func:`video_embedding`'s chunks."""
     from onis.clip.backbone import backbone_name
     from onis.clip.embed import Embeddings
     from onis.data.index import DatasetIndex
@@ -108,7 +112,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
                 X.append(d["executed_actions"][:end].astype(np.float32))
                 R.append(returns_to_go(d["subtask_ids"][:end], ep.n_completed if full else k, ep.K if full else k))
                 names.append(ep.instruction if full else instruction_prefix(ep.instruction, k))
-                V.append(video_embedding(fe if full else fe[np.asarray(fi) < end]))
+                V.append(video_embedding(fe if full else fe[np.asarray(fi) < end], video_tokens))
             if max_episodes and len(S) >= max_episodes:
                 break
     finally:
@@ -121,7 +125,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
     with torch.no_grad():
         texts = backbone.encode_text(instructions).float().cpu().numpy().astype(np.float32)
     return TrainSet(S, A, R, np.array([instructions.index(n) for n in names]), np.stack(V), instructions, texts,
-                    backbone_name(backbone), X)
+                    backbone_name(backbone), X, int(video_tokens))
 
 
 class Steps:
@@ -188,6 +192,7 @@ class BaselinePolicy(BatchPolicy):
             raise ValueError(f"unknown modality {modality!r}")
         self.model = model.eval()
         self.modality, self.demo_of, self.text_embed = modality, demo_of, text_embed
+        self.video_tokens = int(getattr(model, "video_tokens", 1))   # set by the training stage / checkpoint
         self.mean = np.asarray(model.state_mean.cpu().numpy(), np.float32)
         self.std = np.asarray(model.state_std.cpu().numpy(), np.float32)
 
@@ -199,7 +204,7 @@ class BaselinePolicy(BatchPolicy):
             return np.asarray(self.text_embed(d.instruction), np.float32)
         if d.frame_emb is None or len(d.frame_emb) == 0:
             raise ValueError("empty video demonstration")
-        return video_embedding(d.frame_emb)
+        return video_embedding(d.frame_emb, self.video_tokens)
 
     def reset(self, envs, specs: Sequence[EpisodeSpec]):
         n = len(envs)
@@ -261,6 +266,7 @@ def load_checkpoint(path: str, kind: str, cls):
         raise ValueError(f"{path}: not a {kind} checkpoint (kind {ck.get('kind')!r})")
     model = cls(**ck["arch"])
     model.load_state_dict(ck["state_dict"])
+    model.video_tokens = int(ck.get("video_tokens", 1))
     return model.eval(), ck
 
 

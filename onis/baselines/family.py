@@ -27,6 +27,8 @@ from onis.train import fit
 
 from . import common
 
+OPTIMISER_KEYS = ("weight_decay", "warmup_steps", "grad_clip")   # fit()'s options a params section may set
+
 
 class BaselineFamily(abc.ABC):
     name: ClassVar[str]         # params section baselines.<name>; the checkpoint's kind
@@ -51,16 +53,23 @@ class BaselineFamily(abc.ABC):
         """``i -> (loss, {name: float})`` for :func:`onis.train.fit`."""
 
     def train(self, model, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
-              select=None) -> dict:
-        """Adam on the model's parameters for ``steps`` steps; the loss curves."""
+              select=None, optimiser: dict | None = None) -> dict:
+        """Adam on the model's parameters for ``steps`` steps (``optimiser``: :func:`onis.train.fit`'s
+        ``weight_decay`` / ``warmup_steps`` / ``grad_clip``, see :meth:`optimiser`); the loss curves."""
         mean, std = ts.state_stats()
         model.set_norm(mean, std)
         data = common.Steps(ts, self.window(model), mean, std)
         step = self.step_fn(model, ts, spec, data, data.sampler(batch, seed), seed)
         model.train()
-        curves = fit([(model.parameters(), lr)], step, steps, spec.name, select=select)
+        curves = fit([(model.parameters(), lr)], step, steps, spec.name, select=select, **(optimiser or {}))
         model.eval()
         return curves
+
+    def optimiser(self, cfg) -> dict:
+        """The optimiser options the family's params section sets (``weight_decay``, ``warmup_steps``,
+        ``grad_clip``; absent: plain Adam)."""
+        p = self.params(cfg)
+        return {k: getattr(p, k) for k in OPTIMISER_KEYS if getattr(p, k, None) is not None}
 
     def load(self, path: str):
         """``(model, checkpoint)`` of a checkpoint of this family."""

@@ -35,11 +35,13 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     if not inputs.index or not inputs.backbone:
         raise SystemExit(f"train {name}: needs index.json, backbone.json and the emb_cfg<c>.h5 files")
     bb = load_backbone(inputs.backbone)
-    ts = common.load_train_set(inputs.index, inputs.emb or {}, bb, prefixes=bool(cfg.baselines.prefixes))
+    ts = common.load_train_set(inputs.index, inputs.emb or {}, bb, prefixes=bool(cfg.baselines.prefixes),
+                               video_tokens=int(cfg.baselines.video_tokens or 1))
     p = fam.params(cfg)
     batch, steps, lr = int(p.batch_size), int(p.steps), float(p.lr)
     torch.manual_seed(seed)
     model = fam.build(cfg, ts, v)
+    model.video_tokens = ts.video_tokens   # how its policy embeds a video (saved in the checkpoint)
     b = cfg.baselines
 
     def on_score(step, score, best):
@@ -47,18 +49,20 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
         rec.log_metric(f"{name}_val_score", score, step=step)
 
     select = Selection((model,), steps, ema=float(b.ema), every=int(b.selection.every), on_score=on_score,
-                       validate=rollout_validator(cfg, v, inputs) if b.selection.every else None)
-    curves = fam.train(model, ts, v, batch, steps, lr, seed, select=select)
+                       validate=rollout_validator(cfg, v, inputs) if b.selection.every else None,
+                       converge_delta=b.selection.converge_delta, min_steps=b.selection.min_steps)
+    curves = fam.train(model, ts, v, batch, steps, lr, seed, select=select, optimiser=fam.optimiser(cfg))
     selection = select.finish()
     common.save_checkpoint(out, fam.name, model, model.arch, variant=name, train_modality=v.train_modality,
-                           backbone=ts.backbone, seed=seed, params=cfg.get(f"baselines.{fam.name}"),
+                           backbone=ts.backbone, video_tokens=ts.video_tokens, seed=seed, params=cfg.get(f"baselines.{fam.name}"),
                            curves=curves, selection=selection, train_instructions=ts.instructions)
     log_curves(rec, name, curves)
     k = max(1, len(curves["loss"]) // 20)
     stats = {"episodes": len(ts.states), "steps_data": int(sum(len(s) for s in ts.states)), "seed": seed,
              "seconds": time.time() - t0, "loss_first": curves["loss"][0],
              "loss_last": float(np.mean(curves["loss"][-k:])), "selected_step": selection.get("selected_step"),
-             "val_score": max(selection["val_score"], default=None)}
+             "val_score": max(selection["val_score"], default=None),
+             "updates": selection["val_step"][-1] if select.converged else steps}
     log.info("%s: %s -> %s", name, stats, out)
     return stats
 
@@ -68,6 +72,18 @@ def rollout_validator(cfg, v, inputs):
     (:func:`onis.evaluate.selection.validation_specs` with ``baselines.selection``), given the
     instruction or a validation demonstration's video (``val_demos``); the mean score over the
     modalities it is evaluated in (BC-Z: both)."""
+    run = validation_rollouts(cfg, v, inputs, cfg.baselines.selection)
+
+    def validate(snap) -> float:
+        return float(np.mean([sum(r.score for r in res) / len(res) for res in run(snap[0]).values()]))
+
+    return validate
+
+
+def validation_rollouts(cfg, v, inputs, sel):
+    """``run(model) -> {modality: [EpisodeResult]}``: the baseline's policy on the validation
+    episodes of the ``RolloutSelection`` section ``sel`` in each modality it is evaluated in
+    (the environments built once)."""
     from onis.clip.text import TextEmbedder
     from onis.evaluate.agent import eval_demo_source
     from onis.evaluate.demos import Demonstrations
@@ -75,21 +91,17 @@ def rollout_validator(cfg, v, inputs):
     from onis.evaluate.selection import validation_specs
     from onis.evaluate.stage import env_kwargs
 
-    specs = validation_specs(cfg, cfg.baselines.selection)
+    specs = validation_specs(cfg, sel)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("val_demos"), kind="val_demos")
-
     text_embed = TextEmbedder(inputs.backbone)
     pool = EnvPool(env_kwargs(cfg))   # the validation's environments, built once
 
-    def validate(snap) -> float:
-        scores = []
-        for modality in v.modalities:
-            pol = v.impl.policy(snap[0], modality, eval_demo_source(demos, modality), text_embed)
-            res = evaluate(pol, specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False, pool=pool)
-            scores.append(sum(r.score for r in res) / len(res))
-        return float(np.mean(scores))
+    def run(model) -> dict:
+        return {modality: evaluate(v.impl.policy(model, modality, eval_demo_source(demos, modality), text_embed),
+                                   specs, env_kwargs(cfg), batch=cfg.evaluation.batch, progress=False, pool=pool)
+                for modality in v.modalities}
 
-    return validate
+    return run
 
 
 def load_baseline(name: str, path: str):

@@ -1,6 +1,6 @@
-"""Shared neural-network blocks: MLP, vector quantizer, contrastive losses (written once)."""
+"""Shared neural-network blocks: MLP (plain and FiLM-conditioned), vector quantizer, contrastive losses (written once)."""
 from .contrastive import cosine_logits, info_nce, paired_info_nce
-from .mlp import MLP
+from .mlp import MLP, FiLMMLP
 from .vq import VectorQuantizer
 
-__all__ = ["MLP", "VectorQuantizer", "cosine_logits", "info_nce", "paired_info_nce"]
+__all__ = ["MLP", "FiLMMLP", "VectorQuantizer", "cosine_logits", "info_nce", "paired_info_nce"]

@@ -26,19 +26,31 @@ Group = tuple[Iterable[torch.nn.Parameter], float]
 
 def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Parts]], steps: int, desc: str,
         select=None, record_every: int = 1, on_record: Callable[[dict], None] | None = None,
-        progress: bool | None = None) -> dict[str, list[float]]:
+        progress: bool | None = None, weight_decay: float = 0.0, warmup_steps: int = 0,
+        grad_clip: float = 0.0) -> dict[str, list[float]]:
     """Train: for each step ``i``, ``loss, parts = step_fn(i)``, zero the gradients, backward,
     one step of every optimiser, then ``select.step(i)`` (EMA + rollout selection; the caller
     calls ``select.finish()``).
 
     ``groups``: ``[(parameters, lr), ...]``, one Adam each (parameters without
-    ``requires_grad`` are left out).  ``parts``: the named terms of the loss (floats), or a
+    ``requires_grad`` are left out); ``weight_decay > 0``: AdamW (decoupled decay) instead,
+    ``warmup_steps``: the learning rates rise linearly over the first steps, ``grad_clip > 0``:
+    the gradient norm of all groups together is clipped (the reference Decision Transformer's
+    optimiser; the defaults are plain Adam).  When ``select`` says it has converged
+    (``select.converged``, :class:`onis.train.Selection`) the loop stops early.  ``parts``: the named terms of the loss (floats), or a
     function that computes them, called only at the recorded steps.  Recorded: every
     ``record_every`` steps and the last one; ``on_record({"loss": ..., **parts})`` is called
     there.  ``progress``: None = a bar when stderr is a terminal (tqdm's rule), False = none.
 
     Returns the curves ``{"loss": [...], name: [...]}``, one value per recorded step."""
-    opts = [torch.optim.Adam([p for p in params if p.requires_grad], lr=lr) for params, lr in groups]
+    groups = [([p for p in params if p.requires_grad], lr) for params, lr in groups]
+    if weight_decay > 0:
+        opts = [torch.optim.AdamW(params, lr=lr, weight_decay=weight_decay) for params, lr in groups]
+    else:
+        opts = [torch.optim.Adam(params, lr=lr) for params, lr in groups]
+    warm = max(0, int(warmup_steps))
+    scheds = [torch.optim.lr_scheduler.LambdaLR(o, lambda i: min(1.0, (i + 1) / warm)) for o in opts] if warm else []
+    clipped = [p for params, _ in groups for p in params] if grad_clip > 0 else []
     every = max(1, int(record_every))
     curves: dict[str, list[float]] = {"loss": []}
     timing.loop_started()
@@ -50,19 +62,26 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
         for o in opts:
             o.zero_grad(set_to_none=True)
         loss.backward()
+        if clipped:
+            torch.nn.utils.clip_grad_norm_(clipped, grad_clip)
         for o in opts:
             o.step()
-        if select is not None:
-            select.step(i)
-        if i % every and i != steps - 1:
-            continue
-        row = {"loss": float(loss.detach()), **(parts() if callable(parts) else parts)}
-        for k, v in row.items():
-            curves.setdefault(k, []).append(v)
-        if on_record is not None:
-            on_record(row)
-        if i % 25 == 0 or i == steps - 1 or every > 1:
-            bar.set_postfix(loss=f"{row['loss']:.4f}")
+        for sc in scheds:
+            sc.step()
+        stop = select is not None and (select.step(i) is not None) and select.converged
+        if stop:
+            steps = i + 1
+        if i % every == 0 or i == steps - 1:
+            row = {"loss": float(loss.detach()), **(parts() if callable(parts) else parts)}
+            for k, v in row.items():
+                curves.setdefault(k, []).append(v)
+            if on_record is not None:
+                on_record(row)
+            if i % 25 == 0 or i == steps - 1 or every > 1:
+                bar.set_postfix(loss=f"{row['loss']:.4f}")
+        if stop:
+            log.info("%s: converged at step %d (validation)", desc, steps)
+            break
     elapsed = time.perf_counter() - t0
     timing.report("updates", elapsed - ((select.seconds - v0) if select is not None else 0.0))
     log.info("%s: %d steps in %.1fs, loss %.4f -> %.4f", desc, steps, elapsed,

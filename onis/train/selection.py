@@ -7,6 +7,8 @@ an exponential moving average of the weights and model selection by a closed-loo
 * :class:`Selection`: every ``every`` steps (and at the last step) the deployable weights
   (the EMA's where there is one) are scored by ``validate(copies) -> float``; the best-scoring
   weights are the run's result (ties: the earliest).  ``every = 0`` or no ``validate``: off.
+  ``converge_delta``: the run has converged (``converged``, :func:`onis.train.fit` stops) once two
+  consecutive scores differ by less than it, from ``min_steps`` updates on.
 """
 from __future__ import annotations
 
@@ -60,8 +62,11 @@ class Selection:
     step, :meth:`finish` at the end (it loads the result into the modules, in eval mode)."""
 
     def __init__(self, modules: Sequence[torch.nn.Module], steps: int, ema: float = 0.0, every: int = 0,
-                 validate: Callable[[tuple], float] | None = None, on_score: Callable[[int, float, tuple], None] | None = None):
+                 validate: Callable[[tuple], float] | None = None, on_score: Callable[[int, float, tuple], None] | None = None,
+                 converge_delta: float | None = None, min_steps: int = 0):
         self.modules, self.steps = tuple(modules), int(steps)
+        self.converge_delta, self.min_steps = converge_delta, int(min_steps or 0)
+        self.converged = False   # set by step(): two consecutive scores within converge_delta
         self.average = WeightAverage(self.modules, ema)
         self.every = int(every) if validate is not None else 0
         self.validate, self.on_score = validate, on_score
@@ -86,6 +91,9 @@ class Selection:
             self.best = (score, i + 1, [m.state_dict() for m in snap])
         if self.on_score:
             self.on_score(i + 1, score, self.best[:2])
+        v = self.history["val_score"]
+        self.converged = (bool(self.converge_delta) and i + 1 >= self.min_steps and len(v) >= 2
+                          and abs(v[-1] - v[-2]) < self.converge_delta)
         return score
 
     def finish(self) -> dict:
