@@ -260,3 +260,34 @@ def test_plot_data_files_follow_their_artifacts(tmp_path):
     declared = {o.path for o in report.outs if o.path.startswith("results/plots/")}
     in_dvc = {f for p in DVC_PLOTS if isinstance(p, dict) for d in p.values() for f in d["y"]}
     assert declared == in_dvc and len(declared) == 2 * 8 + 18
+
+
+def test_drop_table_pairs_the_methods_over_their_shared_episodes():
+    """The drop under non-stationarity: a method that keeps its score and one that loses half of
+    it on the same seeded episodes; the drop is high minus stationary, the comparison with
+    S-OnIS paired: a method equal to S-OnIS episode by episode differs by exactly 0 in every
+    resample (unpaired, its interval would be as wide as the scores' spread)."""
+    from onis.report.nonstationarity import drop_table
+
+    rng = np.random.default_rng(0)
+    n = 24
+    base = {lv: rng.integers(0, 2, n).astype(float) for lv in ("stationary", "high")}
+    ones = np.ones(n)
+
+    def recs(scores):
+        return [{"task_id": e % 4, "episode": e, "K": 1, "level": lv, "score": float(scores[lv][e])}
+                for lv in scores for e in range(n)]
+
+    ref = {"stationary": ones, "high": base["high"]}                     # falls by 1 - mean(base high)
+    falls = {"stationary": ones, "high": base["high"] * 0.0}             # falls to 0 on the same episodes
+    res = {("video", m): {"rows": {(1, "stationary"): {}, (1, "high"): {}}, "records": recs(s)}
+           for m, s in (("S-OnIS", ref), ("BC-Z", falls), ("Same", ref))}
+    text, nums = drop_table(res)
+    d = nums["video"]["BC-Z"][1]
+    assert d["stationary"] == 100 and d["high"] == 0 and d["drop"] == -100
+    vs = d["vs_reference"]
+    want = -100 * base["high"].mean()
+    assert abs(vs["diff"] - want) < 1e-9 and vs["ci"][0] <= want <= vs["ci"][1] and vs["ci"][1] < 0
+    assert nums["video"]["S-OnIS"][1]["vs_reference"] is None
+    assert "| video | 1 | BC-Z | 100.0 | 0.0 | -100.0" in text
+    assert nums["video"]["Same"][1]["vs_reference"]["ci"] == (0.0, 0.0)

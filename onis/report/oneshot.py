@@ -164,7 +164,10 @@ def protocol_notes(Ks: Sequence[int] = (1, 2, 4)) -> str:
 def write_oneshot(paths: Sequence[str], figures_dir: str) -> tuple[str, list[str]]:
     paths = [p for p in paths if os.path.exists(p)]
     res = load_results(paths)
-    text = "\n".join([protocol_notes()] + [oneshot_table(res, m) for m in MODALITIES] + [multi_dt_table(res)]
+    from onis.report.nonstationarity import drop_table
+
+    text = "\n".join([protocol_notes()] + [oneshot_table(res, m) for m in MODALITIES] + [drop_table(res)[0]]
+                     + [multi_dt_table(res)]
                      + [unseen_stationary_table(load_results(paths, specs="unseen_stationary"))])
     fig = oneshot_figure(res, os.path.join(figures_dir, "oneshot_levels.png"))
     return text, [fig]
