@@ -291,3 +291,14 @@ def test_drop_table_pairs_the_methods_over_their_shared_episodes():
     assert nums["video"]["S-OnIS"][1]["vs_reference"] is None
     assert "| video | 1 | BC-Z | 100.0 | 0.0 | -100.0" in text
     assert nums["video"]["Same"][1]["vs_reference"]["ci"] == (0.0, 0.0)
+
+
+def test_tables_say_where_a_baseline_reaches_s_onis():
+    from onis.report.oneshot import ordering_note
+
+    res = {("video", "S-OnIS"): {"rows": {(1, "stationary"): {"score": 0.9}, (1, "high"): {"score": 0.8}}},
+           ("video", "BC-Z"): {"rows": {(1, "stationary"): {"score": 0.95}, (1, "high"): {"score": 0.5}}}}
+    note = ordering_note(res, "video", [1], ["S-OnIS", "BC-Z"])
+    assert "K = 1 stationary (BC-Z 95.0 vs 90.0)" in note and "high" not in note
+    res[("video", "BC-Z")]["rows"][(1, "stationary")]["score"] = 0.1
+    assert "above every baseline" in ordering_note(res, "video", [1], ["S-OnIS", "BC-Z"])

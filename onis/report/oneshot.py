@@ -86,7 +86,31 @@ def levels_table(results: dict, modality: str, paper: dict, title: str, extra: b
                 row = results.get((modality, m), {}).get("rows", {}).get((K, lv))
                 cells.append(_cell(row, paper.get((K, lv), {}).get(m)))
             out.append(f"| {K} | {lv} | " + " | ".join(cells) + " |")
+    if "S-OnIS" in methods:
+        out += ["", ordering_note(results, modality, ks, methods)]
     return "\n".join(out) + "\n"
+
+
+def ordering_note(results: dict, modality: str, ks, methods, reference: str = "S-OnIS") -> str:
+    """Where the paper's ordering fails: the rows in which a baseline among ``methods`` scores at
+    least ``reference``."""
+    from onis.baselines.registry import BASELINES
+
+    baselines = {m for b in BASELINES.values() for m in b.methods} & set(methods)
+    ref = results.get((modality, reference), {}).get("rows", {})
+    rows = []
+    for K in ks:
+        for lv in LEVELS:
+            if (K, lv) not in ref:
+                continue
+            best = max(((results[(modality, m)]["rows"][(K, lv)]["score"], m) for m in baselines
+                        if (modality, m) in results and (K, lv) in results[(modality, m)]["rows"]), default=None)
+            if best is not None and best[0] >= ref[(K, lv)]["score"]:
+                rows.append(f"K = {K} {lv} ({best[1]} {100 * best[0]:.1f} vs {100 * ref[(K, lv)]['score']:.1f})")
+    if not ref:
+        return f"{reference} has no artifact here."
+    return (f"Rows where a baseline scores at least {reference}: " + "; ".join(rows) + "." if rows
+            else f"{reference} is above every baseline in every row.")
 
 
 def _episodes_note(results: dict, modality: str, methods) -> str:
