@@ -865,6 +865,7 @@ stages:
     - baselines.selection
     - baselines.prefixes
     - baselines.video_tokens
+    - baselines.video_pairing
     - baselines.bcz
     - env
     - dynamics
@@ -907,6 +908,7 @@ stages:
     - baselines.selection
     - baselines.prefixes
     - baselines.video_tokens
+    - baselines.video_pairing
     - baselines.dt
     - env
     - dynamics
@@ -949,6 +951,7 @@ stages:
     - baselines.selection
     - baselines.prefixes
     - baselines.video_tokens
+    - baselines.video_pairing
     - baselines.dt
     - env
     - dynamics
@@ -991,6 +994,7 @@ stages:
     - baselines.selection
     - baselines.prefixes
     - baselines.video_tokens
+    - baselines.video_pairing
     - baselines.dt
     - env
     - dynamics
@@ -1033,6 +1037,7 @@ stages:
     - baselines.selection
     - baselines.prefixes
     - baselines.video_tokens
+    - baselines.video_pairing
     - baselines.spirl
     - env
     - dynamics
@@ -1075,6 +1080,7 @@ stages:
     - baselines.selection
     - baselines.prefixes
     - baselines.video_tokens
+    - baselines.video_pairing
     - baselines.spirl
     - env
     - dynamics

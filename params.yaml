@@ -204,6 +204,8 @@ baselines:
                               # per-subtask reward says subtask k was done, the first k clauses, the video up to the
                               # cut), the augmentation skills.u_onis.prefixes gives U-OnIS (onis/data/prefixes.py)
   video_tokens: 1             # ours: the video context as this many ordered chunk means (1: the mean of all frames)
+  video_pairing: episode      # ours: a training sample's video: episode (its own) | task (a random train episode of
+                              # the same task and prefix, as a demonstration is at evaluation)
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
     n_layers: 5               # language regression network: 5 FC ...

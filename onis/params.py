@@ -26,6 +26,7 @@ LANGUAGE_CONTEXTS = ("sentence", "clauses")
 U_ONIS_CODES = ("online", "held")
 HOLDS = ("step", "horizon", "reward")
 CONDITIONINGS = ("concat", "film")   # how BC-Z's policy reads the task embedding
+VIDEO_PAIRINGS = ("episode", "task")  # which train video conditions a baseline's training sample
 
 _lr = Float(0.0, 1.0, min_exclusive=True)
 _batch = Int(1, 1 << 16)
@@ -343,6 +344,9 @@ class Baselines(Params):
     prefixes: bool | None = param(Opt(Bool()))
     # ours, optional (absent: 1, the mean of the frames): a video context of this many ordered chunk means
     video_tokens: int | None = param(Opt(Int(1, 64)))
+    # ours, optional (absent: episode, the sample's own episode): the video a training sample is
+    # conditioned on; task: a random train episode of the same task and prefix (a demonstration)
+    video_pairing: str | None = param(Opt(Str(VIDEO_PAIRINGS)))
     bcz: BCZ
     dt: DT
     spirl: SPiRL

@@ -407,7 +407,7 @@ STAGES: tuple[Stage, ...] = (
         inputs={"index": INDEX_JSON, "backbone": BACKBONE_JSON, "emb": (EMB_CFG_H5, EMB_VAL_DEMOS_H5)},
         outs=(Out(BASELINE_PT.format(name=name)),),
         params=("baselines.seed", "baselines.ema", "baselines.selection", "baselines.prefixes", "baselines.video_tokens",
-                f"baselines.{v.family}")
+                "baselines.video_pairing", f"baselines.{v.family}")
         + _SELECTION_PARAMS,
         code=_BASELINES_CODE + ("onis/evaluate", "onis/envs"),
         doc=f"baseline {name}: trained on every train episode with its instruction / video CLIP embedding; "

@@ -387,3 +387,24 @@ def test_selection_stops_training_when_two_validations_agree():
     assert n == 40                                                # 0.10 ~ 0.11 came before min_steps
     n, _ = run([0.1, 0.11, 0.3, 0.31] + [0.0] * 6)
     assert n == 100
+
+
+def test_task_pairing_conditions_a_sample_on_another_demonstration_of_its_task():
+    """``baselines.video_pairing: task``: a training sample's video is that of a random train
+    episode with the same instruction (task and prefix), not always its own; ``episode``: its own.
+    Language is the same within a task either way."""
+    ts = _trainset(n_eps=8)
+    own = ts.demonstrations("video", 0)
+    e = torch.arange(8).repeat(50)
+    torch.testing.assert_close(own(e), torch.as_tensor(ts.video)[e])
+    ts.pairing = "task"
+    got = ts.demonstrations("video", 0)(e)
+    video = torch.as_tensor(ts.video)
+    src = torch.cdist(got, video).argmin(1)                        # which episode's video each sample got
+    assert torch.equal(torch.as_tensor(ts.instr)[src], torch.as_tensor(ts.instr)[e])   # same task
+    assert (src != e).float().mean() > 0.5                           # mostly another episode's (4 per task)
+    assert len(set(src[e == 0].tolist())) == 4                       # every episode of the task drawn
+    torch.testing.assert_close(ts.demonstrations("language", 0)(e), torch.as_tensor(ts.texts[ts.instr])[e])
+    ts.pairing = "other"
+    with pytest.raises(ValueError, match="video pairing"):
+        ts.demonstrations("video", 0)

@@ -100,16 +100,17 @@ class BCZFamily(BaselineFamily):
 
     def step_fn(self, model: BCZ, ts: common.TrainSet, spec, data: common.Steps, draw, seed: int):
         """Each row: its last ``history`` steps (padded at the episode start) and the episode's
-        video and instruction embeddings."""
+        video (or, with ``baselines.video_pairing: task``, another episode's of its task) and
+        instruction embeddings."""
         gen = torch_generator(seed + 1)
-        video, text = torch.as_tensor(ts.video), torch.as_tensor(ts.texts[ts.instr])
+        video, text = ts.demonstrations("video", seed + 2), ts.demonstrations("language", seed + 2)
         offsets = torch.arange(-model.history, 1)
 
         def step(i):
             idx = draw()
             w = data.window(idx, offsets)
             e = data.ep[idx]
-            out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["x"][:, :-1], w["a"][:, -1], video[e], text[e], gen)
+            out = model.losses(w["s"][:, -1], w["s"][:, :-1], w["x"][:, :-1], w["a"][:, -1], video(e), text(e), gen)
             return out["total"], {"reg": float(out["reg"].detach()), "bc": float(out["bc"].detach())}
 
         return step

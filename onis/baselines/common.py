@@ -29,10 +29,12 @@ import numpy as np
 import torch
 
 from onis.constants import MODALITIES
+from onis.params import VIDEO_PAIRINGS
 from onis.evaluate.harness import BatchPolicy, EpisodeSpec
 from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
+
 
 
 
@@ -65,6 +67,7 @@ class TrainSet:
     executed: list | None = None   # [(T, A)] the actions sent to the env (DART; None: = actions): the
     #                                action HISTORIES read them, as at deployment; the labels stay `actions`
     video_tokens: int = 1          # chunks of each video (video_embedding)
+    pairing: str = "episode"       # which train video conditions a sample (demonstrations)
 
     def context(self, modality: str) -> np.ndarray:
         """(E, D) the CLIP conditioning of each episode in ``modality``."""
@@ -73,6 +76,31 @@ class TrainSet:
         if modality == "video":
             return self.video
         raise ValueError(f"unknown modality {modality!r} (allowed: {list(MODALITIES)})")
+
+    def demonstrations(self, modality: str, seed: int) -> Callable[[torch.Tensor], torch.Tensor]:
+        """``ctx(e) -> (B, D)``: the conditioning a training sample of episode ``e`` reads in
+        ``modality``.  ``self.pairing`` (``baselines.video_pairing``, ours) for video: ``episode``, the
+        episode's own video; ``task``, the video of a train episode drawn at random among those of
+        the same task and prefix (the same instruction; it may be the episode itself), as at
+        evaluation, where the demonstration is another episode of the task than the one the policy
+        acts in.  Instructions are the same within a task, so language is unaffected."""
+        if self.pairing not in VIDEO_PAIRINGS:
+            raise ValueError(f"video pairing {self.pairing!r} not one of {list(VIDEO_PAIRINGS)}")
+        ctx = torch.as_tensor(self.context(modality))
+        if modality != "video" or self.pairing == "episode":
+            return lambda e: ctx[e]
+        instr = torch.as_tensor(self.instr)
+        order = torch.as_tensor(np.argsort(self.instr, kind="stable"))
+        count = torch.bincount(instr, minlength=len(self.instructions))
+        start = torch.cumsum(count, 0) - count
+        gen = torch_generator(seed)
+
+        def draw(e: torch.Tensor) -> torch.Tensor:
+            g = instr[e]
+            pick = (torch.rand(len(e), generator=gen) * count[g]).long().clamp(max=count[g] - 1)
+            return ctx[order[start[g] + pick]]
+
+        return draw
 
     def state_stats(self) -> tuple[np.ndarray, np.ndarray]:
         st = np.concatenate(self.states).astype(np.float64)

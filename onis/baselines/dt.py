@@ -134,12 +134,12 @@ class DTFamily(BaselineFamily):
     def step_fn(self, model: DecisionTransformer, ts: common.TrainSet, spec, data: common.Steps, draw, seed: int):
         """Windows of ``context_len`` steps starting at a uniformly drawn train step (right-padded
         and masked past the episode end; causal attention keeps the pads out of real steps)."""
-        ctx = torch.as_tensor(ts.context(spec.train_modality))
+        ctx = ts.demonstrations(spec.train_modality, seed + 2)
         offsets = torch.arange(model.context_len)
 
         def step(i):
             idx = draw()
-            out = model.losses(data.window(idx, offsets), ctx[data.ep[idx]])
+            out = model.losses(data.window(idx, offsets), ctx(data.ep[idx]))
             return out["total"], {"bc": float(out["bc"].detach()), "ret": float(out["ret"].detach())}
 
         return step

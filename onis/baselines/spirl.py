@@ -109,13 +109,13 @@ class SPiRLFamily(BaselineFamily):
         """Chunks of H steps starting at a uniformly drawn train step (past the episode end: the
         last state, zero actions, i.e. the expert at rest)."""
         gen = torch_generator(seed + 1)
-        ctx = torch.as_tensor(ts.context(spec.train_modality))
+        ctx = ts.demonstrations(spec.train_modality, seed + 2)
         offsets = torch.arange(model.H)
 
         def step(i):
             idx = draw()
             w = data.window(idx, offsets)
-            out = model.losses(w["s"], w["a"], ctx[data.ep[idx]], gen)
+            out = model.losses(w["s"], w["a"], ctx(data.ep[idx]), gen)
             return out["total"], {k: float(out[k].detach()) for k in ("rec", "kl", "prior", "prior_kl")}
 
         return step

@@ -40,6 +40,7 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     p = fam.params(cfg)
     batch, steps, lr = int(p.batch_size), int(p.steps), float(p.lr)
     torch.manual_seed(seed)
+    ts.pairing = str(cfg.baselines.video_pairing or "episode")
     model = fam.build(cfg, ts, v)
     model.video_tokens = ts.video_tokens   # how its policy embeds a video (saved in the checkpoint)
     b = cfg.baselines
