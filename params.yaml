@@ -198,13 +198,13 @@ baselines:
     every: 1000               #   tasks, own seeds, training dynamics; the baseline's own policy given the
     episodes: 16              #   instruction or a val_demos video of the task); 0: off
     K: [1, 4]
-    converge_delta: 0.0       # ours: stop once two consecutive validation scores differ by less (0: run all the steps)
-    min_steps: 0              #   ... not before this many updates
-  prefixes: false             # ours (absent: false): train also on the k-subtask prefixes of the episodes (cut where the
+    converge_delta: 0.03      # ours: stop once two consecutive validation scores differ by less (0: run all the steps)
+    min_steps: 5000           #   ... not before this many updates (quick: BC-Z 0.70 / 0.70 at 3k / 4k, then 0.76 at 6k)
+  prefixes: true              # ours (absent: false): train also on the k-subtask prefixes of the episodes (cut where the
                               # per-subtask reward says subtask k was done, the first k clauses, the video up to the
                               # cut), the augmentation skills.u_onis.prefixes gives U-OnIS (onis/data/prefixes.py)
   video_tokens: 1             # ours: the video context as this many ordered chunk means (1: the mean of all frames)
-  video_pairing: episode      # ours: a training sample's video: episode (its own) | task (a random train episode of
+  video_pairing: task         # ours: a training sample's video: episode (its own) | task (a random train episode of
                               # the same task and prefix, as a demonstration is at evaluation)
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
@@ -216,7 +216,7 @@ baselines:
     policy_layers: 5          # BC policy MLP
     policy_hidden: 256
     action_history_dropout: 0.0   # >0: zero the past actions of a training sample w.p. p (against copying the last action)
-    conditioning: concat      # how the policy reads the task embedding: concat (appended to its input) | film (BC-Z's FiLM)
+    conditioning: film        # how the policy reads the task embedding: concat (appended to its input) | film (BC-Z's FiLM)
     steps: 20000
   dt:                         # Table "Hyperparameters for DT" (V-DT, L-DT and Multi-DT)
     batch_size: 64
@@ -230,9 +230,9 @@ baselines:
     return_bins: 13           # Multi-DT return tokens: R in {0, 1/12, ..., 1} (exact for K = 1, 2, 3, 4)
     expert_kappa: 10.0        # Multi-DT expert-return conditioning P(R) exp(kappa R) (Multi-game DT's kappa)
     steps: 20000
-    weight_decay: 0.0         # > 0: AdamW (the reference DT: 1e-4)
-    warmup_steps: 0           # linear lr warm-up (the reference DT: 10k)
-    grad_clip: 0.0            # > 0: clip the gradient norm (the reference DT: 0.25)
+    weight_decay: 1.0e-4      # > 0: AdamW (the reference DT's 1e-4)
+    warmup_steps: 2000        # linear lr warm-up (the reference DT: 10k of 100k updates; here 10% of the steps)
+    grad_clip: 0.25           # > 0: clip the gradient norm (the reference DT's 0.25)
   spirl:                      # Table "Hyperparameters for SPiRL"
     batch_size: 1024
     encoder_fc_layers: 1      # skill encoder: 1 FC with LSTM
@@ -350,7 +350,7 @@ profiles:
     baselines:
       selection: {every: 30, episodes: 2, K: [1]}
       bcz: {batch_size: 64, steps: 30}
-      dt: {batch_size: 16, steps: 30, context_len: 8}
+      dt: {batch_size: 16, steps: 30, context_len: 8, warmup_steps: 3}
       spirl: {batch_size: 64, steps: 30}
     evaluation:
       episodes_per_cell: 2
@@ -378,7 +378,7 @@ profiles:
     # thread, idle): BC-Z 24 steps/s, SPiRL 15 steps/s, DT 5.5 steps/s at these batch sizes.
     baselines:
       bcz: {batch_size: 256, steps: 10000, lr: 3.0e-4}
-      dt: {steps: 5000, lr: 3.0e-4, context_len: 10}
+      dt: {steps: 5000, lr: 3.0e-4, context_len: 10, warmup_steps: 500}
       spirl: {batch_size: 256, steps: 10000, lr: 3.0e-4}
     clip:
       # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
