@@ -408,3 +408,20 @@ def test_task_pairing_conditions_a_sample_on_another_demonstration_of_its_task()
     ts.pairing = "other"
     with pytest.raises(ValueError, match="video pairing"):
         ts.demonstrations("video", 0)
+
+
+def test_fast_dropout_drops_p_of_the_elements_and_keeps_the_mean():
+    """DT's dropout (onis.nn.FastDropout): drop rate p, survivors scaled by 1 / (1 - p) (the mean
+    kept), a fresh mask per call, identity in eval mode."""
+    from onis.nn import FastDropout
+
+    torch.manual_seed(0)
+    d = FastDropout(0.1)
+    x = torch.ones(400, 1000)
+    y = d(x)
+    assert abs(float((y == 0).float().mean()) - 0.1) < 0.002
+    torch.testing.assert_close(y[y != 0], torch.full_like(y[y != 0], 1 / 0.9))
+    assert abs(float(y.mean()) - 1.0) < 0.005
+    assert not torch.equal(d(x) == 0, y == 0)
+    assert torch.equal(d.eval()(x), x)
+    assert torch.equal(FastDropout(0.0).train()(x), x)

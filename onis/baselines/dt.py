@@ -2,7 +2,8 @@
 Multi-DT), the paper's DT baselines (Sec. 4.2, App. B.2 table "Hyperparameters for DT",
 App. "Additional Baseline: Multigame-DT").
 
-Shared GPT (3 layers, embedding 128, 4 heads, dropout 0.1, causal self-attention over the
+Shared GPT (3 layers, embedding 128, 4 heads, dropout 0.1 (:class:`onis.nn.FastDropout` outside
+the attention weights), causal self-attention over the
 interleaved tokens of the last ``context_len`` steps).  The CLIP embedding of the
 instruction (L-DT, Multi-DT) or demonstration (V-DT) is concatenated to every state before
 the state embedding.  Every token gets the embedding of its absolute timestep.
@@ -26,6 +27,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from onis.nn import FastDropout
+
 from . import common
 from .family import BaselineFamily
 
@@ -43,10 +46,12 @@ class DecisionTransformer(common.StateNorm):
         self.embed_R = nn.Embedding(return_bins, d) if multigame else nn.Linear(1, d)
         self.embed_t = nn.Embedding(max_timestep, d)
         self.ln = nn.LayerNorm(d)
-        self.drop = nn.Dropout(dropout)
+        self.drop = FastDropout(dropout)
         layer = nn.TransformerEncoderLayer(d, n_heads, 4 * d, dropout=dropout, activation="gelu", batch_first=True,
                                            norm_first=True)
         self.gpt = nn.TransformerEncoder(layer, n_layers, enable_nested_tensor=False)
+        for lyr in self.gpt.layers:   # the residual and feed-forward dropouts (attention's stays torch's)
+            lyr.dropout, lyr.dropout1, lyr.dropout2 = (FastDropout(dropout) for _ in range(3))
         self.ln_f = nn.LayerNorm(d)
         self.head_a = nn.Sequential(nn.Linear(d, action_dim), nn.Tanh())
         self.head_R = nn.Linear(d, return_bins) if multigame else None
