@@ -425,3 +425,14 @@ def test_fast_dropout_drops_p_of_the_elements_and_keeps_the_mean():
     assert not torch.equal(d(x) == 0, y == 0)
     assert torch.equal(d.eval()(x), x)
     assert torch.equal(FastDropout(0.0).train()(x), x)
+
+
+def test_validation_specs_take_other_train_tasks_never_eval_tasks():
+    from onis.constants import EVAL_TASK_IDS, TRAIN_TASK_IDS
+    from onis.evaluate.selection import validation_specs
+
+    cfg = _Cfg()
+    assert {s.task_id for s in validation_specs(cfg, cfg.baselines.selection)} == set(TRAIN_TASK_IDS[: cfg.evaluation.tasks])
+    assert {s.task_id for s in validation_specs(cfg, cfg.baselines.selection, TRAIN_TASK_IDS)} == set(TRAIN_TASK_IDS)
+    with pytest.raises(ValueError, match="not train tasks"):
+        validation_specs(cfg, cfg.baselines.selection, [EVAL_TASK_IDS[0]])

@@ -81,10 +81,10 @@ def rollout_validator(cfg, v, inputs):
     return validate
 
 
-def validation_rollouts(cfg, v, inputs, sel):
+def validation_rollouts(cfg, v, inputs, sel, tasks=None):
     """``run(model) -> {modality: [EpisodeResult]}``: the baseline's policy on the validation
-    episodes of the ``RolloutSelection`` section ``sel`` in each modality it is evaluated in
-    (the environments built once)."""
+    episodes of the ``RolloutSelection`` section ``sel`` (``tasks``: other train task ids) in each
+    modality it is evaluated in (the environments built once)."""
     from onis.clip.text import TextEmbedder
     from onis.evaluate.agent import eval_demo_source
     from onis.evaluate.demos import Demonstrations
@@ -92,7 +92,7 @@ def validation_rollouts(cfg, v, inputs, sel):
     from onis.evaluate.selection import validation_specs
     from onis.evaluate.stage import env_kwargs
 
-    specs = validation_specs(cfg, sel)
+    specs = validation_specs(cfg, sel, tasks)
     demos = Demonstrations(inputs.index, (inputs.emb or {}).get("val_demos"), kind="val_demos")
     text_embed = TextEmbedder(inputs.backbone)
     pool = EnvPool(env_kwargs(cfg))   # the validation's environments, built once

@@ -27,13 +27,17 @@ import math
 from onis.constants import task_set
 
 
-def validation_specs(cfg, sel=None):
+def validation_specs(cfg, sel=None, tasks=None):
     """The validation episodes; ``sel`` a ``RolloutSelection`` section (default
-    ``skill_transfer.selection``; the baselines pass ``baselines.selection``)."""
+    ``skill_transfer.selection``; the baselines pass ``baselines.selection``); ``tasks``: other
+    TRAIN task ids than the split's (a study's; never eval tasks)."""
     from .harness import episode_specs
 
     sel = cfg.skill_transfer.selection if sel is None else sel
-    tasks = list(task_set(cfg).train_ids[: cfg.evaluation.tasks])
+    train = task_set(cfg).train_ids
+    if tasks is not None and not set(tasks) <= set(train):
+        raise ValueError(f"validation tasks {sorted(set(tasks) - set(train))} are not train tasks")
+    tasks = list(train[: cfg.evaluation.tasks] if tasks is None else tasks)
     m = cfg.dynamics.train_m
     return episode_specs(task_ids=tasks, Ks=list(sel.K), levels=["stationary"],
                          episodes=max(1, math.ceil(sel.episodes / len(tasks))), seed=cfg.evaluation.seed + 2,
