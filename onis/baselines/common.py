@@ -10,9 +10,9 @@ Conventions (same training data and CLIP backbone as OnIS):
 * **CLIP conditioning** ``c``: language = ``Phi_L(l)``, the backbone's normalised text
   embedding of the instruction; video = ``Phi_V(v)``, the normalised mean of the video's
   frame embeddings (:func:`video_embedding`; ``baselines.video_tokens`` > 1: that many ordered
-  chunk means, concatenated, so that the context tells the order of the subtasks).  At evaluation the video is the eval
-  task's demonstration cut at its K-th subtask (``onis.evaluate.demos``) and the language
-  the episode instruction of the K subtasks, as for OnIS.
+  chunk means, concatenated, so that the context tells the order of the subtasks).  At
+  evaluation the video is the eval task's demonstration cut at its K-th subtask
+  (``onis.evaluate.demos``) and the language the episode instruction of the K subtasks, as for OnIS.
 * **Rewards from subtask progress** (DT, Multi-DT): ``r_t = 1/K`` when action t completes
   a subtask; the return-to-go ``R_t = (n_completed - subtask_ids[t]) / K`` is the fraction
   of the task still to do (1 at the start of an expert episode, 0 after the last subtask).
@@ -34,8 +34,6 @@ from onis.evaluate.harness import BatchPolicy, EpisodeSpec
 from onis.utils.device import current as current_device, generator as torch_generator
 
 log = logging.getLogger(__name__)
-
-
 
 
 def video_embedding(frame_emb: np.ndarray, n_tokens: int = 1) -> np.ndarray:

@@ -62,7 +62,8 @@ class Selection:
     step, :meth:`finish` at the end (it loads the result into the modules, in eval mode)."""
 
     def __init__(self, modules: Sequence[torch.nn.Module], steps: int, ema: float = 0.0, every: int = 0,
-                 validate: Callable[[tuple], float] | None = None, on_score: Callable[[int, float, tuple], None] | None = None,
+                 validate: Callable[[tuple], float] | None = None,
+                 on_score: Callable[[int, float, tuple], None] | None = None,
                  converge_delta: float | None = None, min_steps: int = 0):
         self.modules, self.steps = tuple(modules), int(steps)
         self.converge_delta, self.min_steps = converge_delta, int(min_steps or 0)
