@@ -107,12 +107,13 @@ class TrainSet:
 
 
 def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int | None = None,
-                   prefixes: bool = False, video_tokens: int = 1) -> TrainSet:
+                   prefixes: bool = False, video_tokens: int = 1, pairing: str = "episode") -> TrainSet:
     """Every train episode of the index with its instruction embedding and video embedding;
     ``prefixes`` (``baselines.prefixes``, ours): also each episode's k-subtask prefixes, cut where
     the per-subtask reward says subtask k was done, with the instruction's first k clauses, the
     video up to the cut and the returns-to-go of a k-subtask task (:mod:`onis.data.prefixes`, as
-    U-OnIS's ``skills.u_onis.prefixes``); ``video_tokens``: :func:`video_embedding`'s chunks."""
+    U-OnIS's ``skills.u_onis.prefixes``); ``video_tokens``: :func:`video_embedding`'s chunks;
+    ``pairing``: :meth:`TrainSet.demonstrations`'."""
     from onis.clip.backbone import backbone_name
     from onis.clip.embed import Embeddings
     from onis.data.index import DatasetIndex
@@ -151,7 +152,7 @@ def load_train_set(index_path: str, emb_paths: dict, backbone, max_episodes: int
     with torch.no_grad():
         texts = backbone.encode_text(instructions).float().cpu().numpy().astype(np.float32)
     return TrainSet(S, A, R, np.array([instructions.index(n) for n in names]), np.stack(V), instructions, texts,
-                    backbone_name(backbone), X, int(video_tokens))
+                    backbone_name(backbone), X, int(video_tokens), str(pairing))
 
 
 class Steps:

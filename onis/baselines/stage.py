@@ -36,11 +36,11 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
         raise SystemExit(f"train {name}: needs index.json, backbone.json and the emb_cfg<c>.h5 files")
     bb = load_backbone(inputs.backbone)
     ts = common.load_train_set(inputs.index, inputs.emb or {}, bb, prefixes=bool(cfg.baselines.prefixes),
-                               video_tokens=int(cfg.baselines.video_tokens or 1))
+                               video_tokens=int(cfg.baselines.video_tokens or 1),
+                               pairing=str(cfg.baselines.video_pairing or "episode"))
     p = fam.params(cfg)
     batch, steps, lr = int(p.batch_size), int(p.steps), float(p.lr)
     torch.manual_seed(seed)
-    ts.pairing = str(cfg.baselines.video_pairing or "episode")
     model = fam.build(cfg, ts, v)
     model.video_tokens = ts.video_tokens   # how its policy embeds a video (saved in the checkpoint)
     b = cfg.baselines
@@ -55,7 +55,8 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     curves = fam.train(model, ts, v, batch, steps, lr, seed, select=select, optimiser=fam.optimiser(cfg))
     selection = select.finish()
     common.save_checkpoint(out, fam.name, model, model.arch, variant=name, train_modality=v.train_modality,
-                           backbone=ts.backbone, video_tokens=ts.video_tokens, seed=seed, params=cfg.get(f"baselines.{fam.name}"),
+                           backbone=ts.backbone, video_tokens=ts.video_tokens, seed=seed,
+                           params=cfg.get(f"baselines.{fam.name}"),
                            curves=curves, selection=selection, train_instructions=ts.instructions)
     log_curves(rec, name, curves)
     k = max(1, len(curves["loss"]) // 20)
