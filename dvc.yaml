@@ -3816,12 +3816,20 @@ stages:
   generate_data__long_horizon:
     foreach:
     - 0
+    - 1
+    - 2
     - 3
+    - 4
+    - 5
     - 6
+    - 7
+    - 8
     - 9
+    - 10
+    - 11
     - 12
     do:
-      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
       deps:
       - onis/envs
       - onis/data
@@ -3834,7 +3842,7 @@ stages:
       outs:
       - results/variants/long_horizon/data/cfg${item}.h5
   generate_annotated__long_horizon:
-    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -3847,7 +3855,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/annotated.h5
   generate_eval_demos__long_horizon:
-    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -3860,7 +3868,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/eval_demos.h5
   generate_val_demos__long_horizon:
-    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -3873,14 +3881,22 @@ stages:
     outs:
     - results/variants/long_horizon/data/val_demos.h5
   index_data__long_horizon:
-    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true
-      --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg1.h5 results/variants/long_horizon/data/cfg2.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg4.h5 results/variants/long_horizon/data/cfg5.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg7.h5 results/variants/long_horizon/data/cfg8.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg10.h5 results/variants/long_horizon/data/cfg11.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push
+      button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/data
     - results/variants/long_horizon/data/cfg0.h5
+    - results/variants/long_horizon/data/cfg1.h5
+    - results/variants/long_horizon/data/cfg2.h5
     - results/variants/long_horizon/data/cfg3.h5
+    - results/variants/long_horizon/data/cfg4.h5
+    - results/variants/long_horizon/data/cfg5.h5
     - results/variants/long_horizon/data/cfg6.h5
+    - results/variants/long_horizon/data/cfg7.h5
+    - results/variants/long_horizon/data/cfg8.h5
     - results/variants/long_horizon/data/cfg9.h5
+    - results/variants/long_horizon/data/cfg10.h5
+    - results/variants/long_horizon/data/cfg11.h5
     - results/variants/long_horizon/data/cfg12.h5
     - results/variants/long_horizon/data/annotated.h5
     - results/variants/long_horizon/data/eval_demos.h5
@@ -3892,7 +3908,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/index.json
   domain_corpus__long_horizon:
-    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - onis/envs
@@ -3913,7 +3929,7 @@ stages:
     outs:
     - results/variants/long_horizon/clip/domain_corpus.h5
   train_domain_clip__long_horizon:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/domain_corpus.h5
@@ -3926,7 +3942,7 @@ stages:
     - results/variants/long_horizon/clip/domain.pt
     - results/variants/long_horizon/clip/domain_metrics.json
   resolve_backbone__long_horizon:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/domain.pt
@@ -3937,7 +3953,7 @@ stages:
     outs:
     - results/variants/long_horizon/clip/backbone.json
   embed_annotated__long_horizon:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/backbone.json
@@ -3949,7 +3965,7 @@ stages:
     outs:
     - results/variants/long_horizon/clip/emb_annotated.h5
   train_s_onis__long_horizon:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -3970,12 +3986,20 @@ stages:
   embed_frames__long_horizon:
     foreach:
     - 0
+    - 1
+    - 2
     - 3
+    - 4
+    - 5
     - 6
+    - 7
+    - 8
     - 9
+    - 10
+    - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
       deps:
       - onis/clip
       - results/variants/long_horizon/clip/backbone.json
@@ -3987,8 +4011,8 @@ stages:
       outs:
       - results/variants/long_horizon/clip/emb_cfg${item}.h5
   label_skills_s_onis__long_horizon:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__long_horizon.log --stage label_skills_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --s-onis results/variants/long_horizon/skills/s_onis.pt --emb results/variants/long_horizon/clip/emb_cfg0.h5 results/variants/long_horizon/clip/emb_cfg3.h5 results/variants/long_horizon/clip/emb_cfg6.h5 results/variants/long_horizon/clip/emb_cfg9.h5 results/variants/long_horizon/clip/emb_cfg12.h5 --out results/variants/long_horizon/skills/labels_s_onis.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set
-      skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__long_horizon.log --stage label_skills_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --s-onis results/variants/long_horizon/skills/s_onis.pt --emb results/variants/long_horizon/clip/emb_cfg0.h5 results/variants/long_horizon/clip/emb_cfg1.h5 results/variants/long_horizon/clip/emb_cfg2.h5 results/variants/long_horizon/clip/emb_cfg3.h5 results/variants/long_horizon/clip/emb_cfg4.h5 results/variants/long_horizon/clip/emb_cfg5.h5 results/variants/long_horizon/clip/emb_cfg6.h5 results/variants/long_horizon/clip/emb_cfg7.h5 results/variants/long_horizon/clip/emb_cfg8.h5 results/variants/long_horizon/clip/emb_cfg9.h5 results/variants/long_horizon/clip/emb_cfg10.h5 results/variants/long_horizon/clip/emb_cfg11.h5 results/variants/long_horizon/clip/emb_cfg12.h5 --out results/variants/long_horizon/skills/labels_s_onis.h5 --set env.scene=long_horizon
+      --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -3998,9 +4022,17 @@ stages:
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/skills/s_onis.pt
     - results/variants/long_horizon/clip/emb_cfg0.h5
+    - results/variants/long_horizon/clip/emb_cfg1.h5
+    - results/variants/long_horizon/clip/emb_cfg2.h5
     - results/variants/long_horizon/clip/emb_cfg3.h5
+    - results/variants/long_horizon/clip/emb_cfg4.h5
+    - results/variants/long_horizon/clip/emb_cfg5.h5
     - results/variants/long_horizon/clip/emb_cfg6.h5
+    - results/variants/long_horizon/clip/emb_cfg7.h5
+    - results/variants/long_horizon/clip/emb_cfg8.h5
     - results/variants/long_horizon/clip/emb_cfg9.h5
+    - results/variants/long_horizon/clip/emb_cfg10.h5
+    - results/variants/long_horizon/clip/emb_cfg11.h5
     - results/variants/long_horizon/clip/emb_cfg12.h5
     params:
     - profile
@@ -4012,8 +4044,8 @@ stages:
     outs:
     - results/variants/long_horizon/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__long_horizon:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1
-      --set clip.domain.clips_per_subtask=24
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set
+      clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -4030,7 +4062,7 @@ stages:
     outs:
     - results/variants/long_horizon/skills/decoder_s_onis.pt
   train_transfer_s_onis__long_horizon:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/dynamics
     - onis/nn
@@ -4053,7 +4085,7 @@ stages:
     - results/variants/long_horizon/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__long_horizon:
     cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__long_horizon.log --stage evaluate_s_onis_language__long_horizon --encoder s_onis --modality language --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_language.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set
-      skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -4088,7 +4120,7 @@ stages:
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_language.json
   embed_eval_demos__long_horizon:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -4110,7 +4142,7 @@ stages:
     - results/variants/long_horizon/clip/emb_eval_demos.h5
   evaluate_s_onis_video__long_horizon:
     cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__long_horizon.log --stage evaluate_s_onis_video__long_horizon --encoder s_onis --modality video --index results/variants/long_horizon/data/index.json --emb results/variants/long_horizon/clip/emb_eval_demos.h5 --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_video.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true
-      --set 'data.config_ids=[0, 3, 6, 9, 12]' --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -4143,6 +4175,38 @@ stages:
     - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_video.json
+  evaluate_ceiling_s_onis__long_horizon:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis__long_horizon.log --stage evaluate_ceiling_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --out results/variants/long_horizon/eval/ceiling_s_onis.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16
+      --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/variants/long_horizon/data/index.json
+    - results/variants/long_horizon/dynamics/transfer_s_onis.pt
+    - results/variants/long_horizon/skills/s_onis.pt
+    - results/variants/long_horizon/skills/decoder_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/variants/long_horizon/eval/ceiling_s_onis.json
   ablations:
     cmd: onis aggregate ablations --params params.yaml --profile quick
     deps:
@@ -4205,6 +4269,7 @@ stages:
     - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
     - results/variants/long_horizon/eval/onis_s_onis_language.json
     - results/variants/long_horizon/eval/onis_s_onis_video.json
+    - results/variants/long_horizon/eval/ceiling_s_onis.json
   train_domain_clip__seed1:
     cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
@@ -5046,7 +5111,7 @@ stages:
       paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
       results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
       results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
-      results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
+      results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json results/variants/long_horizon/eval/ceiling_s_onis.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - results/data/index.json
@@ -5128,6 +5193,7 @@ stages:
     - results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json
     - results/variants/long_horizon/eval/onis_s_onis_language.json
     - results/variants/long_horizon/eval/onis_s_onis_video.json
+    - results/variants/long_horizon/eval/ceiling_s_onis.json
     - results/eval/robust_s_onis_language.json
     - results/eval/robust_u_onis_language.json
     - results/eval/robust_bcz_language.json

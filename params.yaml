@@ -206,6 +206,9 @@ baselines:
   video_tokens: 1             # ours: the video context as this many ordered chunk means (1: the mean of all frames)
   video_pairing: task         # ours: a training sample's video: episode (its own) | task (a random train episode of
                               # the same task and prefix, as a demonstration is at evaluation)
+  context_norm: true          # ours: DT and SPiRL standardise the CLIP embedding they concatenate to the state, per
+                              # dimension by the train contexts (a unit embedding's components are ~10x smaller than the
+                              # standardised state's; V-SPiRL's validation 0.37 -> 0.73, docs/experiments.md)
   bcz:                        # Table "Hyperparameters for BC-Z"
     batch_size: 1024
     n_layers: 5               # language regression network: 5 FC ...

@@ -105,14 +105,17 @@ SCENE_SUBTASKS: dict[str, tuple[str, ...]] = {
 
 # the long-horizon tasks: 24 orders of its 10 subtasks (digit i = SCENE_SUBTASKS["long_horizon"][i]),
 # 16 train and 8 eval; task id = LONG_HORIZON_TASK_BASE + position, so that a task id names one order
-# in either scene.  Drawn once with numpy.random.default_rng(2023).permutation(10) (duplicates
-# skipped; an eval order skipped where its first two subtasks begin a train or an earlier eval
-# order, so that every eval task with K >= 2 is an order no training episode begins with) and
-# written down here.  A K-stage task is the first K subtasks of an order (K = 1..10).
+# in either scene.  The eval orders: drawn once with numpy.random.default_rng(2023).permutation(10)
+# (an order skipped where its first two subtasks begin an earlier one).  The train orders cover the
+# scene (TaskSet's coverage rule): every subtask begins one, and every subtask follows every other in
+# one; none begins with an eval order's first two subtasks, so every eval task with K >= 2 is an order
+# no training episode begins with.  Chosen greedily (experiments/long_horizon_orders.py, which prints
+# the coverage table of docs/experiments.md) and written down here.  A K-stage task is the first K
+# subtasks of an order (K = 1..10).
 LONG_HORIZON_TASK_BASE = 100
-_LONG_HORIZON_TRAIN = ("7160294853", "1594872630", "7326584901", "7129630458", "4182307956", "2706849315",
-                       "9745286103", "1456870239", "6705234819", "7038465219", "7849356102", "3482157609",
-                       "4806512973", "0394862157", "2403695871", "6879534021")
+_LONG_HORIZON_TRAIN = ("0862453197", "1560489273", "2836759014", "3510726498", "4091768523", "5437061829",
+                       "6938047125", "7963021584", "8194657032", "9513678420", "6054187392", "7216503489",
+                       "7406132958", "5294180673", "5871394260", "7684510293")
 _LONG_HORIZON_EVAL = ("5197046328", "3859041627", "4356082971", "5392706814", "8731920465", "2954713086",
                       "7524318096", "6349820571")
 
@@ -127,9 +130,44 @@ class TaskSet:
     train_ids: tuple[int, ...]
     eval_ids: tuple[int, ...]
 
+    def __post_init__(self):
+        gaps = coverage_gaps(self.subtasks, [self.tasks[i] for i in self.train_ids])
+        if gaps:
+            raise ValueError(f"scene {self.scene!r}: the train tasks do not cover the scene: {'; '.join(gaps)}")
+
     @property
     def max_K(self) -> int:
         return len(self.subtasks)
+
+    def seen_tasks(self, n: int) -> list[int]:
+        """``n`` train task ids taken round-robin over their FIRST subtask (groups in the order
+        of the train ids, each group's ids in order): every subtask a train task starts with is
+        started by one of the first ``len(groups)`` ids, so a validation or seen-task episode set
+        asks for each of them from the initial scene (ours; the first ``n`` train ids of the
+        standard scene all start with "slide puck" or "close drawer").  The validation split
+        (:func:`onis.evaluate.selection.validation_specs`) and ``table:language_stationary``'s
+        seen tasks."""
+        groups: dict[str, list[int]] = {}
+        for i in self.train_ids:
+            groups.setdefault(self.tasks[i][0], []).append(i)
+        spread = [i for row in itertools.zip_longest(*groups.values()) for i in row if i is not None]
+        return spread[: max(0, int(n))]
+
+
+def coverage_gaps(subtasks, orders) -> list[str]:
+    """What the train ``orders`` leave uncovered of the scene's ``subtasks`` (empty: covered; the
+    coverage rule, ours): a subtask that begins no order (never done from the initial scene) and, in
+    scenes of more than one subtask, an ordered pair (a, b) where b never directly follows a (never
+    done from the scene a leaves).  K-subtask prefixes of the orders start where the orders start, so
+    they add no coverage."""
+    firsts = {o[0] for o in orders if o}
+    follows = {(o[i], o[i + 1]) for o in orders for i in range(len(o) - 1)}
+    gaps = [f"no train task begins with {s!r}" for s in subtasks if s not in firsts]
+    missing = [f"{a} -> {b}" for a in subtasks for b in subtasks if a != b and (a, b) not in follows]
+    if missing:
+        gaps.append(f"{len(missing)} subtask pairs never follow each other ({', '.join(missing[:4])}"
+                    f"{', ...' if len(missing) > 4 else ''})")
+    return gaps
 
 
 def _long_horizon_tasks() -> TaskSet:

@@ -347,6 +347,9 @@ class Baselines(Params):
     # ours, optional (absent: episode, the sample's own episode): the video a training sample is
     # conditioned on; task: a random train episode of the same task and prefix (a demonstration)
     video_pairing: str | None = param(Opt(Str(VIDEO_PAIRINGS)))
+    # ours, optional (absent: false): DT and SPiRL, which concatenate the CLIP conditioning to the state,
+    # standardise it per dimension by the train contexts, as the state is
+    context_norm: bool | None = param(Opt(Bool()))
     bcz: BCZ
     dt: DT
     spirl: SPiRL

@@ -188,7 +188,7 @@ def _shifted(level: str, label: str) -> Variant:
 # overrides (env.scene, ...) reach every stage, so its data, domain CLIP corpus and model, embeddings,
 # S-OnIS, labels, Phi_dec, psi_enc / pi_tr and the two evaluations are its own; what it shares with the
 # 4-object chain is the code, every hyperparameter it does not override and the evaluation protocol.
-LONG_HORIZON_EVALS: tuple[str, ...] = ("evaluate_s_onis_language", "evaluate_s_onis_video")
+LONG_HORIZON_EVALS: tuple[str, ...] = ("evaluate_s_onis_language", "evaluate_s_onis_video", "evaluate_ceiling_s_onis")
 _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASKS["long_horizon"]),
                  "env.max_steps_per_subtask": 250,                # its slowest subtasks ~180 steps, + a transit across the scene
                  "evaluation.K": list(range(1, 11)), "evaluation.levels": ["stationary"],
@@ -205,13 +205,15 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  # right from the video alone, 63% with it, 94.6% in the 4-object scene; pi_tr's validation
                  # score 0.11 -> 0.27 with it, 0.48 with the true labels; docs/experiments.md)
                  "skills.s_onis.label_in_order": True}
-# the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick fits the use
-# cases' time budget with 5 of the 13 dynamics configs (m = -0.3, -0.15, 0, 0.15, 0.3), one episode per train
-# order and config, 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K
+# the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick trains on every one
+# of the 13 dynamics configs (evaluation draws m ~ U[-0.45, 0.45]), one episode per train order and config,
+# 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K
 _LONG_HORIZON_SIZES = {
     "tiny": {"data.config_ids": [0, 12], "data.task_ids": [100, 101, 102, 103], "data.annotated_episodes": 4,
              "evaluation.K": [1, 2, 10], "clip.domain.max_prefix": 3},
-    "quick": {"data.config_ids": [0, 3, 6, 9, 12], "data.episodes_per_task": 1, "data.annotated_episodes": 16,
+    # pi_tr: 8,000 updates (the 4-object scene's 2,500: the chain's true-label validation score was still rising
+    # at 2,500, docs/experiments.md "What limits tbl: long_horizon"; the rollout selection keeps the best)
+    "quick": {"data.episodes_per_task": 1, "data.annotated_episodes": 16, "skill_transfer.steps": 8000,
               "data.eval_demos_per_task": 2, "data.val_demos_per_task": 1, "clip.domain.clips_per_subtask": 24},
 }
 

@@ -432,7 +432,36 @@ def test_validation_specs_take_other_train_tasks_never_eval_tasks():
     from onis.evaluate.selection import validation_specs
 
     cfg = _Cfg()
-    assert {s.task_id for s in validation_specs(cfg, cfg.baselines.selection)} == set(TRAIN_TASK_IDS[: cfg.evaluation.tasks])
+    from onis.constants import task_set
+
+    assert {s.task_id for s in validation_specs(cfg, cfg.baselines.selection)} == set(task_set("standard").seen_tasks(cfg.evaluation.tasks))
     assert {s.task_id for s in validation_specs(cfg, cfg.baselines.selection, TRAIN_TASK_IDS)} == set(TRAIN_TASK_IDS)
     with pytest.raises(ValueError, match="not train tasks"):
         validation_specs(cfg, cfg.baselines.selection, [EVAL_TASK_IDS[0]])
+
+
+@pytest.mark.parametrize("name", ["dt_language", "mgdt_language", "spirl_video", "spirl_language"])
+def test_context_norm_standardises_the_conditioning_the_model_concatenates(name):
+    """``baselines.context_norm``: the train contexts come out of ``norm_ctx`` with mean 0 and std 1
+    per dimension, the model's output reads the normalised context, and off it is the identity."""
+    torch.set_num_threads(1)
+    ts, cfg, spec = _trainset(), _Cfg(), BASELINES[name]
+    ctx = torch.as_tensor(ts.context(spec.train_modality))
+    on, off = (spec.impl.build(cfg, ts, spec) for _ in range(2))
+    off.load_state_dict(on.state_dict())
+    spec.impl.train(on, ts, spec, 8, 0, 1e-3, 0, context_norm=True)
+    spec.impl.train(off, ts, spec, 8, 0, 1e-3, 0)
+    torch.testing.assert_close(off.norm_ctx(ctx), ctx)
+    z = on.norm_ctx(ctx)
+    torch.testing.assert_close(z.mean(0), torch.zeros(ctx.shape[1]), atol=1e-5, rtol=0)
+    torch.testing.assert_close(z.std(0, unbiased=False), torch.ones(ctx.shape[1]), atol=1e-4, rtol=0)
+    s = torch.as_tensor(ts.states[0][None, :4])
+    with torch.no_grad():
+        if spec.family == "dt":
+            a, R, t = torch.zeros(1, 4, 4), torch.ones(1, 4), torch.arange(4)[None]
+            y_on, y_off = (m(s, ctx[:1], a, R, t)["action"] for m in (on, off))
+        else:
+            y_on, y_off = (m.skill_prior(s[:, 0], ctx[:1])[0] for m in (on, off))
+    assert not torch.allclose(y_on, y_off)
+    ck = {k: v for k, v in on.state_dict().items() if k.startswith("ctx_")}
+    assert set(ck) == {"ctx_mean", "ctx_std"}            # saved with the weights

@@ -100,7 +100,12 @@ def test_tiny_pipeline_outputs(tiny_run):
     index = json.loads((repo / "results" / "variants" / "long_horizon" / "data" / "index.json").read_text())
     assert len(index["files"]) == 5   # 2 configs + annotated + eval demos + validation demos
     assert "### `tbl: long_horizon`" in tables and "| OnIS (Video Demonstration) |" in tables
-    assert {k.split(" | ")[0] for k in metrics["ablations"]["long_horizon"]["cells"]} == {"language", "video"}
+    assert "| pi_tr with the true skills (the ceiling, ours) |" in tables and "Where the episodes fail" in tables
+    lh_metrics = metrics["ablations"]["long_horizon"]
+    assert {k.split(" | ")[0] for k in lh_metrics["cells"]} == {"language", "video", "true_skills"}
+    ceiling = json.loads((repo / "results" / "variants" / "long_horizon" / "eval" / "ceiling_s_onis.json").read_text())
+    assert ceiling["modality"] == "true_skills" and {e["task_id"] for e in ceiling["episodes"]} <= set(lh.eval_ids)
+    assert set(lh_metrics["failures"]) == {"language", "video", "true_skills"}
 
 
 ALPHA = ("dynamics_encoder", "contrastive_alpha", 0.5)

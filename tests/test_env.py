@@ -292,3 +292,20 @@ def test_rendering_then_torch_training_does_not_crash(tmp_path):
             "print('ok')\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.strip().endswith("ok"), r.stderr[-2000:]
+
+
+@pytest.mark.parametrize("scene", ["standard", "long_horizon"])
+def test_seen_tasks_start_every_first_subtask_before_repeating_one(scene):
+    from onis.constants import task_set
+
+    ts = task_set(scene)
+    firsts = {ts.tasks[i][0] for i in ts.train_ids}
+    for n in (1, 2, len(firsts), 8, len(ts.train_ids)):
+        seen = ts.seen_tasks(n)
+        assert len(seen) == min(n, len(ts.train_ids)) and len(set(seen)) == len(seen)
+        assert set(seen) <= set(ts.train_ids)
+        head = [ts.tasks[i][0] for i in seen[: len(firsts)]]
+        assert len(set(head)) == len(head)          # no first subtask twice before all have come
+    assert {ts.tasks[i][0] for i in ts.seen_tasks(len(firsts))} == firsts
+    if scene == "standard":
+        assert ts.seen_tasks(8) == [0, 7, 12, 18, 2, 9, 15, 19]

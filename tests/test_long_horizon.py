@@ -42,6 +42,24 @@ def test_long_horizon_tasks_are_fixed_orders_of_its_ten_subtasks():
     assert TASK_ORDERS[3] == TASKS[3] and TASK_ORDERS[LONG_HORIZON_TASK_BASE] == LH.tasks[LONG_HORIZON_TASK_BASE]
 
 
+def test_a_train_split_that_leaves_a_subtask_uncovered_is_refused():
+    """The coverage rule: every subtask begins a train order, and follows every other in one."""
+    from onis.constants import TaskSet, coverage_gaps
+
+    train = [LH.tasks[i] for i in LH.train_ids]
+    assert coverage_gaps(LH.subtasks, train) == []
+    assert coverage_gaps(TASK_SETS["standard"].subtasks, [TASKS[i] for i in TRAIN_TASK_IDS]) == []
+    late = LH.subtasks[5]                              # insert stick: begins no train order
+    no_first = {i: o for i, o in LH.tasks.items() if o[0] != late}
+    with pytest.raises(ValueError, match="no train task begins with 'insert stick'"):
+        TaskSet("long_horizon", LH.subtasks, no_first, tuple(i for i in LH.train_ids if i in no_first), LH.eval_ids)
+    old = [tuple(LH.subtasks[int(c)] for c in o) for o in ("7160294853", "1594872630", "7326584901")]
+    gaps = coverage_gaps(LH.subtasks, old)
+    assert any("begins with" in g for g in gaps) and any("never follow" in g for g in gaps)
+    assert coverage_gaps(("a", "b", "c"), [("a", "b", "c"), ("b", "a", "c"), ("c", "b", "a")]) == \
+        ["1 subtask pairs never follow each other (c -> a)"]
+
+
 def test_the_scene_of_a_config_picks_its_tasks_everywhere():
     from onis.clip.domain import train_prefixes
     from onis.data.generate import scene_task_ids, task_list, train_task_ids
@@ -76,14 +94,14 @@ def test_scene_keys_are_validated_naming_the_key():
 
 # --------------------------------------------------------------------------- its own chain
 def test_one_variant_is_the_whole_chain_with_its_own_artifacts():
-    for profile, cfgs in (("tiny", [0, 12]), ("quick", [0, 3, 6, 9, 12])):
+    for profile, cfgs in (("tiny", [0, 12]), ("quick", list(range(13)))):
         pipe = Pipeline.from_params(PARAMS, profile=profile, params_arg="params.yaml")
         copies = [s for s in pipe.stages if s.variant == "long_horizon"]
         names = {s.name.split("__")[0] for s in copies}
         assert {"generate_data", "generate_annotated", "generate_eval_demos", "generate_val_demos", "index_data",
                 "domain_corpus", "train_domain_clip", "train_s_onis", "label_skills_s_onis",
                 "train_skill_decoder_s_onis", "train_transfer_s_onis", "evaluate_s_onis_language",
-                "evaluate_s_onis_video"} <= names
+                "evaluate_s_onis_video", "evaluate_ceiling_s_onis"} <= names
         assert not names & {"train_u_onis", "train_bcz", "evaluate_u_onis_video"}   # only what its targets need
         root = LH_VARIANT.out_root + "/"
         produced = {o.path for s in copies for o in s.outs}
@@ -96,7 +114,8 @@ def test_one_variant_is_the_whole_chain_with_its_own_artifacts():
         assert [j.cfg for j in pipe.jobs() if j.stage == "generate_data"] == list(pipe.config_ids)
         assert dvc_stages(pipe)[gen.name]["foreach"] == cfgs   # DVC: the same configs
         cmd = pipe.command(gen, 0)
-        assert "--set env.scene=long_horizon" in cmd and f"--set 'data.config_ids={json.dumps(cfgs)}'" in cmd
+        assert "--set env.scene=long_horizon" in cmd
+        assert (f"--set 'data.config_ids={json.dumps(cfgs)}'" in cmd) == (profile == "tiny")   # quick: all 13
         ev = pipe.stage("evaluate_s_onis_video__long_horizon")
         assert ev.outs[0].path in pipe.inputs(pipe.stage("report"))
         assert pipe.variant_config(ev.sets).evaluation.K == ([1, 2, 10] if profile == "tiny" else list(range(1, 11)))
@@ -124,11 +143,12 @@ def test_expert_backs_out_from_under_raised_objects_in_the_long_horizon_scene_on
 
 
 def test_expert_completes_an_order_that_ran_into_the_coffee_machine():
-    """Task 102 stopped at the coffee button after the stick (the hand lifted into the machine)."""
+    """An order (a train order of an earlier split) stopped at the coffee button after the stick
+    (the hand lifted into the machine)."""
     from onis.envs import MultiStageMetaWorld
     from onis.envs.experts import run_expert
 
-    order = LH.tasks[102]
+    order = tuple(LH.subtasks[int(c)] for c in "7326584901")
     k = order.index("press coffee button") + 1
     assert order[k - 2] == "insert stick"
     env = MultiStageMetaWorld(scene="long_horizon", subtasks=order[:k], seed=102)
@@ -152,18 +172,28 @@ def test_report_table_has_every_K_beside_the_paper(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     root = tmp_path / LH_VARIANT.out_root / "eval"
     paths = [_results(root / "onis_s_onis_language.json", "language", range(1, 11), lambda K, e: 1.0 if K < 3 else 0.5),
-             _results(root / "onis_s_onis_video.json", "video", (1, 2, 10), lambda K, e: 0.0)]
+             _results(root / "onis_s_onis_video.json", "video", (1, 2, 10), lambda K, e: 0.0),
+             _results(root / "ceiling_s_onis.json", "true_skills", (1, 2), lambda K, e: 1.0 if K == 1 else 0.5)]
     rel = [p.replace(str(tmp_path) + "/", "") for p in paths]
     text, metrics = write_long_horizon(rel, VARIANTS, "quick")
-    assert "`data.config_ids=[0, 3, 6, 9, 12]`" in text and "`env.scene=long_horizon`" in text   # the profile's sizes
+    assert "`data.episodes_per_task=1`" in text and "`env.scene=long_horizon`" in text   # the profile's sizes
     head = next(line for line in text.splitlines() if line.startswith("| | K = 1"))
     assert head.count("K = ") == 10
     lang = next(line for line in text.splitlines() if line.startswith("| OnIS (Language Instruction)"))
     vid = next(line for line in text.splitlines() if line.startswith("| OnIS (Video Demonstration)"))
     assert "100.0" in lang and "(99.3)" in lang and "(26.0)" in lang and "50.0" in lang
     assert vid.count("–") == 7 and "(0.0)" in vid   # K = 3..9 not run: no number of ours, the paper's shown
+    ceil = next(line for line in text.splitlines() if line.startswith("| pi_tr with the true skills"))
+    assert "100.0" in ceil and "(" not in ceil.split("|")[2] and ceil.count("–") == 8   # no paper number: ours
+    # where the episodes fail: the ceiling's K = 2 episodes did their first subtask and stopped at the second
+    fail = text[text.index("Where the episodes fail"):]
+    ceil_fail = next(line for line in fail.splitlines() if line.startswith("| pi_tr with the true skills"))
+    second = [LH.tasks[t][1] for t in LH.eval_ids[:2]]
     m = metrics["long_horizon"]
-    assert m["table"] == "long_horizon" and len(m["cells"]) == 10 + 3
+    stops = m["failures"]["true_skills"]
+    assert all(stops[s]["stopped"] >= 3 for s in second) and sum(v["stopped"] for v in stops.values()) == 6
+    assert "(3/3)" in ceil_fail or "(6/6)" in ceil_fail
+    assert m["table"] == "long_horizon" and len(m["cells"]) == 10 + 3 + 2
     assert m["cells"]["language | K = 10"]["percent"] == 50.0 and m["cells"]["language | K = 10"]["episodes"] == 6
     assert {k for k in m["cells"] if k.startswith("video")} == {"video | K = 1", "video | K = 2", "video | K = 10"}
     assert text.index("| OnIS (Language Instruction)") < text.index("| OnIS (Video Demonstration)")   # the paper's order

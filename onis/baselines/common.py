@@ -298,9 +298,11 @@ def load_checkpoint(path: str, kind: str, cls):
 
 
 class StateNorm(torch.nn.Module):
-    """Mixin: the train data's state mean / std as buffers (saved with the model)."""
+    """Mixin: the train data's state mean / std as buffers (saved with the model), and for a
+    model that concatenates its CLIP conditioning to the state (``ctx_dim``), the conditioning's
+    mean / std (:meth:`norm_ctx`; identity unless :meth:`set_ctx_norm`)."""
 
-    def _init_norm(self, state_dim: int, init_args: dict) -> None:
+    def _init_norm(self, state_dim: int, init_args: dict, ctx_dim: int = 0) -> None:
         """Call at the end of ``__init__`` with ``locals()``: keeps the constructor
         arguments (``self.arch``, the checkpoint's ``arch``) and adds the buffers."""
         import inspect
@@ -309,7 +311,22 @@ class StateNorm(torch.nn.Module):
         self.arch = {n: init_args[n] for n in names}
         self.register_buffer("state_mean", torch.zeros(state_dim))
         self.register_buffer("state_std", torch.ones(state_dim))
+        if ctx_dim:
+            self.register_buffer("ctx_mean", torch.zeros(ctx_dim))
+            self.register_buffer("ctx_std", torch.ones(ctx_dim))
 
     def set_norm(self, mean: np.ndarray, std: np.ndarray) -> None:
         self.state_mean.copy_(torch.as_tensor(mean))
         self.state_std.copy_(torch.as_tensor(std))
+
+    def set_ctx_norm(self, ctx: np.ndarray) -> None:
+        """Standardise the conditioning per dimension by the train contexts ``ctx`` (E, C)
+        (``baselines.context_norm``, ours): a unit CLIP embedding's components are ~C^-1/2, ~10x
+        smaller than the standardised state's beside them in one input layer."""
+        c = np.asarray(ctx, np.float64)
+        std = c.std(0)
+        self.ctx_mean.copy_(torch.as_tensor(c.mean(0), dtype=torch.float32))
+        self.ctx_std.copy_(torch.as_tensor(np.where(std < 1e-6, 1.0, std), dtype=torch.float32))
+
+    def norm_ctx(self, ctx: torch.Tensor) -> torch.Tensor:
+        return (ctx - self.ctx_mean) / self.ctx_std

@@ -55,7 +55,7 @@ class DecisionTransformer(common.StateNorm):
         self.ln_f = nn.LayerNorm(d)
         self.head_a = nn.Sequential(nn.Linear(d, action_dim), nn.Tanh())
         self.head_R = nn.Linear(d, return_bins) if multigame else None
-        self._init_norm(state_dim, locals())
+        self._init_norm(state_dim, locals(), ctx_dim)
 
     def return_bin(self, R: torch.Tensor) -> torch.Tensor:
         return (R.clamp(0, 1) * (self.return_bins - 1)).round().long()
@@ -65,6 +65,7 @@ class DecisionTransformer(common.StateNorm):
         t (B, L) -> {"action": (B, L, A), "return_logits": (B, L, bins) | None}."""
         B, L, _ = s.shape
         te = self.embed_t(t.clamp(0, self.max_timestep - 1))
+        ctx = self.norm_ctx(ctx)
         es = self.embed_s(torch.cat([s, ctx[:, None].expand(B, L, ctx.shape[-1])], -1)) + te
         ea = self.embed_a(a) + te
         eR = (self.embed_R(self.return_bin(R)) if self.multigame else self.embed_R(R[..., None])) + te

@@ -53,11 +53,15 @@ class BaselineFamily(abc.ABC):
         """``i -> (loss, {name: float})`` for :func:`onis.train.fit`."""
 
     def train(self, model, ts: common.TrainSet, spec, batch: int, steps: int, lr: float, seed: int,
-              select=None, optimiser: dict | None = None) -> dict:
+              select=None, optimiser: dict | None = None, context_norm: bool = False) -> dict:
         """Adam on the model's parameters for ``steps`` steps (``optimiser``: :func:`onis.train.fit`'s
-        ``weight_decay`` / ``warmup_steps`` / ``grad_clip``, see :meth:`optimiser`); the loss curves."""
+        ``weight_decay`` / ``warmup_steps`` / ``grad_clip``, see :meth:`optimiser`); the loss curves.
+        ``context_norm`` (``baselines.context_norm``): a model that concatenates its conditioning to
+        the state standardises it by the train contexts (:meth:`common.StateNorm.set_ctx_norm`)."""
         mean, std = ts.state_stats()
         model.set_norm(mean, std)
+        if context_norm and hasattr(model, "ctx_mean"):
+            model.set_ctx_norm(ts.context(spec.train_modality))
         data = common.Steps(ts, self.window(model), mean, std)
         step = self.step_fn(model, ts, spec, data, data.sampler(batch, seed), seed)
         model.train()

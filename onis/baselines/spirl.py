@@ -43,7 +43,7 @@ class SPiRL(common.StateNorm):
         self.enc_out = nn.Linear(enc_hidden, 2 * skill_dim)
         self.decoder = MLP(state_dim + skill_dim, action_dim, hidden=dec_hidden, n_layers=dec_layers)
         self.prior = MLP(state_dim + ctx_dim, 2 * skill_dim, hidden=prior_hidden, n_layers=prior_layers)
-        self._init_norm(state_dim, locals())
+        self._init_norm(state_dim, locals(), ctx_dim)
 
     def posterior(self, a: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         h, _ = self.enc_rnn(self.enc_fc(a))
@@ -51,7 +51,7 @@ class SPiRL(common.StateNorm):
         return mu, lv.clamp(-10, 4)
 
     def skill_prior(self, s: torch.Tensor, ctx: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        mu, lv = self.prior(torch.cat([s, ctx], -1)).chunk(2, -1)
+        mu, lv = self.prior(torch.cat([s, self.norm_ctx(ctx)], -1)).chunk(2, -1)
         return mu, lv.clamp(-10, 4)
 
     def decode(self, s: torch.Tensor, z: torch.Tensor) -> torch.Tensor:

@@ -52,7 +52,8 @@ def run_train(cfg, name: str, inputs, out: str, threads: int, rec) -> dict:
     select = Selection((model,), steps, ema=float(b.ema), every=int(b.selection.every), on_score=on_score,
                        validate=rollout_validator(cfg, v, inputs) if b.selection.every else None,
                        converge_delta=b.selection.converge_delta, min_steps=b.selection.min_steps)
-    curves = fam.train(model, ts, v, batch, steps, lr, seed, select=select, optimiser=fam.optimiser(cfg))
+    curves = fam.train(model, ts, v, batch, steps, lr, seed, select=select, optimiser=fam.optimiser(cfg),
+                       context_norm=bool(b.context_norm))
     selection = select.finish()
     common.save_checkpoint(out, fam.name, model, model.arch, variant=name, train_modality=v.train_modality,
                            backbone=ts.backbone, video_tokens=ts.video_tokens, seed=seed,

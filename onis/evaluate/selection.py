@@ -1,5 +1,6 @@
 """Model selection of Algorithm 1 by closed-loop rollouts on the VALIDATION split: the TRAIN
-tasks (the first ``evaluation.tasks`` of the scene's train tasks, ``onis.constants.task_set``), their own seeds
+tasks (``evaluation.tasks`` of the scene's train tasks taken round-robin over their first subtask,
+``onis.constants.TaskSet.seen_tasks``, so every first subtask is asked for), their own seeds
 (``evaluation.seed + 2``), the training dynamics (b = 0, m ~ U[min, max] of
 ``dynamics.train_m``) -- never the eval tasks or the eval dynamics.  The rollouts run pi_tr
 with the true skills (:class:`~onis.evaluate.onis_policy.TrueSkillPolicy`): the controller is
@@ -34,10 +35,10 @@ def validation_specs(cfg, sel=None, tasks=None):
     from .harness import episode_specs
 
     sel = cfg.skill_transfer.selection if sel is None else sel
-    train = task_set(cfg).train_ids
-    if tasks is not None and not set(tasks) <= set(train):
-        raise ValueError(f"validation tasks {sorted(set(tasks) - set(train))} are not train tasks")
-    tasks = list(train[: cfg.evaluation.tasks] if tasks is None else tasks)
+    ts = task_set(cfg)
+    if tasks is not None and not set(tasks) <= set(ts.train_ids):
+        raise ValueError(f"validation tasks {sorted(set(tasks) - set(ts.train_ids))} are not train tasks")
+    tasks = ts.seen_tasks(cfg.evaluation.tasks) if tasks is None else list(tasks)
     m = cfg.dynamics.train_m
     return episode_specs(task_ids=tasks, Ks=list(sel.K), levels=["stationary"],
                          episodes=max(1, math.ceil(sel.episodes / len(tasks))), seed=cfg.evaluation.seed + 2,

@@ -31,10 +31,11 @@ log = logging.getLogger(__name__)
 
 
 def _tasks(cfg, seen: bool = False) -> tuple[list, int]:
-    """The first ``evaluation.tasks`` eval tasks (``seen``: train tasks) and the episodes per
-    task of one cell."""
+    """The first ``evaluation.tasks`` eval tasks (``seen``: as many train tasks, round-robin over
+    their first subtask, ``TaskSet.seen_tasks``) and the episodes per task of one cell."""
     ts = task_set(cfg)
-    tasks = list((ts.train_ids if seen else ts.eval_ids)[: int(cfg.evaluation.tasks)])
+    n = int(cfg.evaluation.tasks)
+    tasks = ts.seen_tasks(n) if seen else list(ts.eval_ids[:n])
     return tasks, max(1, math.ceil(int(cfg.evaluation.episodes_per_cell) / len(tasks)))
 
 
@@ -50,7 +51,7 @@ def specs_from_config(cfg):
 
 def unseen_stationary_specs(cfg):
     """The episodes of the paper's table ``table:language_stationary``, the paper's protocol:
-    the SEEN (train) tasks -- the first ``evaluation.tasks`` of ``TRAIN_TASK_IDS`` -- in
+    the SEEN (train) tasks -- ``evaluation.tasks`` of them, round-robin over the first subtask -- in
     stationary dynamics (b = 0) with unseen offsets m ~ U(``evaluation.unseen_m``) (paper: m
     from -0.6 to 0, beyond the train range on the negative side); ``evaluation.K`` x
     ``episodes_per_cell`` episodes per K; seeds from ``evaluation.seed + 1``."""

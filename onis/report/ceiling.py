@@ -45,12 +45,12 @@ def ceiling_table(runs: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def failures(episodes: Sequence[dict]) -> dict[str, tuple[int, int]]:
-    """{subtask: (episodes that reached it, episodes that stopped at it)}: an episode that
-    completed i of its K subtasks reached subtasks 0..i of its task and, when i < K,
-    stopped at subtask i."""
-    reached = {s: 0 for s in SUBTASKS}
-    stopped = {s: 0 for s in SUBTASKS}
+def failures(episodes: Sequence[dict], subtasks: Sequence[str] = SUBTASKS) -> dict[str, tuple[int, int]]:
+    """{subtask: (episodes that reached it, episodes that stopped at it)}, in the order of the
+    scene's ``subtasks``: an episode that completed i of its K subtasks reached subtasks 0..i of
+    its task and, when i < K, stopped at subtask i."""
+    reached = {s: 0 for s in subtasks}
+    stopped = {s: 0 for s in subtasks}
     for e in episodes:
         task = TASK_ORDERS[int(e["task_id"])][: int(e["K"])]
         done = int(e["completed"])
@@ -58,7 +58,12 @@ def failures(episodes: Sequence[dict]) -> dict[str, tuple[int, int]]:
             reached[s] += 1
         if done < len(task):
             stopped[task[done]] += 1
-    return {s: (reached[s], stopped[s]) for s in SUBTASKS if reached[s]}
+    return {s: (reached[s], stopped[s]) for s in subtasks if reached[s]}
+
+
+def failure_cell(f: dict, s: str) -> str:
+    """``stopped% (stopped/reached)`` of subtask ``s`` in :func:`failures`' output; "–" if never reached."""
+    return f"{100 * f[s][1] / f[s][0]:.0f}% ({f[s][1]}/{f[s][0]})" if s in f else "–"
 
 
 def _ceiling_then_oneshot(runs: dict) -> list:
@@ -80,8 +85,7 @@ def failure_table(runs: dict) -> str:
            "", "| run | " + " | ".join(subtasks) + " |", "|---|" + "---:|" * len(subtasks)]
     for (mod, method), f in rows:
         label = f"{method} {dict(_COLUMNS)[mod]}"
-        cells = [f"{100 * f[s][1] / f[s][0]:.0f}% ({f[s][1]}/{f[s][0]})" if s in f else "–" for s in subtasks]
-        out.append(f"| {label} | " + " | ".join(cells) + " |")
+        out.append(f"| {label} | " + " | ".join(failure_cell(f, s) for s in subtasks) + " |")
     return "\n".join(out) + "\n"
 
 

@@ -30,7 +30,8 @@ instruction clauses given their true subtask (language only; ``null`` for video)
 
 VARIANT: an ablation's name in ``onis.variants`` (``pairs_fixed1``, ``with_vq``, ...); ROW: a
 row of that table (``Unseen Stationary`` | ``Non-Stationary``, ``K | LEVEL``, or for ``long_horizon``
-``MODALITY | K = k``); "ablations"
+``MODALITY | K = k``, MODALITY ``true_skills`` for its ceiling row; ``long_horizon`` also holds
+``"failures": {MODALITY: {SUBTASK: {"reached", "stopped"}}}``); "ablations"
 is present once an ablation has results (``onis.report.ablations``).
 
 METHOD: the tables' column names (``S-OnIS``, ``U-OnIS``, ``BC-Z``, ``V-DT``, ``L-DT``,

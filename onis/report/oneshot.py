@@ -125,7 +125,7 @@ def unseen_stationary_table(results: dict) -> str:
     methods = list(next(iter(paper.values())).keys())
     ks = sorted(set(paper) | {K for m in methods if ("language", m) in results for (K, _) in results[("language", m)]["rows"]})
     out = ["## Table `table:language_stationary`: language instructions, unseen stationary dynamics", "",
-           "The paper's protocol: the SEEN tasks (the first `evaluation.tasks` train tasks, their episode-level "
+           "The paper's protocol: the SEEN tasks (`evaluation.tasks` train tasks, round-robin over their first subtask; their episode-level "
            "instructions) in unseen stationary dynamics, m ~ U(`evaluation.unseen_m`) = U[-0.6, 0] by default, b = 0; "
            "m < -0.3 is beyond every training config. " + _CELL_NOTE + " " + _episodes_note(results, "language", methods), "",
            "| K | " + " | ".join(methods) + " |", "|---|" + "---:|" * len(methods)]
