@@ -408,6 +408,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -430,6 +431,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_u_onis.h5
     - results/skills/u_onis.pt
@@ -840,6 +842,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -883,6 +887,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -926,6 +932,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -969,6 +977,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1012,6 +1022,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1055,6 +1067,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1098,6 +1112,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1129,6 +1145,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1161,6 +1179,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1192,6 +1212,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1224,6 +1246,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1256,6 +1280,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1287,6 +1313,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1319,6 +1347,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1351,6 +1381,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1383,6 +1415,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1488,6 +1522,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1521,6 +1557,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1554,6 +1592,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1587,6 +1627,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -1619,6 +1661,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -1711,6 +1754,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -1803,6 +1847,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -1895,6 +1940,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -1952,6 +1998,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -2009,6 +2056,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -2066,6 +2114,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -2123,6 +2172,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/skills/labels_s_onis.h5
     params:
@@ -2243,6 +2293,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -2274,6 +2326,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -2396,6 +2450,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -2427,6 +2483,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -2549,6 +2607,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -2580,6 +2640,8 @@ stages:
     - onis/train
     - onis/stage_io.py
     - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
     - onis/evaluate
     - onis/envs
     - results/data/index.json
@@ -3174,6 +3236,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/variants/annot4/skills/labels_s_onis.h5
     params:
@@ -3298,6 +3361,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/variants/annot8/skills/labels_s_onis.h5
     params:
@@ -3422,6 +3486,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/variants/annot16/skills/labels_s_onis.h5
     params:
@@ -4068,6 +4133,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/variants/long_horizon/data/index.json
     - results/variants/long_horizon/skills/labels_s_onis.h5
     params:
@@ -4429,6 +4495,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/seeds/seed1/skills/labels_s_onis.h5
     params:
@@ -4584,6 +4651,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/seeds/seed1/skills/labels_u_onis.h5
     - results/seeds/seed1/skills/u_onis.pt
@@ -4832,6 +4900,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/seeds/seed2/skills/labels_s_onis.h5
     params:
@@ -4987,6 +5056,7 @@ stages:
     - onis/nn
     - onis/evaluate
     - onis/envs
+    - onis/constants.py
     - results/data/index.json
     - results/seeds/seed2/skills/labels_u_onis.h5
     - results/seeds/seed2/skills/u_onis.pt
@@ -5114,6 +5184,8 @@ stages:
       results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json results/variants/long_horizon/eval/ceiling_s_onis.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
+    - onis/utils/stats.py
+    - onis/evaluate/harness.py
     - results/data/index.json
     - results/data/eval_demos.h5
     - results/clip/backbone.json

@@ -201,7 +201,9 @@ def _ceiling_inputs(enc: str) -> dict:
 BASELINE_PT = "results/baselines/{name}.pt"
 BASELINE_EVAL_JSON = "results/eval/{name}_{mod}.json"
 UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stationary
-_BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/train", "onis/stage_io.py", "onis/clip")
+# the baselines' model selection runs validation_specs (its tasks: onis.constants' TaskSet.seen_tasks)
+_BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/train", "onis/stage_io.py", "onis/clip",
+                   "onis/evaluate/selection.py", "onis/constants.py")
 UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
 ROBUST_JSON = "results/eval/robust_{name}_language.json"   # fig:dynamics_robustness
 EMBEDDING_MAPS_JSON = "results/eval/embedding_maps.json"   # fig:an1, fig:tsne-feat-appendix
@@ -354,7 +356,7 @@ STAGES: tuple[Stage, ...] = (
                 **({"u_onis": U_ONIS_PT, "backbone": BACKBONE_JSON} if enc == "u_onis" else {})},
         outs=(Out(TRANSFER_PT.format(enc=enc)),),
         params=("dynamics_encoder", "skill_transfer") + _SELECTION_PARAMS,
-        code=("onis/dynamics", "onis/nn", "onis/evaluate", "onis/envs"),
+        code=("onis/dynamics", "onis/nn", "onis/evaluate", "onis/envs", "onis/constants.py"),
         doc=f"{enc}: psi_enc + q, psi_dec, pi_tr jointly (Algorithm 1) on the {enc}-labelled train data",
     ) for enc in ENCODERS),
     # ---------------------------------------------------------------- evaluate (Algorithm 2, Tables 1-2)
@@ -482,7 +484,8 @@ STAGES: tuple[Stage, ...] = (
                                                     *plot_files(_PLOT_VALIDATION, _TRAINED),
                                                     *plot_files(_PLOT_ONESHOT, _ONESHOT))),
               Out(METRICS_JSON, "metrics", cache=False, metric=True)),   # metrics last: dvc.yaml lists them after outs
-        params=("data", "dynamics", "evaluation", "robustness"), code=("onis/report",),
+        params=("data", "dynamics", "evaluation", "robustness"),
+        code=("onis/report", "onis/utils/stats.py", "onis/evaluate/harness.py"),   # the intervals, the cell summaries
         doc="results/tables.md, results/metrics.json (every number of the tables) and paper_figures/*.png, "
             "from artifacts only",
     ),

@@ -126,7 +126,7 @@ def test_the_renderer_puts_each_artifact_in_its_cell(tmp_path, monkeypatch):
     assert "no_h" not in m                                           # no artifact, no column
     # the markdown: the paper's number beside ours, the right row, the main model's column first
     assert "| 2 | medium | 100.0 [" in text and "(82.4) | 0.0 [0, " in text and "(84.4) | 100.0 [" in text
-    assert "| Non-Stationary | 100.0 [100, 100] (62.5) | 50.0 [" in text
+    assert "| Non-Stationary | 100.0 [93, 100] (62.5) | 50.0 [" in text   # 54 of 54: exact, not zero-wide
     full = collect("tiny", "x", [p.replace(str(tmp_path) + "/", "") for p in main])
     full["ablations"] = m
     check_schema(full)

@@ -229,17 +229,17 @@ def test_unseen_stationary_specs_and_extra_tables(tmp_path):
 
     def write(name, method, specs_name, rows):
         p = tmp_path / name
-        p.write_text(json.dumps({"method": method, "modality": "language", "specs": specs_name,
-                                 "episodes": [{}] * 4, "summary": rows}))
+        eps = [{"K": 1, "level": "stationary", "score": s, "success": s == 1.0, "steps": 10} for s in rows]
+        p.write_text(json.dumps({"method": method, "modality": "language", "specs": specs_name, "episodes": eps}))
         return str(p)
 
-    row = {"K": 1, "level": "stationary", "episodes": 4, "score": 0.5, "ci_low": 0.1, "ci_high": 0.9}
-    paths = [write("a.json", "Multi-DT", "oneshot", [row]), write("b.json", "L-DT", "unseen_stationary", [row])]
+    half = [1.0, 0.0, 1.0, 0.0]       # 2 of 4 episodes: the exact interval [7, 93]
+    paths = [write("a.json", "Multi-DT", "oneshot", half), write("b.json", "L-DT", "unseen_stationary", half)]
     t = multi_dt_table(load_results(paths))
     assert "| K | non-st. | Multi-DT | L-DT | BC-Z | U-OnIS | S-OnIS |" in t
-    assert "| 1 | stationary | 50.0 [10, 90] (100.0) |" in t
+    assert "| 1 | stationary | 50.0 [7, 93] (100.0) |" in t
     u = unseen_stationary_table(load_results(paths, specs="unseen_stationary"))
-    assert "| 1 | 50.0 [10, 90] (57.8) |" in u
+    assert "| 1 | 50.0 [7, 93] (57.8) |" in u
     assert "– (94.8)" in u
     # an unseen-dynamics result never enters Tables 1/2
     assert ("language", "L-DT") not in load_results(paths)

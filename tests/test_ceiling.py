@@ -44,7 +44,7 @@ def test_true_skill_policy_follows_the_environment_stage():
 
 def _record(task_id, K, completed, level="stationary"):
     return {"task_id": task_id, "K": K, "level": level, "completed": completed, "score": completed / K,
-            "success": completed == K}
+            "success": completed == K, "steps": 10}
 
 
 def test_failures_count_where_episodes_stop():
@@ -56,15 +56,14 @@ def test_failures_count_where_episodes_stop():
 
 
 def _results(tmp_path, method, modality, scores, specs="oneshot"):
-    from onis.evaluate.harness import wilson_interval
+    from onis.evaluate.harness import summarise
 
-    summary, episodes = [], []
+    episodes = []
     for (K, lv), s in scores.items():
         n = 4
-        done = int(round(s * K * n))
-        lo, hi = wilson_interval(done, K * n)
-        summary.append({"K": K, "level": lv, "episodes": n, "score": done / (K * n), "ci_low": lo, "ci_high": hi})
-        episodes += [_record(0, K, done // n)] * n
+        done = int(round(s * K * n))   # the cell's subtasks, spread over its n episodes
+        episodes += [_record(0, K, done // n + (i < done % n), lv) for i in range(n)]
+    summary = summarise(episodes)
     p = tmp_path / f"{method}_{modality}_{specs}.json"
     p.write_text(json.dumps({"method": method, "modality": modality, "specs": specs, "summary": summary,
                              "episodes": episodes}))

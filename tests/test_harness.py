@@ -93,7 +93,7 @@ def test_progress_counts_only_in_order_and_latches():
 
 
 def test_summary_and_interval():
-    m, lo, hi = mean_ci([1, 0, 1, 1], 1)
+    m, lo, hi = mean_ci([1, 0, 1, 1])
     assert m == 0.75 and 0 <= lo < m < hi <= 1
     specs = episode_specs(task_ids=EVAL_TASK_IDS[:1], Ks=(1,), levels=("stationary", "low"), episodes=2)
     rows = summarise(evaluate(ExpertPolicy(), specs, progress=False))

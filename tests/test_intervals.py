@@ -1,4 +1,6 @@
-"""95% intervals of the one-shot tables: the Wilson score interval on the subtask count."""
+"""95% intervals of the result tables, by episode (onis.utils.stats): the exact Clopper-Pearson
+interval where every episode scores 0 or 1, a seeded bootstrap over the episodes otherwise, a
+paired bootstrap for differences; never zero-wide."""
 from __future__ import annotations
 
 import math
@@ -6,30 +8,67 @@ import math
 import numpy as np
 import pytest
 
-from onis.evaluate.harness import EpisodeResult, mean_ci, summarise, wilson_interval
+from onis.evaluate.harness import EpisodeResult, mean_ci, summarise
+from onis.utils.stats import INTERVAL_METHOD, clopper_pearson, mean_interval, method_of, paired_interval
 
 
 @pytest.mark.parametrize("x, n, lo, hi", [
-    (0, 24, 0.0, 0.13798),       # (z^2/n) / (1 + z^2/n)
-    (24, 24, 0.86202, 1.0),
-    (12, 24, 0.31427, 0.68573),  # 0.5 -+ 1.96 sqrt(1/96 + 1.96^2/2304) / (1 + 1.96^2/24)
-    (1, 10, 0.01787, 0.40416),
-    (0, 1, 0.0, 0.79345),
+    (0, 24, 0.0, 0.14247),       # 1 - 0.025^(1/24)
+    (24, 24, 0.85753, 1.0),
+    (12, 24, 0.29124, 0.70876),  # the textbook exact interval of 12/24
+    (1, 10, 0.00253, 0.44502),
+    (0, 1, 0.0, 0.975),
 ])
-def test_wilson_known_cases(x, n, lo, hi):
-    a, b = wilson_interval(x, n)
+def test_clopper_pearson_known_cases(x, n, lo, hi):
+    a, b = clopper_pearson(x, n)
     assert a == pytest.approx(lo, abs=1e-4) and b == pytest.approx(hi, abs=1e-4)
 
 
-def test_wilson_never_zero_width_and_contains_the_rate():
-    for n in (1, 2, 5, 24, 96, 1000):
+def test_clopper_pearson_never_zero_width_and_contains_the_rate():
+    for n in (1, 2, 5, 24, 96):
         for x in range(n + 1):
-            lo, hi = wilson_interval(x, n)
-            assert 0.0 <= lo <= x / n <= hi <= 1.0
-            assert hi - lo > 0.0, (x, n)
-    assert all(math.isnan(v) for v in wilson_interval(0, 0))
+            lo, hi = clopper_pearson(x, n)
+            assert 0.0 <= lo <= x / n <= hi <= 1.0 and hi - lo > 0.0, (x, n)
+    assert all(math.isnan(v) for v in clopper_pearson(0, 0))
     with pytest.raises(ValueError):
-        wilson_interval(3, 2)
+        clopper_pearson(3, 2)
+
+
+def test_zero_and_one_scores_get_the_exact_interval_on_episodes():
+    m, lo, hi = mean_interval([0.0] * 24)
+    assert m == 0.0 and lo == 0.0 and hi == pytest.approx(0.14247, abs=1e-4)
+    m, lo, hi = mean_interval([1.0] * 12 + [0.0] * 12)
+    assert (lo, hi) == pytest.approx(clopper_pearson(12, 24)) and method_of([1.0, 0.0]) == "clopper_pearson"
+    m, lo, hi = mean_interval([0.5] * 24)             # one value: nothing to bootstrap, still not zero-wide
+    assert m == 0.5 and hi - lo > 0.3
+
+
+def test_partial_scores_get_the_seeded_bootstrap_over_episodes():
+    """K = 4 episodes with 0..4 subtasks done: the interval is the bootstrap's over the 24 EPISODES,
+    wider than the old subtask-pooled one (96 'trials'); the same numbers every call."""
+    from scipy.stats import bootstrap
+
+    scores = np.array([0.0, 0.25, 0.5, 0.75, 1.0, 0.5] * 4)
+    m, lo, hi = mean_interval(scores)
+    ref = bootstrap((scores,), np.mean, n_resamples=10_000, method="percentile", rng=np.random.default_rng(0))
+    assert m == pytest.approx(0.5) and method_of(scores) == "bootstrap"
+    assert (lo, hi) == pytest.approx((ref.confidence_interval.low, ref.confidence_interval.high))
+    se = scores.std(ddof=1) / np.sqrt(len(scores))
+    assert (hi - lo) == pytest.approx(2 * 1.96 * se, rel=0.1)     # about the normal width on 24 episodes
+    assert mean_interval(scores) == (m, lo, hi)
+    assert all(math.isnan(v) for v in mean_interval([]))
+
+
+def test_paired_differences_bootstrap_the_shared_episodes_and_never_collapse():
+    a, b = [1, 0, 1, 1, 0.5, 0.25], [0, 0, 1, 0, 0.5, 0.0]
+    m, lo, hi = paired_interval(a, b)
+    assert m == pytest.approx(np.mean(np.subtract(a, b))) and lo < m < hi
+    m, lo, hi = paired_interval([0.5] * 24, [0.5] * 24)       # the same score on every episode
+    assert m == 0.0 and lo == pytest.approx(-clopper_pearson(0, 24)[1]) and hi == pytest.approx(-lo)
+    m, lo, hi = paired_interval([1.0] * 24, [0.0] * 24)
+    assert m == 1.0 and hi == 1.0 and 0.5 < lo < 1.0
+    with pytest.raises(ValueError):
+        paired_interval([1.0], [1.0, 0.0])
 
 
 def _res(K, completed, level="high"):
@@ -37,51 +76,44 @@ def _res(K, completed, level="high"):
                          completed=completed, score=completed / K, success=completed == K, steps=10)
 
 
-def test_cell_interval_pools_the_subtasks_of_its_episodes():
-    # 24 episodes of K = 1, none done: 0/24 -> [0, 0.138], not the normal approximation's [0, 0]
-    m, lo, hi = mean_ci([0.0] * 24, 1)
-    assert m == 0.0 and lo == 0.0 and hi == pytest.approx(0.13798, abs=1e-4)
-    m, lo, hi = mean_ci([1.0] * 24, [1] * 24)
-    assert m == 1.0 and hi == 1.0 and lo == pytest.approx(0.86202, abs=1e-4)
-    # 6 episodes of K = 4 with 0..4 subtasks: x = 12 of n = 24 subtask trials
-    scores = [0.0, 0.25, 0.5, 0.75, 1.0, 0.5]
-    m, lo, hi = mean_ci(scores, 4)
-    assert m == pytest.approx(0.5)
-    assert (lo, hi) == pytest.approx(wilson_interval(12, 24))
-    # mixed K: the point estimate stays the mean per-episode score, the interval is the normal
-    # one of those scores (test_a_pooled_cell_of_several_k_contains_its_mean_score)
-    m, lo, hi = mean_ci([1.0, 0.5], [1, 2])
-    assert m == pytest.approx(0.75) and (lo, hi) == pytest.approx((0.75 - 1.96 * 0.25, 1.0))
-    assert all(math.isnan(v) for v in mean_ci([], []))
-
-
-def test_summarise_rows_use_wilson_on_the_subtask_count():
+def test_summarise_rows_use_the_episode_interval_and_name_it():
     rs = [_res(2, c) for c in (0, 1, 2, 2)] + [_res(1, 0, "low")] * 5
     rows = {r["level"]: r for r in summarise(rs)}
     hi_row, low_row = rows["high"], rows["low"]
     assert hi_row["score"] == pytest.approx(np.mean([0, 0.5, 1, 1]))
-    assert (hi_row["ci_low"], hi_row["ci_high"]) == pytest.approx(wilson_interval(5, 8))
+    assert (hi_row["score"], hi_row["ci_low"], hi_row["ci_high"]) == mean_interval([0, 0.5, 1, 1])
     assert low_row["score"] == 0.0 and low_row["ci_low"] == 0.0
-    assert low_row["ci_high"] == pytest.approx(wilson_interval(0, 5)[1]) and low_row["ci_high"] > 0.3
-    assert hi_row["ci_method"] == low_row["ci_method"] == "wilson"
+    assert low_row["ci_high"] == pytest.approx(clopper_pearson(0, 5)[1]) and low_row["ci_high"] > 0.4
+    assert hi_row["ci_method"] == "bootstrap" and low_row["ci_method"] == "clopper_pearson"
+    # the results JSONs' records give the same rows
+    from dataclasses import asdict
+
+    assert summarise([asdict(r) for r in rs]) == summarise(rs)
+    assert mean_ci([0.0, 1.0]) == mean_interval([0.0, 1.0])
 
 
 def test_table_note_names_the_method():
     from onis.report.oneshot import _CELL_NOTE, _cell
 
-    assert "Wilson score interval" in _CELL_NOTE and "normal approximation" not in _CELL_NOTE
-    lo, hi = wilson_interval(0, 24)
-    assert _cell({"score": 0.0, "ci_low": lo, "ci_high": hi, "ci_method": "wilson"}, 50.0) == "0.0 [0, 14] (50.0)"
+    assert INTERVAL_METHOD in _CELL_NOTE and "Wilson" not in _CELL_NOTE
+    lo, hi = clopper_pearson(0, 24)
+    assert _cell({"score": 0.0, "ci_low": lo, "ci_high": hi}, 50.0) == "0.0 [0, 14] (50.0)"
 
 
-def test_a_pooled_cell_of_several_k_contains_its_mean_score():
-    """Episodes of K = 1 and K = 4 pooled (robustness, use cases): the subtask-weighted Wilson
-    interval estimates another proportion; the interval must contain the mean score."""
-    from onis.evaluate.harness import mean_ci
+def test_metrics_refuse_a_zero_wide_interval():
+    from onis.report.metrics import check_schema
 
-    scores = [1.0] * 10 + [0.25] * 10        # ten K = 1 successes, ten K = 4 episodes with 1 of 4
-    Ks = [1] * 10 + [4] * 10
-    m, lo, hi = mean_ci(scores, Ks)
-    assert m == 0.625 and lo <= m <= hi and 0.0 <= lo and hi <= 1.0
-    se = np.std(scores, ddof=1) / np.sqrt(20)
-    assert lo == pytest.approx(m - 1.96 * se) and hi == pytest.approx(m + 1.96 * se)
+    base = {"profile": "quick", "backbone": "b", "interval_method": INTERVAL_METHOD, "oneshot": {}, "ceiling": {},
+            "unseen_stationary": {}, "episodes": {}, "paper": {},
+            "intervals": {"oneshot": {}, "ceiling": {}, "unseen_stationary": {}}}
+    good = {**base, "oneshot": {"S-OnIS": {"video": {"K1": {"stationary": 0.0}}}},
+            "intervals": {**base["intervals"], "oneshot": {"S-OnIS": {"video": {"K1": {"stationary": [0.0, 14.25]}}}}}}
+    check_schema(good)
+    bad = {**good, "intervals": {**base["intervals"], "oneshot": {"S-OnIS": {"video": {"K1": {"stationary": [0.0, 0.0]}}}}}}
+    with pytest.raises(ValueError, match="zero-wide"):
+        check_schema(bad)
+    with pytest.raises(ValueError, match="interval_method"):
+        check_schema({k: v for k, v in good.items() if k != "interval_method"})
+    flat = {**good, "ablations": {"v": {"cells": {}, "paired_difference": {"mean": 0.0, "ci": [0.0, 0.0], "episodes": 24}}}}
+    with pytest.raises(ValueError, match="zero-wide paired"):
+        check_schema(flat)

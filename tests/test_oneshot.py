@@ -206,12 +206,13 @@ def test_oneshot_table_cells_show_ours_interval_and_paper(tmp_path):
     from onis.report.oneshot import load_results, oneshot_table
 
     p = tmp_path / "onis_s_onis_video.json"
-    p.write_text(json.dumps({"method": "S-OnIS", "modality": "video", "episodes": [{}] * 8, "summary": [
-        {"K": 1, "level": "stationary", "episodes": 8, "score": 0.875, "ci_low": 0.6, "ci_high": 1.0}]}))
+    eps = [{"K": 1, "level": "stationary", "score": float(i < 7), "success": i < 7, "steps": 10} for i in range(8)]
+    stale = [{"K": 1, "level": "stationary", "episodes": 8, "score": 0.5, "ci_low": 0.4, "ci_high": 0.6}]
+    p.write_text(json.dumps({"method": "S-OnIS", "modality": "video", "episodes": eps, "summary": stale}))
     t = oneshot_table(load_results([str(p)]), "video")
     assert "| K | non-st. | V-SPiRL | BC-Z | U-OnIS | S-OnIS |" in t
     row = next(line for line in t.splitlines() if line.startswith("| 1 | stationary |"))
-    assert row.endswith("| 87.5 [60, 100] (100.0) |")
+    assert row.endswith("| 87.5 [47, 100] (100.0) |")      # from the episodes (7 of 8: exact), not the summary
     assert "– (61.5)" in row                                  # a baseline without artifact: paper only
 
 

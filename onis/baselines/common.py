@@ -292,7 +292,9 @@ def load_checkpoint(path: str, kind: str, cls):
     if ck.get("kind") != kind:
         raise ValueError(f"{path}: not a {kind} checkpoint (kind {ck.get('kind')!r})")
     model = cls(**ck["arch"])
-    model.load_state_dict(ck["state_dict"])
+    # a checkpoint from before baselines.context_norm: its conditioning was not standardised (identity)
+    model.load_state_dict({**{k: v for k, v in model.state_dict().items() if k in ("ctx_mean", "ctx_std")},
+                           **ck["state_dict"]})
     model.video_tokens = int(ck.get("video_tokens", 1))
     return model.eval(), ck
 

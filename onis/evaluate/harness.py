@@ -12,7 +12,6 @@ success rate: subtasks completed in order / K (the env counts only in-order subt
 """
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass
 from typing import Any, Callable, Sequence
 
@@ -20,10 +19,11 @@ import numpy as np
 
 from onis.constants import LEVELS, TASK_ORDERS
 from onis.utils.progress import progress as progress_bar
+from onis.utils.stats import method_of
 from onis.envs import EVAL_TASK_IDS, DynamicsParams, MultiStageMetaWorld, sample_eval_dynamics
 
 __all__ = ["EpisodeSpec", "EpisodeResult", "BatchPolicy", "EnvPool", "episode_specs", "run_cell", "evaluate",
-           "summarise", "mean_ci", "wilson_interval"]
+           "summarise", "mean_ci"]
 
 
 @dataclass(frozen=True)
@@ -167,67 +167,32 @@ def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
     return results
 
 
-def wilson_interval(x: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    """Wilson score interval of a binomial proportion: ``x`` successes out of ``n`` trials.
+def mean_ci(scores: Sequence[float]) -> tuple[float, float, float]:
+    """Point estimate and 95% interval of a cell's success rate: the mean per-episode score
+    (subtasks completed in order / K) with the interval BY EPISODE of
+    :func:`onis.utils.stats.mean_interval` (bootstrap over the episodes; exact Clopper-Pearson where
+    every episode scores 0 or 1 or all score the same).  No episodes: (nan, nan, nan)."""
+    from onis.utils.stats import mean_interval
 
-    (centre -+ half) / (1 + z^2/n) with centre = p + z^2/(2n) and
-    half = z sqrt(p(1-p)/n + z^2/(4n^2)), p = x/n.  Unlike the normal approximation it has
-    positive width at p = 0 and p = 1 (0/24 -> [0, 0.138]).  ``n = 0``: (nan, nan).
-    """
-    x, n = int(x), int(n)
-    if n < 0 or not 0 <= x <= n:
-        raise ValueError(f"wilson_interval: need 0 <= x <= n, got x = {x}, n = {n}")
-    if n == 0:
-        return math.nan, math.nan
-    p = x / n
-    z2 = z * z
-    den = 1.0 + z2 / n
-    centre = p + z2 / (2 * n)
-    half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n))
-    lo, hi = (centre - half) / den, (centre + half) / den
-    # exact ends where the formula's rounding would leave them a hair off
-    return (0.0 if x == 0 else max(0.0, lo)), (1.0 if x == n else min(1.0, hi))
+    return mean_interval(scores)
 
 
-def mean_ci(scores: Sequence[float], Ks: Sequence[int] | int, z: float = 1.96) -> tuple[float, float, float]:
-    """Point estimate and 95% interval of a cell's success rate.
-
-    The point estimate is the mean per-episode score (subtasks completed in order / K).
-    One K for all episodes: the interval is the Wilson score interval on the subtask count
-    (an episode with score s contributes round(s K) successes out of K trials, pooled over the
-    cell's episodes).  Episodes of several K (pooled cells): that pooled proportion weights an
-    episode by its K and is not the mean score, so the interval is the normal one of the
-    per-episode scores (mean +- z standard errors, clipped to [0, 1]).  ``Ks``: the K of each
-    episode, or one K for all.  No episodes: (nan, nan, nan).
-    """
-    s = np.asarray(scores, dtype=float)
-    if len(s) == 0:
-        return math.nan, math.nan, math.nan
-    k = np.broadcast_to(np.asarray(Ks, dtype=np.int64), s.shape)
-    if (k < 1).any():
-        raise ValueError("mean_ci: every episode needs K >= 1")
-    m = float(s.mean())
-    if (k != k[0]).any():
-        se = float(s.std(ddof=1) / math.sqrt(len(s))) if len(s) > 1 else math.nan
-        return m, max(0.0, m - z * se), min(1.0, m + z * se)
-    x = int(np.rint(s * k).sum())
-    lo, hi = wilson_interval(x, int(k.sum()), z)
-    return m, lo, hi
-
-
-def summarise(results: Sequence[EpisodeResult], keys=("K", "level")) -> list[dict[str, Any]]:
-    """Rows of mean score, 95% Wilson interval (:func:`mean_ci`), full-completion rate per
-    group of ``keys``."""
-    groups: dict[tuple, list[EpisodeResult]] = {}
+def summarise(results: Sequence[EpisodeResult] | Sequence[dict], keys=("K", "level")) -> list[dict[str, Any]]:
+    """Rows of mean score, 95% interval by episode (:func:`mean_ci`; ``ci_method``: which one),
+    full-completion rate per group of ``keys``; ``results``: episode results or their records
+    (:func:`results_to_records`, the results JSONs' ``episodes``)."""
+    get = (lambda r, k: r[k]) if results and isinstance(results[0], dict) else getattr
+    groups: dict[tuple, list] = {}
     for r in results:
-        groups.setdefault(tuple(getattr(r, k) for k in keys), []).append(r)
+        groups.setdefault(tuple(get(r, k) for k in keys), []).append(r)
     rows = []
     for key, rs in sorted(groups.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
-        m, lo, hi = mean_ci([r.score for r in rs], [r.K for r in rs])
+        scores = [float(get(r, "score")) for r in rs]
+        m, lo, hi = mean_ci(scores)
         rows.append({**dict(zip(keys, key)), "episodes": len(rs), "score": m, "ci_low": lo, "ci_high": hi,
-                     "ci_method": "wilson",
-                     "full_completion": float(np.mean([r.success for r in rs])),
-                     "mean_steps": float(np.mean([r.steps for r in rs]))})
+                     "ci_method": method_of(scores),
+                     "full_completion": float(np.mean([bool(get(r, "success")) for r in rs])),
+                     "mean_steps": float(np.mean([get(r, "steps") for r in rs]))})
     return rows
 
 

@@ -13,15 +13,16 @@ paired episode by episode (matched on task, K, level, episode index and seed).
   every K of ``evaluation.K`` with equal weight (the same number of episodes per K).
 * ``tbl: ablation_contrastive``: one row per (K, level) of Table 2, plus "OnIS wo/h".
 * Paired differences: variant minus main, per-episode score (subtasks completed in order / K),
-  mean over the table's episodes with mean +- 1.96 standard errors.  The paper's direction is the
+  mean over the table's episodes with the paired bootstrap interval over those episodes
+  (:func:`onis.utils.stats.paired_interval`).  The paper's direction is the
   sign of the same difference in the paper's table (its variant column minus the column of our main
   model, averaged over the rows both have; "below" where the paper has no numbers, e.g. OnIS wo/h):
   our main model is the paper's "w/ Contra, wo/ VQ" column (``dynamics_encoder.vq: false``), so the
   paper's own model ("w/ Contra, w/ VQ") is expected above it.  "holds": the interval lies on the
   paper's side of 0; "reversed": on the other side; "unresolved": it contains 0.
 
-Pooled cells (temporal contrast) use the same normal interval on the per-episode scores; the
-(K, level) cells use the Wilson interval of Tables 1/2 (``onis.evaluate.harness.mean_ci``).
+Every cell, pooled (temporal contrast) or (K, level), has Tables 1/2's interval by episode
+(:func:`onis.utils.stats.mean_interval`).
 """
 from __future__ import annotations
 
@@ -34,6 +35,7 @@ import numpy as np
 
 from onis.constants import LEVELS
 from onis.report.paper import PAPER_ABLATION_CONTRASTIVE, PAPER_TEMPORAL_CONTRASTIVE
+from onis.utils.stats import INTERVAL_METHOD, mean_interval, paired_interval
 
 METHOD, MODALITY = "S-OnIS", "language"
 NON_STATIONARY = ("low", "medium", "high")
@@ -79,12 +81,6 @@ def _episodes(run: dict, specs: str, levels: Sequence[str]) -> dict:
     return {tuple(e[k] for k in _KEY): float(e["score"]) for e in r["episodes"] if e["level"] in levels}
 
 
-def _normal(x: np.ndarray) -> tuple[float, float, float]:
-    m = float(x.mean())
-    se = float(x.std(ddof=1) / math.sqrt(len(x))) if len(x) > 1 else math.nan
-    return m, m - 1.96 * se, m + 1.96 * se
-
-
 def _row_episodes(run: dict, table: str, row) -> dict:
     if table == "temporal_contrastive":
         return (_episodes(run, "unseen_stationary", ("stationary",)) if row == "Unseen Stationary"
@@ -101,14 +97,12 @@ def _rows(table: str, runs: dict) -> list:
     return [(K, lv) for K in ks for lv in LEVELS]
 
 
-def score_cell(scores, Ks) -> dict | None:
-    """Tables 1/2's cell of per-episode scores (``Ks``: each episode's K, or one K for all):
-    {"score", "ci": [lo, hi], "episodes"} with :func:`onis.evaluate.harness.mean_ci`; None without episodes."""
+def score_cell(scores) -> dict | None:
+    """Tables 1/2's cell of per-episode scores: {"score", "ci": [lo, hi], "episodes"} with the
+    interval by episode (:func:`onis.utils.stats.mean_interval`); None without episodes."""
     if len(scores) == 0:
         return None
-    from onis.evaluate.harness import mean_ci
-
-    m, lo, hi = mean_ci(np.asarray(scores, dtype=float), Ks)
+    m, lo, hi = mean_interval(np.asarray(scores, dtype=float))
     return {"score": m, "ci": [lo, hi], "episodes": len(scores)}
 
 
@@ -117,11 +111,7 @@ def cell(run: dict, table: str, row) -> dict | None:
     eps = _row_episodes(run, table, row)
     if not eps:
         return None
-    x = np.array(list(eps.values()))
-    if table != "temporal_contrastive":
-        return score_cell(x, row[0])
-    m, lo, hi = _normal(x)
-    return {"score": m, "ci": [max(lo, 0.0), min(hi, 1.0)], "episodes": len(x)}   # a rate's interval stays in [0, 1]
+    return score_cell(np.array(list(eps.values())))
 
 
 def paper_expects(table: str, rows, label: str, main_label: str) -> str:
@@ -135,18 +125,20 @@ def paper_expects(table: str, rows, label: str, main_label: str) -> str:
 def paired_difference(run: dict, main: dict, table: str, rows, expects: str = "below") -> dict | None:
     """Variant minus main over the episodes both ran (every row of the table); ``expects``: the
     paper's direction (:func:`paper_expects`)."""
-    d = []
+    x, y = [], []
     for row in rows:
         a, b = _row_episodes(run, table, row), _row_episodes(main, table, row)
-        d += [a[k] - b[k] for k in a.keys() & b.keys()]
-    if len(d) < 2:
+        shared = sorted(a.keys() & b.keys(), key=str)
+        x += [a[k] for k in shared]
+        y += [b[k] for k in shared]
+    if len(x) < 2:
         return None
-    m, lo, hi = _normal(np.array(d))
+    m, lo, hi = paired_interval(x, y)
     below, above = hi < 0, lo > 0
     if expects == "above":
         below, above = above, below
     verdict = "holds" if below else "reversed" if above else "unresolved"
-    return {"mean": m, "ci": [lo, hi], "episodes": len(d), "paper_expects": expects, "paper_direction": verdict}
+    return {"mean": m, "ci": [lo, hi], "episodes": len(x), "paper_expects": expects, "paper_direction": verdict}
 
 
 def cell_text(c: dict | None, paper: float | None = None, show_paper: bool = True) -> str:
@@ -210,8 +202,8 @@ def ablation_tables(runs: dict, variants, tables: dict) -> tuple[str, dict]:
              "**ours [95% interval] (paper)**, per-episode score = subtasks completed in order / K. "
              "`temporal_contrastive` pools K = " + ", ".join(str(K) for K in _ks(runs)) + " with equal weight "
              "(\"Unseen Stationary\": the `table:language_stationary` episodes; \"Non-Stationary\": the Table 2 "
-             "episodes of the levels low, medium and high) with a normal interval; the (K, level) cells use "
-             "Tables 1/2's Wilson interval. Differences: variant minus main, mean +- 1.96 standard errors.", ""]
+             "episodes of the levels low, medium and high). Every interval is by episode, as in Tables 1/2 ("
+             + INTERVAL_METHOD + "). Differences: variant minus main, mean over the shared episodes.", ""]
     return "\n".join(intro) + "\n" + "\n".join(text), metrics
 
 

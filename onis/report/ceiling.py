@@ -31,7 +31,7 @@ def ceiling_table(runs: dict) -> str:
                   key=lambda k: (k[0], LEVELS.index(k[1])))
     n = {m: runs[(CEILING_MODALITY, m)]["episodes"] for _, m, _ in cols if (CEILING_MODALITY, m) in runs}
     out = ["## Skill transfer with true skills (the ceiling of Tables 1/2)", "",
-           "Success rate in % [95% Wilson interval], as in Tables 1/2 and on the same episodes. *true skills*: the "
+           "Success rate in % [95% interval by episode], as in Tables 1/2 and on the same episodes. *true skills*: the "
            "encoder's pi_tr given the true current subtask's skill at every step, switched when the environment "
            "reports the subtask done (S-OnIS: the subtask's z_L; U-OnIS: the code its steps carry most often in "
            "the train labels -- a diagnostic of whether its codes are subtask skills: its pi_tr is trained on "
@@ -92,7 +92,7 @@ def failure_table(runs: dict) -> str:
 def dynamics_split_table(runs: dict, m_train: float) -> str:
     """Per run and K: score [95% interval] of the episodes with |m| <= m_train and > m_train
     (all levels pooled)."""
-    from onis.evaluate.harness import wilson_interval
+    from onis.utils.stats import mean_interval
 
     keys = _ceiling_then_oneshot(runs)
     if not keys:
@@ -102,15 +102,14 @@ def dynamics_split_table(runs: dict, m_train: float) -> str:
     def cell(eps):
         if not eps:
             return "–"
-        n, done = sum(int(e["K"]) for e in eps), sum(int(e["completed"]) for e in eps)
-        lo, hi = wilson_interval(done, n)
-        return f"{100 * done / n:.1f} [{100 * lo:.0f}, {100 * hi:.0f}] ({len(eps)})"
+        m, lo, hi = mean_interval([float(e["score"]) for e in eps])
+        return f"{100 * m:.1f} [{100 * lo:.0f}, {100 * hi:.0f}] ({len(eps)})"
 
     head = " | ".join(f"K = {K}, {rng}" for K in Ks for rng in (f"|m| <= {m_train:g}", f"|m| > {m_train:g}"))
     out = ["## Trained vs unseen dynamics", "",
            f"The runs above split by the episode's |m|: inside the training range (|m| <= {m_train:g}, "
-           "`dynamics.train_m`) or beyond it (the paper's test m ~ U[-0.45, 0.45]); score in % [95% Wilson "
-           "interval] (episodes), all levels pooled. Not in the paper.", "",
+           "`dynamics.train_m`) or beyond it (the paper's test m ~ U[-0.45, 0.45]); score in % [95% interval "
+           "by episode] (episodes), all levels pooled. Not in the paper.", "",
            "| run | " + head + " |", "|---|" + "---:|" * (2 * len(Ks))]
     for mod, method in keys:
         eps = runs[(mod, method)]["records"]

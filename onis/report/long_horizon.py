@@ -3,8 +3,8 @@ S-OnIS on the 10-object scene (the variant ``long_horizon`` of :mod:`onis.varian
 domain CLIP, skills and skill transfer), from language instructions and from video
 demonstrations, one column per K = 1..10, and the ceiling row (ours): the chain's pi_tr given the
 true subtask's skill at every step (its ``evaluate_ceiling_s_onis``).  A cell is Tables 1/2's: the
-mean score (subtasks completed in order / K) of the episodes with that K, with the Wilson interval
-(:func:`onis.evaluate.harness.mean_ci`), beside the paper's number.  Below it, where the episodes
+mean score (subtasks completed in order / K) of the episodes with that K, with the interval by
+episode (:func:`onis.utils.stats.mean_interval`), beside the paper's number.  Below it, where the episodes
 fail, per subtask (:func:`onis.report.ceiling.failures`).  The scene is not the main run's, so
 nothing is paired with the main model.
 """
@@ -74,7 +74,7 @@ def write_long_horizon(ablation_paths: Sequence[str], variants, profile: str | N
             if mod == CEILING_MODALITY and mod not in run:
                 continue
             by_k = run.get(mod, {})
-            cells = {k: score_cell(by_k.get(k, []), k) for k in ks}
+            cells = {k: score_cell(by_k.get(k, [])) for k in ks}
             paper = PAPER_LONG_HORIZON.get(mod, {})
             lines.append(f"| {ROW_NAMES[mod]} | " + " | ".join(
                 cell_text(cells[k], paper.get(k), show_paper=mod in PAPER_LONG_HORIZON) for k in ks) + " |")

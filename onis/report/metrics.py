@@ -2,7 +2,7 @@
 (git-tracked, a DVC metrics file: ``dvc metrics show``, ``dvc metrics diff``).  Written by
 ``onis report`` from the evaluation artifacts only.  Schema (percent, 2 decimals)::
 
-    {"profile": "quick", "backbone": "...",
+    {"profile": "quick", "backbone": "...", "interval_method": "...",
      "oneshot":  {METHOD: {MODALITY: {"K1": {LEVEL: percent}, "K2": ..., "K4": ...}}},
      "ceiling":  {METHOD: {"true_skills": {"K1": {LEVEL: percent}, ...}}},
      "unseen_stationary": {METHOD: {"language": {"K1": {"stationary": percent}, ...}}},
@@ -65,7 +65,9 @@ def _sorted(d: dict) -> dict:
 
 
 def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
+    from onis.evaluate.harness import summarise
     from onis.report.paper import PAPER_MULTI_DT, PAPER_ONESHOT
+    from onis.utils.stats import INTERVAL_METHOD
 
     vals = {s: {} for s in SECTIONS}
     ivs = {s: {} for s in SECTIONS}
@@ -75,7 +77,7 @@ def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
             r = json.load(f)
         sec, method, mod = _section(r), r["method"], r["modality"]
         eps[sec].setdefault(method, {})[mod] = len(r["episodes"])
-        for row in r["summary"]:
+        for row in summarise(r["episodes"]):   # the cells and intervals of the report, from the episodes
             if row.get("score") is None:
                 continue
             _put(vals[sec], method, mod, int(row["K"]), row["level"], round(100 * row["score"], 2))
@@ -88,7 +90,8 @@ def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
                 _put(paper, m, mod, K, lv, v)
     for (K, lv), cols in PAPER_MULTI_DT.items():
         _put(paper, "Multi-DT", "language", K, lv, cols["Multi-DT"])
-    return {"profile": profile, "backbone": backbone, **{s: _sorted(vals[s]) for s in SECTIONS},
+    return {"profile": profile, "backbone": backbone, "interval_method": INTERVAL_METHOD,
+            **{s: _sorted(vals[s]) for s in SECTIONS},
             "intervals": {s: _sorted(ivs[s]) for s in SECTIONS},
             "episodes": {s: {m: dict(sorted(v.items())) for m, v in sorted(eps[s].items())} for s in SECTIONS},
             "paper": {"oneshot": _sorted(paper)}}
@@ -130,7 +133,7 @@ def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], 
 
 def check_schema(m: dict) -> None:
     """Raise ValueError where ``m`` does not follow the schema of the module docstring."""
-    for k in ("profile", "backbone", *SECTIONS, "intervals", "episodes", "paper"):
+    for k in ("profile", "backbone", "interval_method", *SECTIONS, "intervals", "episodes", "paper"):
         if k not in m:
             raise ValueError(f"metrics.json: missing key {k!r}")
     for sec in SECTIONS:
@@ -147,6 +150,8 @@ def check_schema(m: dict) -> None:
                         lo, hi = m["intervals"][sec][method][mod][k][lv]
                         if not lo <= v <= hi:
                             raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: {v} outside [{lo}, {hi}]")
+                        if not lo < hi:
+                            raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: zero-wide interval [{lo}, {hi}]")
     for enc, mods in m.get("skills", {}).items():
         for mod, splits in mods.items():
             if mod not in ("video", "language"):
@@ -167,3 +172,9 @@ def check_schema(m: dict) -> None:
                 lo, hi = c["ci"] if c["ci"] is not None else (c["percent"], c["percent"])
                 if not (0 <= c["percent"] <= 100 and lo - 1e-9 <= c["percent"] <= hi + 1e-9):
                     raise ValueError(f"metrics.json: ablations.{name}.{row} = {c!r}")
+                if c["ci"] is not None and not lo < hi:
+                    raise ValueError(f"metrics.json: ablations.{name}.{row}: zero-wide interval {c['ci']}")
+            pd = t.get("paired_difference")
+            for d in ([pd] if isinstance(pd, dict) and "ci" in pd else (pd or {}).values()):
+                if d is not None and d.get("ci") is not None and not d["ci"][0] < d["ci"][1]:
+                    raise ValueError(f"metrics.json: ablations.{name}: zero-wide paired interval {d['ci']}")

@@ -11,17 +11,19 @@ Per (modality, K, method), from the per-episode scores of the Tables 1/2 evaluat
   paired: each resample draws episode indices and takes them for both methods.
 
 Intervals: percentile bootstrap (``scipy.stats.bootstrap``, :data:`RESAMPLES` resamples, seed
-:data:`SEED`) over episodes; 95%.
+:data:`SEED`) over episodes; 95%.  Where every array holds one value (the bootstrap has nothing to
+resample), the interval arithmetic of each array's exact Clopper-Pearson interval instead
+(:func:`onis.utils.stats.clopper_pearson`), so no interval is zero-wide.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from onis.constants import MODALITIES
+from onis.utils.stats import CONFIDENCE, RESAMPLES, SEED, clopper_pearson
 
 REFERENCE = "S-OnIS"
 LOW, HIGH = "stationary", "high"
-RESAMPLES, SEED, CONFIDENCE = 10_000, 0, 0.95
 
 
 def _scores(rec: dict, K: int, level: str) -> dict:
@@ -29,11 +31,20 @@ def _scores(rec: dict, K: int, level: str) -> dict:
     return {(r["task_id"], r["episode"]): float(r["score"]) for r in rec if int(r["K"]) == K and r["level"] == level}
 
 
-def _ci(data: tuple, statistic) -> tuple[float, float]:
+def _ci(data: tuple, signs: tuple) -> tuple[float, float]:
+    """Interval (points) of 100 sum_i signs[i] mean(data[i]), the arrays resampled together."""
     from scipy.stats import bootstrap
 
     if min(len(d) for d in data) < 2:
         return float("nan"), float("nan")
+
+    def statistic(*arrays, axis=-1):
+        return 100 * sum(s * np.mean(a, axis) for s, a in zip(signs, arrays))
+
+    if all(np.all(d == d[0]) for d in data):   # nothing to resample: each array's exact interval
+        bounds = [clopper_pearson(float(np.sum(d)), len(d)) for d in data]
+        return (100 * sum(s * (lo if s > 0 else hi) for s, (lo, hi) in zip(signs, bounds)),
+                100 * sum(s * (hi if s > 0 else lo) for s, (lo, hi) in zip(signs, bounds)))
     res = bootstrap(data, statistic, paired=True, n_resamples=RESAMPLES, method="percentile",
                     confidence_level=CONFIDENCE, rng=np.random.default_rng(SEED), vectorized=True)
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
@@ -46,7 +57,7 @@ def drop(records: list, K: int) -> dict | None:
         return None
     n = min(len(lo), len(hi))   # the levels' episodes are independent: resample them as (high_i, stationary_i)
     h, s = np.array(list(hi.values())[:n]), np.array(list(lo.values())[:n])
-    ci = _ci((h, s), lambda a, b, axis=-1: 100 * (np.mean(a, axis) - np.mean(b, axis)))
+    ci = _ci((h, s), (1, -1))
     return {"stationary": 100 * float(np.mean(list(lo.values()))), "high": 100 * float(np.mean(list(hi.values()))),
             "drop": 100 * (float(np.mean(list(hi.values()))) - float(np.mean(list(lo.values())))),
             "ci": ci, "episodes": (len(lo), len(hi))}
@@ -64,11 +75,8 @@ def drop_vs(records: list, reference: list, K: int) -> dict | None:
     n = min(len(arrays[0][0]), len(arrays[1][0]))
     (mh, rh), (ms, rs) = ((x[:n], y[:n]) for x, y in arrays)
 
-    def stat(mh, rh, ms, rs, axis=-1):
-        return 100 * ((np.mean(mh, axis) - np.mean(ms, axis)) - (np.mean(rh, axis) - np.mean(rs, axis)))
-
     full = 100 * ((arrays[0][0].mean() - arrays[1][0].mean()) - (arrays[0][1].mean() - arrays[1][1].mean()))
-    return {"diff": float(full), "ci": _ci((mh, rh, ms, rs), stat), "episodes": n}
+    return {"diff": float(full), "ci": _ci((mh, rh, ms, rs), (1, -1, -1, 1)), "episodes": n}
 
 
 def _fmt(x: float, ci: tuple) -> str:

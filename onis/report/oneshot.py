@@ -18,27 +18,31 @@ from typing import Sequence
 
 from onis.constants import LEVELS, MODALITIES
 from onis.report.paper import PAPER_LANGUAGE_STATIONARY, PAPER_MULTI_DT, PAPER_ONESHOT
+from onis.utils.stats import INTERVAL_METHOD
 
 TITLES = {"video": ("Table 1 (`main:visual`): one-shot imitation from a video demonstration", "video"),
           "language": ("Table 2 (`main:language`): one-shot imitation from a language instruction", "language")}
 # methods shown in a table of their own, not in Tables 1/2
 OWN_TABLE = {"Multi-DT"}
 _CELL_NOTE = ("Success rate in %: **ours [95% interval] (paper)**; per episode, subtasks completed in order / K; "
-              "an interval is the 95% Wilson score interval on the subtasks completed in order, pooled over "
-              "the cell's episodes (successes: subtasks completed in order; trials: the sum of the episodes' K). "
-              "Methods without an artifact show only the paper's number.")
+              "the cell is the mean over its episodes, an interval is by episode (an episode is one trial: " + INTERVAL_METHOD
+              + "). Methods without an artifact show only the paper's number.")
 
 
 def load_results(paths: Sequence[str], specs: str = "oneshot") -> dict:
     """{(modality, method): {(K, level): summary row}} plus the raw records, of the results
-    JSONs whose episode set is ``specs``."""
+    JSONs whose episode set is ``specs``.  The rows are recomputed from the episodes
+    (:func:`onis.evaluate.harness.summarise`), so every table's interval is the report's."""
+    from onis.evaluate.harness import summarise
+
     out: dict = {}
     for p in paths:
         with open(p) as f:
             r = json.load(f)
         if r.get("specs", "oneshot") != specs:
             continue
-        out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in r["summary"]},
+        rows = summarise(r["episodes"])
+        out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in rows},
                                              "path": p, "episodes": len(r["episodes"]), "records": r["episodes"],
                                              "throughput": r.get("throughput", {})}
     return out

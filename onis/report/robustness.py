@@ -4,8 +4,8 @@ the trained range, against |m|, for S-OnIS, U-OnIS and every language baseline, 
 dynamics, m ~ U(``robustness.m``), b = 0).
 
 Per method and |m| bin (``robustness.bins``): the success rate (per-episode score = subtasks
-completed in order / K, all K of ``evaluation.K`` pooled with equal weight) with the Wilson
-interval of Tables 1/2, and the ratio to the method's success on the episodes with |m| inside
+completed in order / K, all K of ``evaluation.K`` pooled with equal weight) with the interval by
+episode of Tables 1/2 (:func:`onis.utils.stats.mean_interval`), and the ratio to the method's success on the episodes with |m| inside
 the trained range (|m| <= max |train_m|).  A ratio near 1 at large |m| is robustness.
 """
 from __future__ import annotations
@@ -44,7 +44,7 @@ def _rate(eps: list) -> dict | None:
 
     if not eps:
         return None
-    m, lo, hi = mean_ci([e["score"] for e in eps], [int(e["K"]) for e in eps])
+    m, lo, hi = mean_ci([e["score"] for e in eps])
     return {"score": m, "ci": [lo, hi], "episodes": len(eps)}
 
 

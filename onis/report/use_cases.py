@@ -15,10 +15,10 @@ from the evaluation artifacts only:
   success rate and the skills matching ratio (``skill_match`` of the results; stationary episodes).
 
 Rows: the main run's (clean / seen) results and one row per variant of
-:data:`onis.variants.VARIANTS` naming the table (its label is the row).  Cells use the Wilson
-interval of Tables 1/2 on the subtasks completed in order.  Every variant ran the main run's
-seeded episodes (same tasks, dynamics, seeds; only the demonstration differs), so "variant
-minus clean" is paired episode by episode (mean +- 1.96 standard errors).
+:data:`onis.variants.VARIANTS` naming the table (its label is the row).  Cells use the interval
+by episode of Tables 1/2 (:func:`onis.utils.stats.mean_interval`).  Every variant ran the main
+run's seeded episodes (same tasks, dynamics, seeds; only the demonstration differs), so "variant
+minus clean" is paired episode by episode (:func:`onis.utils.stats.paired_interval`).
 """
 from __future__ import annotations
 
@@ -29,8 +29,9 @@ from typing import Sequence
 
 import numpy as np
 
-from onis.report.ablations import _KEY, _normal, cell_metric, cell_text, score_cell, variant_of
+from onis.report.ablations import _KEY, cell_metric, cell_text, score_cell, variant_of
 from onis.report.paper import PAPER_NOISYVISUAL, PAPER_NOVELLANGUAGE, PAPER_REALWORLD, PAPER_REALWORLD_MATCH
+from onis.utils.stats import paired_interval
 
 
 @dataclass(frozen=True)
@@ -152,18 +153,17 @@ def collect(tb: UseCaseTable, main_paths: Sequence[str], ablation_paths: Sequenc
 def _cell(eps: dict | None) -> dict | None:
     if not eps:
         return None
-    x, k = (np.array(v) for v in zip(*eps.values()))
-    return score_cell(x, k)
+    return score_cell(np.array([v[0] for v in eps.values()]))
 
 
 def _paired(noisy: dict | None, clean: dict | None) -> dict | None:
     if not noisy or not clean:
         return None
-    d = [noisy[k][0] - clean[k][0] for k in noisy.keys() & clean.keys()]
-    if len(d) < 2:
+    shared = sorted(noisy.keys() & clean.keys(), key=str)
+    if len(shared) < 2:
         return None
-    m, lo, hi = _normal(np.array(d))
-    return {"mean": round(100 * m, 2), "ci": [round(100 * lo, 2), round(100 * hi, 2)], "episodes": len(d)}
+    m, lo, hi = paired_interval([noisy[k][0] for k in shared], [clean[k][0] for k in shared])
+    return {"mean": round(100 * m, 2), "ci": [round(100 * lo, 2), round(100 * hi, 2)], "episodes": len(shared)}
 
 
 def use_case_table(tb: UseCaseTable, rows: dict, variants) -> tuple[str, dict]:
