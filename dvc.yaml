@@ -22,6 +22,7 @@ stages:
       deps:
       - onis/envs
       - onis/data
+      - onis/constants.py
       params:
       - profile
       - env
@@ -35,6 +36,7 @@ stages:
     deps:
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -48,6 +50,7 @@ stages:
     deps:
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -61,6 +64,7 @@ stages:
     deps:
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -101,6 +105,7 @@ stages:
     - onis/clip
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -3898,6 +3903,7 @@ stages:
       deps:
       - onis/envs
       - onis/data
+      - onis/constants.py
       params:
       - profile
       - env
@@ -3911,6 +3917,7 @@ stages:
     deps:
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -3924,6 +3931,7 @@ stages:
     deps:
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -3937,6 +3945,7 @@ stages:
     deps:
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env
@@ -3978,6 +3987,7 @@ stages:
     - onis/clip
     - onis/envs
     - onis/data
+    - onis/constants.py
     params:
     - profile
     - env

@@ -121,7 +121,7 @@ def _flag(name: str) -> str:
 
 
 _DATA_PARAMS = ("env", "dynamics", "data")
-_DATA_CODE = ("onis/envs", "onis/data")
+_DATA_CODE = ("onis/envs", "onis/data", "onis/constants.py")   # constants: the scenes' task orders
 
 CFG_H5 = "results/data/cfg{cfg}.h5"
 ANNOTATED_H5 = "results/data/annotated.h5"
