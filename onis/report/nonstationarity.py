@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from onis.constants import MODALITIES
-from onis.utils.stats import CONFIDENCE, RESAMPLES, SEED, clopper_pearson
+from onis.utils.stats import RESAMPLES, SEED, bootstrap_interval, clopper_pearson
 
 REFERENCE = "S-OnIS"
 LOW, HIGH = "stationary", "high"
@@ -33,8 +33,6 @@ def _scores(rec: dict, K: int, level: str) -> dict:
 
 def _ci(data: tuple, signs: tuple) -> tuple[float, float]:
     """Interval (points) of 100 sum_i signs[i] mean(data[i]), the arrays resampled together."""
-    from scipy.stats import bootstrap
-
     if min(len(d) for d in data) < 2:
         return float("nan"), float("nan")
 
@@ -45,9 +43,7 @@ def _ci(data: tuple, signs: tuple) -> tuple[float, float]:
         bounds = [clopper_pearson(float(np.sum(d)), len(d)) for d in data]
         return (100 * sum(s * (lo if s > 0 else hi) for s, (lo, hi) in zip(signs, bounds)),
                 100 * sum(s * (hi if s > 0 else lo) for s, (lo, hi) in zip(signs, bounds)))
-    res = bootstrap(data, statistic, paired=True, n_resamples=RESAMPLES, method="percentile",
-                    confidence_level=CONFIDENCE, rng=np.random.default_rng(SEED), vectorized=True)
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return bootstrap_interval(data, statistic, paired=True)
 
 
 def drop(records: list, K: int) -> dict | None:

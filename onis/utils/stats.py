@@ -50,7 +50,9 @@ def clopper_pearson(x: float, n: int, confidence: float = CONFIDENCE) -> tuple[f
     return lo, hi
 
 
-def _bootstrap(data: tuple, statistic, paired: bool) -> tuple[float, float]:
+def bootstrap_interval(data: tuple, statistic, paired: bool) -> tuple[float, float]:
+    """The seeded percentile bootstrap of every interval here (``statistic(*arrays, axis)``,
+    vectorised; ``paired``: the arrays resampled with the same indices)."""
     from scipy.stats import bootstrap
 
     res = bootstrap(data, statistic, paired=paired, vectorized=True, n_resamples=RESAMPLES, method="percentile",
@@ -73,7 +75,7 @@ def mean_interval(scores: Sequence[float]) -> tuple[float, float, float]:
     if len(s) == 1 or _degenerate(s):
         lo, hi = clopper_pearson(float(s.sum()), len(s))
     else:
-        lo, hi = _bootstrap((s,), lambda x, axis=-1: np.mean(x, axis=axis), paired=False)
+        lo, hi = bootstrap_interval((s,), lambda x, axis=-1: np.mean(x, axis=axis), paired=False)
     return m, max(0.0, min(lo, m)), min(1.0, max(hi, m))
 
 
@@ -94,7 +96,7 @@ def paired_interval(a: Sequence[float], b: Sequence[float]) -> tuple[float, floa
         lo, hi = clopper_pearson(float(((d + 1) / 2).sum()), len(d))
         lo, hi = 2 * lo - 1, 2 * hi - 1
     else:
-        lo, hi = _bootstrap((a, b), lambda x, y, axis=-1: np.mean(x - y, axis=axis), paired=True)
+        lo, hi = bootstrap_interval((a, b), lambda x, y, axis=-1: np.mean(x - y, axis=axis), paired=True)
     return m, max(-1.0, min(lo, m)), min(1.0, max(hi, m))
 
 
