@@ -18,7 +18,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data/cfg${item}.log --stage generate_data --config-id ${item} --out results/data/cfg${item}.h5
+      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data/cfg${item}.log --stage generate_data --provenance results/provenance/generate_data/cfg${item}.json --config-id ${item} --out results/data/cfg${item}.h5
       deps:
       - onis/envs
       - onis/data
@@ -32,7 +32,7 @@ stages:
       outs:
       - results/data/cfg${item}.h5
   generate_annotated:
-    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated.log --stage generate_annotated --out results/data/annotated.h5
+    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated.log --stage generate_annotated --provenance results/provenance/generate_annotated.json --out results/data/annotated.h5
     deps:
     - onis/envs
     - onis/data
@@ -46,7 +46,7 @@ stages:
     outs:
     - results/data/annotated.h5
   generate_eval_demos:
-    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos.log --stage generate_eval_demos --out results/data/eval_demos.h5
+    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos.log --stage generate_eval_demos --provenance results/provenance/generate_eval_demos.json --out results/data/eval_demos.h5
     deps:
     - onis/envs
     - onis/data
@@ -60,7 +60,7 @@ stages:
     outs:
     - results/data/eval_demos.h5
   generate_val_demos:
-    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos.log --stage generate_val_demos --out results/data/val_demos.h5
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos.log --stage generate_val_demos --provenance results/provenance/generate_val_demos.json --out results/data/val_demos.h5
     deps:
     - onis/envs
     - onis/data
@@ -74,7 +74,7 @@ stages:
     outs:
     - results/data/val_demos.h5
   index_data:
-    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data.log --stage index_data --data results/data/cfg0.h5 results/data/cfg1.h5 results/data/cfg2.h5 results/data/cfg3.h5 results/data/cfg4.h5 results/data/cfg5.h5 results/data/cfg6.h5 results/data/cfg7.h5 results/data/cfg8.h5 results/data/cfg9.h5 results/data/cfg10.h5 results/data/cfg11.h5 results/data/cfg12.h5 results/data/annotated.h5 results/data/eval_demos.h5 results/data/val_demos.h5 --out results/data/index.json
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data.log --stage index_data --provenance results/provenance/index_data.json --data results/data/cfg0.h5 results/data/cfg1.h5 results/data/cfg2.h5 results/data/cfg3.h5 results/data/cfg4.h5 results/data/cfg5.h5 results/data/cfg6.h5 results/data/cfg7.h5 results/data/cfg8.h5 results/data/cfg9.h5 results/data/cfg10.h5 results/data/cfg11.h5 results/data/cfg12.h5 results/data/annotated.h5 results/data/eval_demos.h5 results/data/val_demos.h5 --out results/data/index.json
     deps:
     - onis/data
     - results/data/cfg0.h5
@@ -100,7 +100,7 @@ stages:
     outs:
     - results/data/index.json
   domain_corpus:
-    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus.log --stage domain_corpus --out results/clip/domain_corpus.h5
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus.log --stage domain_corpus --provenance results/provenance/domain_corpus.json --out results/clip/domain_corpus.h5
     deps:
     - onis/clip
     - onis/envs
@@ -122,7 +122,7 @@ stages:
     outs:
     - results/clip/domain_corpus.h5
   train_domain_clip:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip.log --stage train_domain_clip --corpus results/clip/domain_corpus.h5 --out results/clip/domain.pt --metrics results/clip/domain_metrics.json
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip.log --stage train_domain_clip --provenance results/provenance/train_domain_clip.json --corpus results/clip/domain_corpus.h5 --out results/clip/domain.pt --metrics results/clip/domain_metrics.json
     deps:
     - onis/clip
     - results/clip/domain_corpus.h5
@@ -135,7 +135,7 @@ stages:
     - results/clip/domain.pt
     - results/clip/domain_metrics.json
   resolve_backbone:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone.log --stage resolve_backbone --domain results/clip/domain.pt --out results/clip/backbone.json
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone.log --stage resolve_backbone --provenance results/provenance/resolve_backbone.json --domain results/clip/domain.pt --out results/clip/backbone.json
     deps:
     - onis/clip
     - results/clip/domain.pt
@@ -161,7 +161,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames/cfg${item}.log --stage embed_frames --backbone results/clip/backbone.json --data results/data/cfg${item}.h5 --out results/clip/emb_cfg${item}.h5
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames/cfg${item}.log --stage embed_frames --provenance results/provenance/embed_frames/cfg${item}.json --backbone results/clip/backbone.json --data results/data/cfg${item}.h5 --out results/clip/emb_cfg${item}.h5
       deps:
       - onis/clip
       - results/clip/backbone.json
@@ -173,7 +173,7 @@ stages:
       outs:
       - results/clip/emb_cfg${item}.h5
   embed_annotated:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated.log --stage embed_annotated --backbone results/clip/backbone.json --data results/data/annotated.h5 --out results/clip/emb_annotated.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated.log --stage embed_annotated --provenance results/provenance/embed_annotated.json --backbone results/clip/backbone.json --data results/data/annotated.h5 --out results/clip/emb_annotated.h5
     deps:
     - onis/clip
     - results/clip/backbone.json
@@ -185,7 +185,7 @@ stages:
     outs:
     - results/clip/emb_annotated.h5
   embed_eval_demos:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos.log --stage embed_eval_demos --provenance results/provenance/embed_eval_demos.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/clip/emb_eval_demos.h5
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -206,7 +206,7 @@ stages:
     outs:
     - results/clip/emb_eval_demos.h5
   embed_val_demos:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos.log --stage embed_val_demos --backbone results/clip/backbone.json --data results/data/val_demos.h5 --out results/clip/emb_val_demos.h5
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos.log --stage embed_val_demos --provenance results/provenance/embed_val_demos.json --backbone results/clip/backbone.json --data results/data/val_demos.h5 --out results/clip/emb_val_demos.h5
     deps:
     - onis/clip
     - results/clip/backbone.json
@@ -218,7 +218,7 @@ stages:
     outs:
     - results/clip/emb_val_demos.h5
   train_s_onis:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis.log --stage train_s_onis --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/skills/s_onis.pt
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis.log --stage train_s_onis --provenance results/provenance/train_s_onis.json --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/skills/s_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -237,7 +237,7 @@ stages:
     outs:
     - results/skills/s_onis.pt
   train_u_onis:
-    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis.log --stage train_u_onis --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/skills/u_onis.pt
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis.log --stage train_u_onis --provenance results/provenance/train_u_onis.json --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/skills/u_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -267,7 +267,7 @@ stages:
     outs:
     - results/skills/u_onis.pt
   label_skills_s_onis:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis.log --stage label_skills_s_onis --encoder s_onis --index results/data/index.json --s-onis results/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/skills/labels_s_onis.h5
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis.log --stage label_skills_s_onis --provenance results/provenance/label_skills_s_onis.json --encoder s_onis --index results/data/index.json --s-onis results/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/skills/labels_s_onis.h5
     deps:
     - onis/skills
     - onis/nn
@@ -299,7 +299,7 @@ stages:
     outs:
     - results/skills/labels_s_onis.h5
   label_skills_u_onis:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis.log --stage label_skills_u_onis --encoder u_onis --index results/data/index.json --u-onis results/skills/u_onis.pt --out results/skills/labels_u_onis.h5
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis.log --stage label_skills_u_onis --provenance results/provenance/label_skills_u_onis.json --encoder u_onis --index results/data/index.json --u-onis results/skills/u_onis.pt --out results/skills/labels_u_onis.h5
     deps:
     - onis/skills
     - onis/nn
@@ -316,7 +316,7 @@ stages:
     outs:
     - results/skills/labels_u_onis.h5
   train_skill_decoder_s_onis:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis.log --stage train_skill_decoder_s_onis --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/skills/decoder_s_onis.pt
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis.log --stage train_skill_decoder_s_onis --provenance results/provenance/train_skill_decoder_s_onis.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/skills/decoder_s_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -333,7 +333,7 @@ stages:
     outs:
     - results/skills/decoder_s_onis.pt
   train_skill_decoder_u_onis:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis.log --stage train_skill_decoder_u_onis --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --out results/skills/decoder_u_onis.pt
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis.log --stage train_skill_decoder_u_onis --provenance results/provenance/train_skill_decoder_u_onis.json --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --out results/skills/decoder_u_onis.pt
     deps:
     - onis/skills
     - onis/nn
@@ -350,7 +350,7 @@ stages:
     outs:
     - results/skills/decoder_u_onis.pt
   eval_skills:
-    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --stage eval_skills --index results/data/index.json --emb results/clip/emb_val_demos.h5 results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --u-onis results/skills/u_onis.pt --labels-u-onis results/skills/labels_u_onis.h5 --decoder-s-onis results/skills/decoder_s_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --out results/skills/semantic_eval.json
+    cmd: onis eval-skills --params params.yaml --profile quick --threads 1 --log results/logs/eval_skills.log --stage eval_skills --provenance results/provenance/eval_skills.json --index results/data/index.json --emb results/clip/emb_val_demos.h5 results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --u-onis results/skills/u_onis.pt --labels-u-onis results/skills/labels_u_onis.h5 --decoder-s-onis results/skills/decoder_s_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --out results/skills/semantic_eval.json
     deps:
     - onis/skills
     - onis/nn
@@ -382,7 +382,7 @@ stages:
     outs:
     - results/skills/semantic_eval.json
   finetune_prompt:
-    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt.log --stage finetune_prompt --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/skills/s_onis_finetuned.pt
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt.log --stage finetune_prompt --provenance results/provenance/finetune_prompt.json --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/skills/s_onis_finetuned.pt
     deps:
     - onis/skills
     - onis/nn
@@ -407,7 +407,7 @@ stages:
     outs:
     - results/skills/s_onis_finetuned.pt
   train_transfer_s_onis:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis.log --stage train_transfer_s_onis --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/dynamics/transfer_s_onis.pt
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis.log --stage train_transfer_s_onis --provenance results/provenance/train_transfer_s_onis.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/dynamics/transfer_s_onis.pt
     deps:
     - onis/dynamics
     - onis/nn
@@ -430,7 +430,7 @@ stages:
     outs:
     - results/dynamics/transfer_s_onis.pt
   train_transfer_u_onis:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --stage train_transfer_u_onis --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --u-onis results/skills/u_onis.pt --backbone results/clip/backbone.json --out results/dynamics/transfer_u_onis.pt
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis.log --stage train_transfer_u_onis --provenance results/provenance/train_transfer_u_onis.json --encoder u_onis --index results/data/index.json --labels-u-onis results/skills/labels_u_onis.h5 --u-onis results/skills/u_onis.pt --backbone results/clip/backbone.json --out results/dynamics/transfer_u_onis.pt
     deps:
     - onis/dynamics
     - onis/nn
@@ -455,7 +455,7 @@ stages:
     outs:
     - results/dynamics/transfer_u_onis.pt
   evaluate_s_onis_video:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video.log --stage evaluate_s_onis_video --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_video.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video.log --stage evaluate_s_onis_video --provenance results/provenance/evaluate_s_onis_video.json --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_video.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -489,7 +489,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_video.json
   evaluate_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --stage evaluate_s_onis_language --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language.log --stage evaluate_s_onis_language --provenance results/provenance/evaluate_s_onis_language.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -524,7 +524,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_language.json
   evaluate_u_onis_video:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --stage evaluate_u_onis_video --encoder u_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_video.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video.log --stage evaluate_u_onis_video --provenance results/provenance/evaluate_u_onis_video.json --encoder u_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_video.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -560,7 +560,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_video.json
   evaluate_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --stage evaluate_u_onis_language --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language.log --stage evaluate_u_onis_language --provenance results/provenance/evaluate_u_onis_language.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/onis_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -596,7 +596,7 @@ stages:
     outs:
     - results/eval/onis_u_onis_language.json
   evaluate_s_onis_video_finetuned:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned.log --stage evaluate_s_onis_video_finetuned --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_video_finetuned.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned.log --stage evaluate_s_onis_video_finetuned --provenance results/provenance/evaluate_s_onis_video_finetuned.json --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/onis_s_onis_video_finetuned.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -630,7 +630,7 @@ stages:
     outs:
     - results/eval/onis_s_onis_video_finetuned.json
   evaluate_unseen_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --stage evaluate_unseen_s_onis_language --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/unseen_s_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language.log --stage evaluate_unseen_s_onis_language --provenance results/provenance/evaluate_unseen_s_onis_language.json --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/unseen_s_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -665,7 +665,7 @@ stages:
     outs:
     - results/eval/unseen_s_onis_language.json
   evaluate_unseen_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --stage evaluate_unseen_u_onis_language --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/unseen_u_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language.log --stage evaluate_unseen_u_onis_language --provenance results/provenance/evaluate_unseen_u_onis_language.json --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/unseen_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -701,7 +701,7 @@ stages:
     outs:
     - results/eval/unseen_u_onis_language.json
   evaluate_ceiling_s_onis:
-    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis.log --stage evaluate_ceiling_s_onis --encoder s_onis --index results/data/index.json --transfer-s-onis results/dynamics/transfer_s_onis.pt --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --out results/eval/ceiling_s_onis.json
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis.log --stage evaluate_ceiling_s_onis --provenance results/provenance/evaluate_ceiling_s_onis.json --encoder s_onis --index results/data/index.json --transfer-s-onis results/dynamics/transfer_s_onis.pt --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --out results/eval/ceiling_s_onis.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -732,7 +732,7 @@ stages:
     outs:
     - results/eval/ceiling_s_onis.json
   evaluate_ceiling_u_onis:
-    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_u_onis.log --stage evaluate_ceiling_u_onis --encoder u_onis --index results/data/index.json --transfer-u-onis results/dynamics/transfer_u_onis.pt --u-onis results/skills/u_onis.pt --labels-u-onis results/skills/labels_u_onis.h5 --out results/eval/ceiling_u_onis.json
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_u_onis.log --stage evaluate_ceiling_u_onis --provenance results/provenance/evaluate_ceiling_u_onis.json --encoder u_onis --index results/data/index.json --transfer-u-onis results/dynamics/transfer_u_onis.pt --u-onis results/skills/u_onis.pt --labels-u-onis results/skills/labels_u_onis.h5 --out results/eval/ceiling_u_onis.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -763,7 +763,7 @@ stages:
     outs:
     - results/eval/ceiling_u_onis.json
   rollout_gallery:
-    cmd: onis rollout-gallery --params params.yaml --profile quick --threads 1 --log results/logs/rollout_gallery.log --stage rollout_gallery --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --results results/eval/onis_s_onis_video.json --out paper_figures/gallery.json
+    cmd: onis rollout-gallery --params params.yaml --profile quick --threads 1 --log results/logs/rollout_gallery.log --stage rollout_gallery --provenance results/provenance/rollout_gallery.json --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --results results/eval/onis_s_onis_video.json --out paper_figures/gallery.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -799,7 +799,7 @@ stages:
     - paper_figures/gallery.json:
         cache: false
   embedding_maps:
-    cmd: onis embedding-maps --params params.yaml --profile quick --threads 1 --log results/logs/embedding_maps.log --stage embedding_maps --index results/data/index.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --emb results/clip/emb_eval_demos.h5 results/clip/emb_annotated.h5 --backbone results/clip/backbone.json --out results/eval/embedding_maps.json
+    cmd: onis embedding-maps --params params.yaml --profile quick --threads 1 --log results/logs/embedding_maps.log --stage embedding_maps --provenance results/provenance/embedding_maps.json --index results/data/index.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --emb results/clip/emb_eval_demos.h5 results/clip/emb_annotated.h5 --backbone results/clip/backbone.json --out results/eval/embedding_maps.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -840,7 +840,7 @@ stages:
     outs:
     - results/eval/embedding_maps.json
   train_bcz:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/bcz.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz.log --stage train_bcz --provenance results/provenance/train_bcz.json --baseline bcz --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/bcz.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -885,7 +885,7 @@ stages:
     outs:
     - results/baselines/bcz.pt
   train_dt_video:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --stage train_dt_video --baseline dt_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/dt_video.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video.log --stage train_dt_video --provenance results/provenance/train_dt_video.json --baseline dt_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/dt_video.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -930,7 +930,7 @@ stages:
     outs:
     - results/baselines/dt_video.pt
   train_dt_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --stage train_dt_language --baseline dt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/dt_language.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language.log --stage train_dt_language --provenance results/provenance/train_dt_language.json --baseline dt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/dt_language.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -975,7 +975,7 @@ stages:
     outs:
     - results/baselines/dt_language.pt
   train_mgdt_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --stage train_mgdt_language --baseline mgdt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/mgdt_language.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language.log --stage train_mgdt_language --provenance results/provenance/train_mgdt_language.json --baseline mgdt_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/mgdt_language.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -1020,7 +1020,7 @@ stages:
     outs:
     - results/baselines/mgdt_language.pt
   train_spirl_video:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --stage train_spirl_video --baseline spirl_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/spirl_video.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video.log --stage train_spirl_video --provenance results/provenance/train_spirl_video.json --baseline spirl_video --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/spirl_video.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -1065,7 +1065,7 @@ stages:
     outs:
     - results/baselines/spirl_video.pt
   train_spirl_language:
-    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --stage train_spirl_language --baseline spirl_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/spirl_language.pt
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language.log --stage train_spirl_language --provenance results/provenance/train_spirl_language.json --baseline spirl_language --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 results/clip/emb_val_demos.h5 --out results/baselines/spirl_language.pt
     deps:
     - onis/baselines
     - onis/nn
@@ -1110,7 +1110,7 @@ stages:
     outs:
     - results/baselines/spirl_language.pt
   evaluate_bcz_video:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video.log --stage evaluate_bcz_video --baseline bcz --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/eval/bcz_video.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video.log --stage evaluate_bcz_video --provenance results/provenance/evaluate_bcz_video.json --baseline bcz --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/eval/bcz_video.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1143,7 +1143,7 @@ stages:
     outs:
     - results/eval/bcz_video.json
   evaluate_bcz_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language.log --stage evaluate_bcz_language --baseline bcz --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/bcz_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language.log --stage evaluate_bcz_language --provenance results/provenance/evaluate_bcz_language.json --baseline bcz --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/bcz_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1177,7 +1177,7 @@ stages:
     outs:
     - results/eval/bcz_language.json
   evaluate_dt_video:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video.log --stage evaluate_dt_video --baseline dt_video --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/dt_video.pt --out results/eval/dt_video.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video.log --stage evaluate_dt_video --provenance results/provenance/evaluate_dt_video.json --baseline dt_video --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/dt_video.pt --out results/eval/dt_video.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1210,7 +1210,7 @@ stages:
     outs:
     - results/eval/dt_video.json
   evaluate_dt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language.log --stage evaluate_dt_language --baseline dt_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/dt_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language.log --stage evaluate_dt_language --provenance results/provenance/evaluate_dt_language.json --baseline dt_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/dt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1244,7 +1244,7 @@ stages:
     outs:
     - results/eval/dt_language.json
   evaluate_mgdt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language.log --stage evaluate_mgdt_language --baseline mgdt_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/mgdt_language.pt --out results/eval/mgdt_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language.log --stage evaluate_mgdt_language --provenance results/provenance/evaluate_mgdt_language.json --baseline mgdt_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/mgdt_language.pt --out results/eval/mgdt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1278,7 +1278,7 @@ stages:
     outs:
     - results/eval/mgdt_language.json
   evaluate_spirl_video:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video.log --stage evaluate_spirl_video --baseline spirl_video --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/eval/spirl_video.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video.log --stage evaluate_spirl_video --provenance results/provenance/evaluate_spirl_video.json --baseline spirl_video --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/eval/spirl_video.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1311,7 +1311,7 @@ stages:
     outs:
     - results/eval/spirl_video.json
   evaluate_spirl_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language.log --stage evaluate_spirl_language --baseline spirl_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/spirl_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language.log --stage evaluate_spirl_language --provenance results/provenance/evaluate_spirl_language.json --baseline spirl_language --modality language --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/spirl_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1345,7 +1345,7 @@ stages:
     outs:
     - results/eval/spirl_language.json
   evaluate_unseen_bcz_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language.log --stage evaluate_unseen_bcz_language --baseline bcz --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/unseen_bcz_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language.log --stage evaluate_unseen_bcz_language --provenance results/provenance/evaluate_unseen_bcz_language.json --baseline bcz --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/unseen_bcz_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1379,7 +1379,7 @@ stages:
     outs:
     - results/eval/unseen_bcz_language.json
   evaluate_unseen_dt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language.log --stage evaluate_unseen_dt_language --baseline dt_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/unseen_dt_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language.log --stage evaluate_unseen_dt_language --provenance results/provenance/evaluate_unseen_dt_language.json --baseline dt_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/unseen_dt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1413,7 +1413,7 @@ stages:
     outs:
     - results/eval/unseen_dt_language.json
   evaluate_unseen_spirl_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language.log --stage evaluate_unseen_spirl_language --baseline spirl_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/unseen_spirl_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language.log --stage evaluate_unseen_spirl_language --provenance results/provenance/evaluate_unseen_spirl_language.json --baseline spirl_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/unseen_spirl_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1447,7 +1447,7 @@ stages:
     outs:
     - results/eval/unseen_spirl_language.json
   evaluate_robust_s_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_s_onis_language.log --stage evaluate_robust_s_onis_language --encoder s_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/robust_s_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_s_onis_language.log --stage evaluate_robust_s_onis_language --provenance results/provenance/evaluate_robust_s_onis_language.json --encoder s_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/eval/robust_s_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -1483,7 +1483,7 @@ stages:
     outs:
     - results/eval/robust_s_onis_language.json
   evaluate_robust_u_onis_language:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_u_onis_language.log --stage evaluate_robust_u_onis_language --encoder u_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/robust_u_onis_language.json
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_u_onis_language.log --stage evaluate_robust_u_onis_language --provenance results/provenance/evaluate_robust_u_onis_language.json --encoder u_onis --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/eval/robust_u_onis_language.json
     deps:
     - onis/evaluate
     - onis/envs
@@ -1520,7 +1520,7 @@ stages:
     outs:
     - results/eval/robust_u_onis_language.json
   evaluate_robust_bcz_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_bcz_language.log --stage evaluate_robust_bcz_language --baseline bcz --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/robust_bcz_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_bcz_language.log --stage evaluate_robust_bcz_language --provenance results/provenance/evaluate_robust_bcz_language.json --baseline bcz --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/bcz.pt --out results/eval/robust_bcz_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1555,7 +1555,7 @@ stages:
     outs:
     - results/eval/robust_bcz_language.json
   evaluate_robust_dt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_dt_language.log --stage evaluate_robust_dt_language --baseline dt_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/robust_dt_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_dt_language.log --stage evaluate_robust_dt_language --provenance results/provenance/evaluate_robust_dt_language.json --baseline dt_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/dt_language.pt --out results/eval/robust_dt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1590,7 +1590,7 @@ stages:
     outs:
     - results/eval/robust_dt_language.json
   evaluate_robust_mgdt_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_mgdt_language.log --stage evaluate_robust_mgdt_language --baseline mgdt_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/mgdt_language.pt --out results/eval/robust_mgdt_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_mgdt_language.log --stage evaluate_robust_mgdt_language --provenance results/provenance/evaluate_robust_mgdt_language.json --baseline mgdt_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/mgdt_language.pt --out results/eval/robust_mgdt_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1625,7 +1625,7 @@ stages:
     outs:
     - results/eval/robust_mgdt_language.json
   evaluate_robust_spirl_language:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_spirl_language.log --stage evaluate_robust_spirl_language --baseline spirl_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/robust_spirl_language.json
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_robust_spirl_language.log --stage evaluate_robust_spirl_language --provenance results/provenance/evaluate_robust_spirl_language.json --baseline spirl_language --modality language --specs robustness --index results/data/index.json --backbone results/clip/backbone.json --checkpoint results/baselines/spirl_language.pt --out results/eval/robust_spirl_language.json
     deps:
     - onis/baselines
     - onis/nn
@@ -1660,7 +1660,7 @@ stages:
     outs:
     - results/eval/robust_spirl_language.json
   train_transfer_s_onis__pairs_fixed1:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed1.log --stage train_transfer_s_onis__pairs_fixed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed1.log --stage train_transfer_s_onis__pairs_fixed1 --provenance results/provenance/train_transfer_s_onis__pairs_fixed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
     deps:
     - onis/dynamics
     - onis/nn
@@ -1683,7 +1683,7 @@ stages:
     outs:
     - results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__pairs_fixed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_fixed1.log --stage evaluate_s_onis_language__pairs_fixed1 --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed1/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_fixed1.log --stage evaluate_s_onis_language__pairs_fixed1 --provenance results/provenance/evaluate_s_onis_language__pairs_fixed1.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed1/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -1718,7 +1718,7 @@ stages:
     outs:
     - results/variants/pairs_fixed1/eval/onis_s_onis_language.json
   evaluate_unseen_s_onis_language__pairs_fixed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_fixed1.log --stage evaluate_unseen_s_onis_language__pairs_fixed1 --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed1/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_fixed1.log --stage evaluate_unseen_s_onis_language__pairs_fixed1 --provenance results/provenance/evaluate_unseen_s_onis_language__pairs_fixed1.json --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed1/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed1/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -1753,7 +1753,7 @@ stages:
     outs:
     - results/variants/pairs_fixed1/eval/unseen_s_onis_language.json
   train_transfer_s_onis__pairs_fixed10:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed10.log --stage train_transfer_s_onis__pairs_fixed10 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_fixed10.log --stage train_transfer_s_onis__pairs_fixed10 --provenance results/provenance/train_transfer_s_onis__pairs_fixed10.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
     deps:
     - onis/dynamics
     - onis/nn
@@ -1776,7 +1776,7 @@ stages:
     outs:
     - results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__pairs_fixed10:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_fixed10.log --stage evaluate_s_onis_language__pairs_fixed10 --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed10/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_fixed10.log --stage evaluate_s_onis_language__pairs_fixed10 --provenance results/provenance/evaluate_s_onis_language__pairs_fixed10.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed10/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
     deps:
     - onis/evaluate
     - onis/envs
@@ -1811,7 +1811,7 @@ stages:
     outs:
     - results/variants/pairs_fixed10/eval/onis_s_onis_language.json
   evaluate_unseen_s_onis_language__pairs_fixed10:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_fixed10.log --stage evaluate_unseen_s_onis_language__pairs_fixed10 --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed10/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_fixed10.log --stage evaluate_unseen_s_onis_language__pairs_fixed10 --provenance results/provenance/evaluate_unseen_s_onis_language__pairs_fixed10.json --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_fixed10/dynamics/transfer_s_onis.pt --out results/variants/pairs_fixed10/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=fixed --set dynamics_encoder.pair_n=10
     deps:
     - onis/evaluate
     - onis/envs
@@ -1846,7 +1846,7 @@ stages:
     outs:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
   train_transfer_s_onis__pairs_random10:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_random10.log --stage train_transfer_s_onis__pairs_random10 --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_random10/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__pairs_random10.log --stage train_transfer_s_onis__pairs_random10 --provenance results/provenance/train_transfer_s_onis__pairs_random10.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/pairs_random10/dynamics/transfer_s_onis.pt --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
     deps:
     - onis/dynamics
     - onis/nn
@@ -1869,7 +1869,7 @@ stages:
     outs:
     - results/variants/pairs_random10/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__pairs_random10:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_random10.log --stage evaluate_s_onis_language__pairs_random10 --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_random10/dynamics/transfer_s_onis.pt --out results/variants/pairs_random10/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__pairs_random10.log --stage evaluate_s_onis_language__pairs_random10 --provenance results/provenance/evaluate_s_onis_language__pairs_random10.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_random10/dynamics/transfer_s_onis.pt --out results/variants/pairs_random10/eval/onis_s_onis_language.json --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
     deps:
     - onis/evaluate
     - onis/envs
@@ -1904,7 +1904,7 @@ stages:
     outs:
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
   evaluate_unseen_s_onis_language__pairs_random10:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_random10.log --stage evaluate_unseen_s_onis_language__pairs_random10 --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_random10/dynamics/transfer_s_onis.pt --out results/variants/pairs_random10/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__pairs_random10.log --stage evaluate_unseen_s_onis_language__pairs_random10 --provenance results/provenance/evaluate_unseen_s_onis_language__pairs_random10.json --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/pairs_random10/dynamics/transfer_s_onis.pt --out results/variants/pairs_random10/eval/unseen_s_onis_language.json --set dynamics_encoder.pair_strategy=random --set dynamics_encoder.pair_n=10
     deps:
     - onis/evaluate
     - onis/envs
@@ -1939,7 +1939,7 @@ stages:
     outs:
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
   train_transfer_s_onis__with_vq:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__with_vq.log --stage train_transfer_s_onis__with_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/with_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.vq=true
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__with_vq.log --stage train_transfer_s_onis__with_vq --provenance results/provenance/train_transfer_s_onis__with_vq.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/with_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.vq=true
     deps:
     - onis/dynamics
     - onis/nn
@@ -1962,7 +1962,7 @@ stages:
     outs:
     - results/variants/with_vq/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__with_vq:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__with_vq.log --stage evaluate_s_onis_language__with_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/with_vq/dynamics/transfer_s_onis.pt --out results/variants/with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.vq=true
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__with_vq.log --stage evaluate_s_onis_language__with_vq --provenance results/provenance/evaluate_s_onis_language__with_vq.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/with_vq/dynamics/transfer_s_onis.pt --out results/variants/with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.vq=true
     deps:
     - onis/evaluate
     - onis/envs
@@ -1997,7 +1997,7 @@ stages:
     outs:
     - results/variants/with_vq/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_contra_with_vq:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra_with_vq.log --stage train_transfer_s_onis__no_contra_with_vq --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=true
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra_with_vq.log --stage train_transfer_s_onis__no_contra_with_vq --provenance results/provenance/train_transfer_s_onis__no_contra_with_vq.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=true
     deps:
     - onis/dynamics
     - onis/nn
@@ -2020,7 +2020,7 @@ stages:
     outs:
     - results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_contra_with_vq:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra_with_vq.log --stage evaluate_s_onis_language__no_contra_with_vq --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt --out results/variants/no_contra_with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=true
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra_with_vq.log --stage evaluate_s_onis_language__no_contra_with_vq --provenance results/provenance/evaluate_s_onis_language__no_contra_with_vq.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra_with_vq/dynamics/transfer_s_onis.pt --out results/variants/no_contra_with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false --set dynamics_encoder.vq=true
     deps:
     - onis/evaluate
     - onis/envs
@@ -2055,7 +2055,7 @@ stages:
     outs:
     - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_contra:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra.log --stage train_transfer_s_onis__no_contra --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_contra.log --stage train_transfer_s_onis__no_contra --provenance results/provenance/train_transfer_s_onis__no_contra.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_contra/dynamics/transfer_s_onis.pt --set dynamics_encoder.contrastive=false
     deps:
     - onis/dynamics
     - onis/nn
@@ -2078,7 +2078,7 @@ stages:
     outs:
     - results/variants/no_contra/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_contra:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra.log --stage evaluate_s_onis_language__no_contra --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra/dynamics/transfer_s_onis.pt --out results/variants/no_contra/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_contra.log --stage evaluate_s_onis_language__no_contra --provenance results/provenance/evaluate_s_onis_language__no_contra.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_contra/dynamics/transfer_s_onis.pt --out results/variants/no_contra/eval/onis_s_onis_language.json --set dynamics_encoder.contrastive=false
     deps:
     - onis/evaluate
     - onis/envs
@@ -2113,7 +2113,7 @@ stages:
     outs:
     - results/variants/no_contra/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_recon:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_recon.log --stage train_transfer_s_onis__no_recon --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_recon/dynamics/transfer_s_onis.pt --set dynamics_encoder.recon=false
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_recon.log --stage train_transfer_s_onis__no_recon --provenance results/provenance/train_transfer_s_onis__no_recon.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_recon/dynamics/transfer_s_onis.pt --set dynamics_encoder.recon=false
     deps:
     - onis/dynamics
     - onis/nn
@@ -2136,7 +2136,7 @@ stages:
     outs:
     - results/variants/no_recon/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_recon:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_recon.log --stage evaluate_s_onis_language__no_recon --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_recon/dynamics/transfer_s_onis.pt --out results/variants/no_recon/eval/onis_s_onis_language.json --set dynamics_encoder.recon=false
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_recon.log --stage evaluate_s_onis_language__no_recon --provenance results/provenance/evaluate_s_onis_language__no_recon.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_recon/dynamics/transfer_s_onis.pt --out results/variants/no_recon/eval/onis_s_onis_language.json --set dynamics_encoder.recon=false
     deps:
     - onis/evaluate
     - onis/envs
@@ -2171,7 +2171,7 @@ stages:
     outs:
     - results/variants/no_recon/eval/onis_s_onis_language.json
   train_transfer_s_onis__no_h:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_h.log --stage train_transfer_s_onis__no_h --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_h/dynamics/transfer_s_onis.pt --set skill_transfer.dynamics_embedding=false
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__no_h.log --stage train_transfer_s_onis__no_h --provenance results/provenance/train_transfer_s_onis__no_h.json --encoder s_onis --index results/data/index.json --labels-s-onis results/skills/labels_s_onis.h5 --out results/variants/no_h/dynamics/transfer_s_onis.pt --set skill_transfer.dynamics_embedding=false
     deps:
     - onis/dynamics
     - onis/nn
@@ -2194,7 +2194,7 @@ stages:
     outs:
     - results/variants/no_h/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__no_h:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_h.log --stage evaluate_s_onis_language__no_h --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_h/dynamics/transfer_s_onis.pt --out results/variants/no_h/eval/onis_s_onis_language.json --set skill_transfer.dynamics_embedding=false
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__no_h.log --stage evaluate_s_onis_language__no_h --provenance results/provenance/evaluate_s_onis_language__no_h.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_h/dynamics/transfer_s_onis.pt --out results/variants/no_h/eval/onis_s_onis_language.json --set skill_transfer.dynamics_embedding=false
     deps:
     - onis/evaluate
     - onis/envs
@@ -2229,7 +2229,7 @@ stages:
     outs:
     - results/variants/no_h/eval/onis_s_onis_language.json
   embedding_maps__no_h:
-    cmd: onis embedding-maps --params params.yaml --profile quick --threads 1 --log results/logs/embedding_maps__no_h.log --stage embedding_maps__no_h --index results/data/index.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_h/dynamics/transfer_s_onis.pt --emb results/clip/emb_eval_demos.h5 results/clip/emb_annotated.h5 --backbone results/clip/backbone.json --out results/variants/no_h/eval/embedding_maps.json --set skill_transfer.dynamics_embedding=false
+    cmd: onis embedding-maps --params params.yaml --profile quick --threads 1 --log results/logs/embedding_maps__no_h.log --stage embedding_maps__no_h --provenance results/provenance/embedding_maps__no_h.json --index results/data/index.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/no_h/dynamics/transfer_s_onis.pt --emb results/clip/emb_eval_demos.h5 results/clip/emb_annotated.h5 --backbone results/clip/backbone.json --out results/variants/no_h/eval/embedding_maps.json --set skill_transfer.dynamics_embedding=false
     deps:
     - onis/evaluate
     - onis/envs
@@ -2270,7 +2270,7 @@ stages:
     outs:
     - results/variants/no_h/eval/embedding_maps.json
   embed_eval_demos__noisy_color_jitter:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_color_jitter.log --stage embed_eval_demos__noisy_color_jitter --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_color_jitter.log --stage embed_eval_demos__noisy_color_jitter --provenance results/provenance/embed_eval_demos__noisy_color_jitter.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -2291,7 +2291,7 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/clip/emb_eval_demos.h5
   evaluate_spirl_video__noisy_color_jitter:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_color_jitter.log --stage evaluate_spirl_video__noisy_color_jitter --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_color_jitter/eval/spirl_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_color_jitter.log --stage evaluate_spirl_video__noisy_color_jitter --provenance results/provenance/evaluate_spirl_video__noisy_color_jitter.json --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_color_jitter/eval/spirl_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/baselines
     - onis/nn
@@ -2324,7 +2324,7 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/eval/spirl_video.json
   evaluate_bcz_video__noisy_color_jitter:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_color_jitter.log --stage evaluate_bcz_video__noisy_color_jitter --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_color_jitter/eval/bcz_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_color_jitter.log --stage evaluate_bcz_video__noisy_color_jitter --provenance results/provenance/evaluate_bcz_video__noisy_color_jitter.json --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_color_jitter/eval/bcz_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/baselines
     - onis/nn
@@ -2357,7 +2357,7 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/eval/bcz_video.json
   evaluate_u_onis_video__noisy_color_jitter:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_color_jitter.log --stage evaluate_u_onis_video__noisy_color_jitter --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_color_jitter/eval/onis_u_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_color_jitter.log --stage evaluate_u_onis_video__noisy_color_jitter --provenance results/provenance/evaluate_u_onis_video__noisy_color_jitter.json --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_color_jitter/eval/onis_u_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2393,7 +2393,7 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/eval/onis_u_onis_video.json
   evaluate_s_onis_video__noisy_color_jitter:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_color_jitter.log --stage evaluate_s_onis_video__noisy_color_jitter --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_color_jitter/eval/onis_s_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_color_jitter.log --stage evaluate_s_onis_video__noisy_color_jitter --provenance results/provenance/evaluate_s_onis_video__noisy_color_jitter.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_color_jitter/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_color_jitter/eval/onis_s_onis_video.json --set video_noise.kind=color_jitter --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2427,7 +2427,7 @@ stages:
     outs:
     - results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
   embed_eval_demos__noisy_gaussian_noise:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_gaussian_noise.log --stage embed_eval_demos__noisy_gaussian_noise --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_gaussian_noise.log --stage embed_eval_demos__noisy_gaussian_noise --provenance results/provenance/embed_eval_demos__noisy_gaussian_noise.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -2448,7 +2448,7 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5
   evaluate_spirl_video__noisy_gaussian_noise:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_gaussian_noise.log --stage evaluate_spirl_video__noisy_gaussian_noise --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_gaussian_noise/eval/spirl_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_gaussian_noise.log --stage evaluate_spirl_video__noisy_gaussian_noise --provenance results/provenance/evaluate_spirl_video__noisy_gaussian_noise.json --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_gaussian_noise/eval/spirl_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/baselines
     - onis/nn
@@ -2481,7 +2481,7 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/eval/spirl_video.json
   evaluate_bcz_video__noisy_gaussian_noise:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_gaussian_noise.log --stage evaluate_bcz_video__noisy_gaussian_noise --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_gaussian_noise/eval/bcz_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_gaussian_noise.log --stage evaluate_bcz_video__noisy_gaussian_noise --provenance results/provenance/evaluate_bcz_video__noisy_gaussian_noise.json --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_gaussian_noise/eval/bcz_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/baselines
     - onis/nn
@@ -2514,7 +2514,7 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/eval/bcz_video.json
   evaluate_u_onis_video__noisy_gaussian_noise:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_gaussian_noise.log --stage evaluate_u_onis_video__noisy_gaussian_noise --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_gaussian_noise.log --stage evaluate_u_onis_video__noisy_gaussian_noise --provenance results/provenance/evaluate_u_onis_video__noisy_gaussian_noise.json --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2550,7 +2550,7 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json
   evaluate_s_onis_video__noisy_gaussian_noise:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_gaussian_noise.log --stage evaluate_s_onis_video__noisy_gaussian_noise --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_gaussian_noise.log --stage evaluate_s_onis_video__noisy_gaussian_noise --provenance results/provenance/evaluate_s_onis_video__noisy_gaussian_noise.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_gaussian_noise/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json --set video_noise.kind=gaussian_noise --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2584,7 +2584,7 @@ stages:
     outs:
     - results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json
   embed_eval_demos__noisy_cutout:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_cutout.log --stage embed_eval_demos__noisy_cutout --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_cutout/clip/emb_eval_demos.h5 --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__noisy_cutout.log --stage embed_eval_demos__noisy_cutout --provenance results/provenance/embed_eval_demos__noisy_cutout.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/noisy_cutout/clip/emb_eval_demos.h5 --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -2605,7 +2605,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/clip/emb_eval_demos.h5
   evaluate_spirl_video__noisy_cutout:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_cutout.log --stage evaluate_spirl_video__noisy_cutout --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_cutout/eval/spirl_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__noisy_cutout.log --stage evaluate_spirl_video__noisy_cutout --provenance results/provenance/evaluate_spirl_video__noisy_cutout.json --baseline spirl_video --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --checkpoint results/baselines/spirl_video.pt --out results/variants/noisy_cutout/eval/spirl_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/baselines
     - onis/nn
@@ -2638,7 +2638,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/eval/spirl_video.json
   evaluate_bcz_video__noisy_cutout:
-    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_cutout.log --stage evaluate_bcz_video__noisy_cutout --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_cutout/eval/bcz_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__noisy_cutout.log --stage evaluate_bcz_video__noisy_cutout --provenance results/provenance/evaluate_bcz_video__noisy_cutout.json --baseline bcz --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --checkpoint results/baselines/bcz.pt --out results/variants/noisy_cutout/eval/bcz_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/baselines
     - onis/nn
@@ -2671,7 +2671,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/eval/bcz_video.json
   evaluate_u_onis_video__noisy_cutout:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_cutout.log --stage evaluate_u_onis_video__noisy_cutout --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_cutout/eval/onis_u_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__noisy_cutout.log --stage evaluate_u_onis_video__noisy_cutout --provenance results/provenance/evaluate_u_onis_video__noisy_cutout.json --encoder u_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/noisy_cutout/eval/onis_u_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2707,7 +2707,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/eval/onis_u_onis_video.json
   evaluate_s_onis_video__noisy_cutout:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_cutout.log --stage evaluate_s_onis_video__noisy_cutout --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_cutout/eval/onis_s_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__noisy_cutout.log --stage evaluate_s_onis_video__noisy_cutout --provenance results/provenance/evaluate_s_onis_video__noisy_cutout.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/noisy_cutout/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/noisy_cutout/eval/onis_s_onis_video.json --set video_noise.kind=cutout --set 'evaluation.K=[4]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -2741,7 +2741,7 @@ stages:
     outs:
     - results/variants/noisy_cutout/eval/onis_s_onis_video.json
   evaluate_u_onis_language__instr_verb_replacement:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement.log --stage evaluate_u_onis_language__instr_verb_replacement --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement.log --stage evaluate_u_onis_language__instr_verb_replacement --provenance results/provenance/evaluate_u_onis_language__instr_verb_replacement.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement
     deps:
     - onis/evaluate
     - onis/envs
@@ -2777,7 +2777,7 @@ stages:
     outs:
     - results/variants/instr_verb_replacement/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verb_replacement:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verb_replacement.log --stage evaluate_s_onis_language__instr_verb_replacement --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verb_replacement/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verb_replacement
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verb_replacement.log --stage evaluate_s_onis_language__instr_verb_replacement --provenance results/provenance/evaluate_s_onis_language__instr_verb_replacement.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verb_replacement/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verb_replacement
     deps:
     - onis/evaluate
     - onis/envs
@@ -2812,7 +2812,7 @@ stages:
     outs:
     - results/variants/instr_verb_replacement/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_modifier_extension:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension.log --stage evaluate_u_onis_language__instr_modifier_extension --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension.log --stage evaluate_u_onis_language__instr_modifier_extension --provenance results/provenance/evaluate_u_onis_language__instr_modifier_extension.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension
     deps:
     - onis/evaluate
     - onis/envs
@@ -2848,7 +2848,7 @@ stages:
     outs:
     - results/variants/instr_modifier_extension/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_modifier_extension:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_modifier_extension.log --stage evaluate_s_onis_language__instr_modifier_extension --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_modifier_extension/eval/onis_s_onis_language.json --set evaluation.instruction_variant=modifier_extension
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_modifier_extension.log --stage evaluate_s_onis_language__instr_modifier_extension --provenance results/provenance/evaluate_s_onis_language__instr_modifier_extension.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_modifier_extension/eval/onis_s_onis_language.json --set evaluation.instruction_variant=modifier_extension
     deps:
     - onis/evaluate
     - onis/envs
@@ -2883,7 +2883,7 @@ stages:
     outs:
     - results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verbose_instruction:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction.log --stage evaluate_u_onis_language__instr_verbose_instruction --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction.log --stage evaluate_u_onis_language__instr_verbose_instruction --provenance results/provenance/evaluate_u_onis_language__instr_verbose_instruction.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction
     deps:
     - onis/evaluate
     - onis/envs
@@ -2919,7 +2919,7 @@ stages:
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verbose_instruction:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verbose_instruction.log --stage evaluate_s_onis_language__instr_verbose_instruction --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verbose_instruction
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verbose_instruction.log --stage evaluate_s_onis_language__instr_verbose_instruction --provenance results/provenance/evaluate_s_onis_language__instr_verbose_instruction.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verbose_instruction
     deps:
     - onis/evaluate
     - onis/envs
@@ -2954,7 +2954,7 @@ stages:
     outs:
     - results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verb_replacement_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_u_onis_language__instr_verb_replacement_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_u_onis_language__instr_verb_replacement_wordllama --provenance results/provenance/evaluate_u_onis_language__instr_verb_replacement_wordllama.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -2990,7 +2990,7 @@ stages:
     outs:
     - results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verb_replacement_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_s_onis_language__instr_verb_replacement_wordllama --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verb_replacement_wordllama.log --stage evaluate_s_onis_language__instr_verb_replacement_wordllama --provenance results/provenance/evaluate_s_onis_language__instr_verb_replacement_wordllama.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verb_replacement --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -3025,7 +3025,7 @@ stages:
     outs:
     - results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_modifier_extension_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_u_onis_language__instr_modifier_extension_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_u_onis_language__instr_modifier_extension_wordllama --provenance results/provenance/evaluate_u_onis_language__instr_modifier_extension_wordllama.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -3061,7 +3061,7 @@ stages:
     outs:
     - results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_modifier_extension_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_s_onis_language__instr_modifier_extension_wordllama --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_modifier_extension_wordllama.log --stage evaluate_s_onis_language__instr_modifier_extension_wordllama --provenance results/provenance/evaluate_s_onis_language__instr_modifier_extension_wordllama.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=modifier_extension --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -3096,7 +3096,7 @@ stages:
     outs:
     - results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json
   evaluate_u_onis_language__instr_verbose_instruction_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_u_onis_language__instr_verbose_instruction_wordllama --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_u_onis_language__instr_verbose_instruction_wordllama --provenance results/provenance/evaluate_u_onis_language__instr_verbose_instruction_wordllama.json --encoder u_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --u-onis results/skills/u_onis.pt --decoder-u-onis results/skills/decoder_u_onis.pt --transfer-u-onis results/dynamics/transfer_u_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -3132,7 +3132,7 @@ stages:
     outs:
     - results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json
   evaluate_s_onis_language__instr_verbose_instruction_wordllama:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_s_onis_language__instr_verbose_instruction_wordllama --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__instr_verbose_instruction_wordllama.log --stage evaluate_s_onis_language__instr_verbose_instruction_wordllama --provenance results/provenance/evaluate_s_onis_language__instr_verbose_instruction_wordllama.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json --set evaluation.instruction_variant=verbose_instruction --set word_knowledge.kind=wordllama
     deps:
     - onis/evaluate
     - onis/envs
@@ -3167,7 +3167,7 @@ stages:
     outs:
     - results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json
   train_s_onis__annot4:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot4.log --stage train_s_onis__annot4 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot4/skills/s_onis.pt --set skills.s_onis.annotations=4
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot4.log --stage train_s_onis__annot4 --provenance results/provenance/train_s_onis__annot4.json --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot4/skills/s_onis.pt --set skills.s_onis.annotations=4
     deps:
     - onis/skills
     - onis/nn
@@ -3186,7 +3186,7 @@ stages:
     outs:
     - results/variants/annot4/skills/s_onis.pt
   label_skills_s_onis__annot4:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot4.log --stage label_skills_s_onis__annot4 --encoder s_onis --index results/data/index.json --s-onis results/variants/annot4/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot4/skills/labels_s_onis.h5 --set skills.s_onis.annotations=4
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot4.log --stage label_skills_s_onis__annot4 --provenance results/provenance/label_skills_s_onis__annot4.json --encoder s_onis --index results/data/index.json --s-onis results/variants/annot4/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot4/skills/labels_s_onis.h5 --set skills.s_onis.annotations=4
     deps:
     - onis/skills
     - onis/nn
@@ -3218,7 +3218,7 @@ stages:
     outs:
     - results/variants/annot4/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__annot4:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot4.log --stage train_skill_decoder_s_onis__annot4 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot4/skills/labels_s_onis.h5 --out results/variants/annot4/skills/decoder_s_onis.pt --set skills.s_onis.annotations=4
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot4.log --stage train_skill_decoder_s_onis__annot4 --provenance results/provenance/train_skill_decoder_s_onis__annot4.json --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot4/skills/labels_s_onis.h5 --out results/variants/annot4/skills/decoder_s_onis.pt --set skills.s_onis.annotations=4
     deps:
     - onis/skills
     - onis/nn
@@ -3235,7 +3235,7 @@ stages:
     outs:
     - results/variants/annot4/skills/decoder_s_onis.pt
   train_transfer_s_onis__annot4:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot4.log --stage train_transfer_s_onis__annot4 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot4/skills/labels_s_onis.h5 --out results/variants/annot4/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=4
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot4.log --stage train_transfer_s_onis__annot4 --provenance results/provenance/train_transfer_s_onis__annot4.json --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot4/skills/labels_s_onis.h5 --out results/variants/annot4/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=4
     deps:
     - onis/dynamics
     - onis/nn
@@ -3258,7 +3258,7 @@ stages:
     outs:
     - results/variants/annot4/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__annot4:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot4.log --stage evaluate_s_onis_video__annot4 --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot4/skills/s_onis.pt --decoder-s-onis results/variants/annot4/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot4/dynamics/transfer_s_onis.pt --out results/variants/annot4/eval/onis_s_onis_video.json --set skills.s_onis.annotations=4
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot4.log --stage evaluate_s_onis_video__annot4 --provenance results/provenance/evaluate_s_onis_video__annot4.json --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot4/skills/s_onis.pt --decoder-s-onis results/variants/annot4/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot4/dynamics/transfer_s_onis.pt --out results/variants/annot4/eval/onis_s_onis_video.json --set skills.s_onis.annotations=4
     deps:
     - onis/evaluate
     - onis/envs
@@ -3292,7 +3292,7 @@ stages:
     outs:
     - results/variants/annot4/eval/onis_s_onis_video.json
   train_s_onis__annot8:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot8.log --stage train_s_onis__annot8 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot8/skills/s_onis.pt --set skills.s_onis.annotations=8
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot8.log --stage train_s_onis__annot8 --provenance results/provenance/train_s_onis__annot8.json --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot8/skills/s_onis.pt --set skills.s_onis.annotations=8
     deps:
     - onis/skills
     - onis/nn
@@ -3311,7 +3311,7 @@ stages:
     outs:
     - results/variants/annot8/skills/s_onis.pt
   label_skills_s_onis__annot8:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot8.log --stage label_skills_s_onis__annot8 --encoder s_onis --index results/data/index.json --s-onis results/variants/annot8/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot8/skills/labels_s_onis.h5 --set skills.s_onis.annotations=8
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot8.log --stage label_skills_s_onis__annot8 --provenance results/provenance/label_skills_s_onis__annot8.json --encoder s_onis --index results/data/index.json --s-onis results/variants/annot8/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot8/skills/labels_s_onis.h5 --set skills.s_onis.annotations=8
     deps:
     - onis/skills
     - onis/nn
@@ -3343,7 +3343,7 @@ stages:
     outs:
     - results/variants/annot8/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__annot8:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot8.log --stage train_skill_decoder_s_onis__annot8 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot8/skills/labels_s_onis.h5 --out results/variants/annot8/skills/decoder_s_onis.pt --set skills.s_onis.annotations=8
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot8.log --stage train_skill_decoder_s_onis__annot8 --provenance results/provenance/train_skill_decoder_s_onis__annot8.json --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot8/skills/labels_s_onis.h5 --out results/variants/annot8/skills/decoder_s_onis.pt --set skills.s_onis.annotations=8
     deps:
     - onis/skills
     - onis/nn
@@ -3360,7 +3360,7 @@ stages:
     outs:
     - results/variants/annot8/skills/decoder_s_onis.pt
   train_transfer_s_onis__annot8:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot8.log --stage train_transfer_s_onis__annot8 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot8/skills/labels_s_onis.h5 --out results/variants/annot8/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=8
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot8.log --stage train_transfer_s_onis__annot8 --provenance results/provenance/train_transfer_s_onis__annot8.json --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot8/skills/labels_s_onis.h5 --out results/variants/annot8/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=8
     deps:
     - onis/dynamics
     - onis/nn
@@ -3383,7 +3383,7 @@ stages:
     outs:
     - results/variants/annot8/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__annot8:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot8.log --stage evaluate_s_onis_video__annot8 --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot8/skills/s_onis.pt --decoder-s-onis results/variants/annot8/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot8/dynamics/transfer_s_onis.pt --out results/variants/annot8/eval/onis_s_onis_video.json --set skills.s_onis.annotations=8
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot8.log --stage evaluate_s_onis_video__annot8 --provenance results/provenance/evaluate_s_onis_video__annot8.json --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot8/skills/s_onis.pt --decoder-s-onis results/variants/annot8/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot8/dynamics/transfer_s_onis.pt --out results/variants/annot8/eval/onis_s_onis_video.json --set skills.s_onis.annotations=8
     deps:
     - onis/evaluate
     - onis/envs
@@ -3417,7 +3417,7 @@ stages:
     outs:
     - results/variants/annot8/eval/onis_s_onis_video.json
   train_s_onis__annot16:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot16.log --stage train_s_onis__annot16 --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot16/skills/s_onis.pt --set skills.s_onis.annotations=16
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__annot16.log --stage train_s_onis__annot16 --provenance results/provenance/train_s_onis__annot16.json --index results/data/index.json --backbone results/clip/backbone.json --emb results/clip/emb_annotated.h5 --out results/variants/annot16/skills/s_onis.pt --set skills.s_onis.annotations=16
     deps:
     - onis/skills
     - onis/nn
@@ -3436,7 +3436,7 @@ stages:
     outs:
     - results/variants/annot16/skills/s_onis.pt
   label_skills_s_onis__annot16:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot16.log --stage label_skills_s_onis__annot16 --encoder s_onis --index results/data/index.json --s-onis results/variants/annot16/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot16/skills/labels_s_onis.h5 --set skills.s_onis.annotations=16
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__annot16.log --stage label_skills_s_onis__annot16 --provenance results/provenance/label_skills_s_onis__annot16.json --encoder s_onis --index results/data/index.json --s-onis results/variants/annot16/skills/s_onis.pt --emb results/clip/emb_cfg0.h5 results/clip/emb_cfg1.h5 results/clip/emb_cfg2.h5 results/clip/emb_cfg3.h5 results/clip/emb_cfg4.h5 results/clip/emb_cfg5.h5 results/clip/emb_cfg6.h5 results/clip/emb_cfg7.h5 results/clip/emb_cfg8.h5 results/clip/emb_cfg9.h5 results/clip/emb_cfg10.h5 results/clip/emb_cfg11.h5 results/clip/emb_cfg12.h5 --out results/variants/annot16/skills/labels_s_onis.h5 --set skills.s_onis.annotations=16
     deps:
     - onis/skills
     - onis/nn
@@ -3468,7 +3468,7 @@ stages:
     outs:
     - results/variants/annot16/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__annot16:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot16.log --stage train_skill_decoder_s_onis__annot16 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot16/skills/labels_s_onis.h5 --out results/variants/annot16/skills/decoder_s_onis.pt --set skills.s_onis.annotations=16
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__annot16.log --stage train_skill_decoder_s_onis__annot16 --provenance results/provenance/train_skill_decoder_s_onis__annot16.json --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot16/skills/labels_s_onis.h5 --out results/variants/annot16/skills/decoder_s_onis.pt --set skills.s_onis.annotations=16
     deps:
     - onis/skills
     - onis/nn
@@ -3485,7 +3485,7 @@ stages:
     outs:
     - results/variants/annot16/skills/decoder_s_onis.pt
   train_transfer_s_onis__annot16:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot16.log --stage train_transfer_s_onis__annot16 --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot16/skills/labels_s_onis.h5 --out results/variants/annot16/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=16
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__annot16.log --stage train_transfer_s_onis__annot16 --provenance results/provenance/train_transfer_s_onis__annot16.json --encoder s_onis --index results/data/index.json --labels-s-onis results/variants/annot16/skills/labels_s_onis.h5 --out results/variants/annot16/dynamics/transfer_s_onis.pt --set skills.s_onis.annotations=16
     deps:
     - onis/dynamics
     - onis/nn
@@ -3508,7 +3508,7 @@ stages:
     outs:
     - results/variants/annot16/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__annot16:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot16.log --stage evaluate_s_onis_video__annot16 --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot16/skills/s_onis.pt --decoder-s-onis results/variants/annot16/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot16/dynamics/transfer_s_onis.pt --out results/variants/annot16/eval/onis_s_onis_video.json --set skills.s_onis.annotations=16
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__annot16.log --stage evaluate_s_onis_video__annot16 --provenance results/provenance/evaluate_s_onis_video__annot16.json --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/variants/annot16/skills/s_onis.pt --decoder-s-onis results/variants/annot16/skills/decoder_s_onis.pt --transfer-s-onis results/variants/annot16/dynamics/transfer_s_onis.pt --out results/variants/annot16/eval/onis_s_onis_video.json --set skills.s_onis.annotations=16
     deps:
     - onis/evaluate
     - onis/envs
@@ -3542,7 +3542,7 @@ stages:
     outs:
     - results/variants/annot16/eval/onis_s_onis_video.json
   embed_eval_demos__shift_clean:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_clean.log --stage embed_eval_demos__shift_clean --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_clean/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_clean.log --stage embed_eval_demos__shift_clean --provenance results/provenance/embed_eval_demos__shift_clean.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_clean/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -3563,7 +3563,7 @@ stages:
     outs:
     - results/variants/shift_clean/clip/emb_eval_demos.h5
   evaluate_s_onis_video__shift_clean:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_clean.log --stage evaluate_s_onis_video__shift_clean --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_clean/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_clean/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_clean.log --stage evaluate_s_onis_video__shift_clean --provenance results/provenance/evaluate_s_onis_video__shift_clean.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_clean/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_clean/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -3597,7 +3597,7 @@ stages:
     outs:
     - results/variants/shift_clean/eval/onis_s_onis_video.json
   finetune_prompt__shift_clean:
-    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_clean.log --stage finetune_prompt__shift_clean --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_clean/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_clean.log --stage finetune_prompt__shift_clean --provenance results/provenance/finetune_prompt__shift_clean.json --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_clean/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
     deps:
     - onis/skills
     - onis/nn
@@ -3622,7 +3622,7 @@ stages:
     outs:
     - results/variants/shift_clean/skills/s_onis_finetuned.pt
   evaluate_s_onis_video_finetuned__shift_clean:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_clean.log --stage evaluate_s_onis_video_finetuned__shift_clean --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_clean/clip/emb_eval_demos.h5 --s-onis results/variants/shift_clean/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_clean.log --stage evaluate_s_onis_video_finetuned__shift_clean --provenance results/provenance/evaluate_s_onis_video_finetuned__shift_clean.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_clean/clip/emb_eval_demos.h5 --s-onis results/variants/shift_clean/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]'
     deps:
     - onis/evaluate
     - onis/envs
@@ -3656,7 +3656,7 @@ stages:
     outs:
     - results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json
   embed_eval_demos__shift_noisy:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_noisy.log --stage embed_eval_demos__shift_noisy --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_noisy/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_noisy.log --stage embed_eval_demos__shift_noisy --provenance results/provenance/embed_eval_demos__shift_noisy.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_noisy/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -3677,7 +3677,7 @@ stages:
     outs:
     - results/variants/shift_noisy/clip/emb_eval_demos.h5
   evaluate_s_onis_video__shift_noisy:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_noisy.log --stage evaluate_s_onis_video__shift_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_noisy/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_noisy/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_noisy.log --stage evaluate_s_onis_video__shift_noisy --provenance results/provenance/evaluate_s_onis_video__shift_noisy.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_noisy/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_noisy/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
     deps:
     - onis/evaluate
     - onis/envs
@@ -3711,7 +3711,7 @@ stages:
     outs:
     - results/variants/shift_noisy/eval/onis_s_onis_video.json
   finetune_prompt__shift_noisy:
-    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_noisy.log --stage finetune_prompt__shift_noisy --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_noisy/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_noisy.log --stage finetune_prompt__shift_noisy --provenance results/provenance/finetune_prompt__shift_noisy.json --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_noisy/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
     deps:
     - onis/skills
     - onis/nn
@@ -3736,7 +3736,7 @@ stages:
     outs:
     - results/variants/shift_noisy/skills/s_onis_finetuned.pt
   evaluate_s_onis_video_finetuned__shift_noisy:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_noisy.log --stage evaluate_s_onis_video_finetuned__shift_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_noisy/clip/emb_eval_demos.h5 --s-onis results/variants/shift_noisy/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_noisy.log --stage evaluate_s_onis_video_finetuned__shift_noisy --provenance results/provenance/evaluate_s_onis_video_finetuned__shift_noisy.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_noisy/clip/emb_eval_demos.h5 --s-onis results/variants/shift_noisy/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined
     deps:
     - onis/evaluate
     - onis/envs
@@ -3770,7 +3770,7 @@ stages:
     outs:
     - results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
   embed_eval_demos__shift_very_noisy:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_very_noisy.log --stage embed_eval_demos__shift_very_noisy --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__shift_very_noisy.log --stage embed_eval_demos__shift_very_noisy --provenance results/provenance/embed_eval_demos__shift_very_noisy.json --deployment-domain --backbone results/clip/backbone.json --data results/data/eval_demos.h5 --out results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -3791,7 +3791,7 @@ stages:
     outs:
     - results/variants/shift_very_noisy/clip/emb_eval_demos.h5
   evaluate_s_onis_video__shift_very_noisy:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_very_noisy.log --stage evaluate_s_onis_video__shift_very_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_very_noisy/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__shift_very_noisy.log --stage evaluate_s_onis_video__shift_very_noisy --provenance results/provenance/evaluate_s_onis_video__shift_very_noisy.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_very_noisy/eval/onis_s_onis_video.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
     deps:
     - onis/evaluate
     - onis/envs
@@ -3825,7 +3825,7 @@ stages:
     outs:
     - results/variants/shift_very_noisy/eval/onis_s_onis_video.json
   finetune_prompt__shift_very_noisy:
-    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_very_noisy.log --stage finetune_prompt__shift_very_noisy --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_very_noisy/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    cmd: onis finetune-prompt --params params.yaml --profile quick --threads 1 --log results/logs/finetune_prompt__shift_very_noisy.log --stage finetune_prompt__shift_very_noisy --provenance results/provenance/finetune_prompt__shift_very_noisy.json --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --out results/variants/shift_very_noisy/skills/s_onis_finetuned.pt --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
     deps:
     - onis/skills
     - onis/nn
@@ -3850,7 +3850,7 @@ stages:
     outs:
     - results/variants/shift_very_noisy/skills/s_onis_finetuned.pt
   evaluate_s_onis_video_finetuned__shift_very_noisy:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_very_noisy.log --stage evaluate_s_onis_video_finetuned__shift_very_noisy --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --s-onis results/variants/shift_very_noisy/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video_finetuned__shift_very_noisy.log --stage evaluate_s_onis_video_finetuned__shift_very_noisy --provenance results/provenance/evaluate_s_onis_video_finetuned__shift_very_noisy.json --encoder s_onis --modality video --index results/data/index.json --emb results/variants/shift_very_noisy/clip/emb_eval_demos.h5 --s-onis results/variants/shift_very_noisy/skills/s_onis_finetuned.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/dynamics/transfer_s_onis.pt --out results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json --set domain_shift.kind=shifted --set 'evaluation.levels=["stationary"]' --set video_noise.kind=combined --set video_noise.brightness=0.2 --set video_noise.contrast=0.2 --set video_noise.saturation=0.2 --set video_noise.hue=0.05 --set 'video_noise.gaussian_variance=[2.0, 20.0]' --set video_noise.cutout_squares=32
     deps:
     - onis/evaluate
     - onis/envs
@@ -3899,7 +3899,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      cmd: onis generate-data --params params.yaml --profile quick --threads 1 --log results/logs/generate_data__long_horizon/cfg${item}.log --stage generate_data__long_horizon --provenance results/provenance/generate_data__long_horizon/cfg${item}.json --config-id ${item} --out results/variants/long_horizon/data/cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
       deps:
       - onis/envs
       - onis/data
@@ -3913,7 +3913,7 @@ stages:
       outs:
       - results/variants/long_horizon/data/cfg${item}.h5
   generate_annotated__long_horizon:
-    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-annotated --params params.yaml --profile quick --threads 1 --log results/logs/generate_annotated__long_horizon.log --stage generate_annotated__long_horizon --provenance results/provenance/generate_annotated__long_horizon.json --out results/variants/long_horizon/data/annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -3927,7 +3927,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/annotated.h5
   generate_eval_demos__long_horizon:
-    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-eval-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_eval_demos__long_horizon.log --stage generate_eval_demos__long_horizon --provenance results/provenance/generate_eval_demos__long_horizon.json --out results/variants/long_horizon/data/eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -3941,7 +3941,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/eval_demos.h5
   generate_val_demos__long_horizon:
-    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis generate-val-demos --params params.yaml --profile quick --threads 1 --log results/logs/generate_val_demos__long_horizon.log --stage generate_val_demos__long_horizon --provenance results/provenance/generate_val_demos__long_horizon.json --out results/variants/long_horizon/data/val_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/envs
     - onis/data
@@ -3955,8 +3955,8 @@ stages:
     outs:
     - results/variants/long_horizon/data/val_demos.h5
   index_data__long_horizon:
-    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg1.h5 results/variants/long_horizon/data/cfg2.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg4.h5 results/variants/long_horizon/data/cfg5.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg7.h5 results/variants/long_horizon/data/cfg8.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg10.h5 results/variants/long_horizon/data/cfg11.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push
-      button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis index-data --params params.yaml --profile quick --threads 1 --log results/logs/index_data__long_horizon.log --stage index_data__long_horizon --provenance results/provenance/index_data__long_horizon.json --data results/variants/long_horizon/data/cfg0.h5 results/variants/long_horizon/data/cfg1.h5 results/variants/long_horizon/data/cfg2.h5 results/variants/long_horizon/data/cfg3.h5 results/variants/long_horizon/data/cfg4.h5 results/variants/long_horizon/data/cfg5.h5 results/variants/long_horizon/data/cfg6.h5 results/variants/long_horizon/data/cfg7.h5 results/variants/long_horizon/data/cfg8.h5 results/variants/long_horizon/data/cfg9.h5 results/variants/long_horizon/data/cfg10.h5 results/variants/long_horizon/data/cfg11.h5 results/variants/long_horizon/data/cfg12.h5 results/variants/long_horizon/data/annotated.h5 results/variants/long_horizon/data/eval_demos.h5 results/variants/long_horizon/data/val_demos.h5 --out results/variants/long_horizon/data/index.json --set env.scene=long_horizon
+      --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/data
     - results/variants/long_horizon/data/cfg0.h5
@@ -3982,7 +3982,7 @@ stages:
     outs:
     - results/variants/long_horizon/data/index.json
   domain_corpus__long_horizon:
-    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis domain-corpus --params params.yaml --profile quick --threads 1 --log results/logs/domain_corpus__long_horizon.log --stage domain_corpus__long_horizon --provenance results/provenance/domain_corpus__long_horizon.json --out results/variants/long_horizon/clip/domain_corpus.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - onis/envs
@@ -4004,7 +4004,8 @@ stages:
     outs:
     - results/variants/long_horizon/clip/domain_corpus.h5
   train_domain_clip__long_horizon:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__long_horizon.log --stage train_domain_clip__long_horizon --provenance results/provenance/train_domain_clip__long_horizon.json --corpus results/variants/long_horizon/clip/domain_corpus.h5 --out results/variants/long_horizon/clip/domain.pt --metrics results/variants/long_horizon/clip/domain_metrics.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1
+      --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/domain_corpus.h5
@@ -4017,7 +4018,7 @@ stages:
     - results/variants/long_horizon/clip/domain.pt
     - results/variants/long_horizon/clip/domain_metrics.json
   resolve_backbone__long_horizon:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__long_horizon.log --stage resolve_backbone__long_horizon --provenance results/provenance/resolve_backbone__long_horizon.json --domain results/variants/long_horizon/clip/domain.pt --out results/variants/long_horizon/clip/backbone.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/domain.pt
@@ -4028,7 +4029,8 @@ stages:
     outs:
     - results/variants/long_horizon/clip/backbone.json
   embed_annotated__long_horizon:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__long_horizon.log --stage embed_annotated__long_horizon --provenance results/provenance/embed_annotated__long_horizon.json --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/annotated.h5 --out results/variants/long_horizon/clip/emb_annotated.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1
+      --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - results/variants/long_horizon/clip/backbone.json
@@ -4040,7 +4042,8 @@ stages:
     outs:
     - results/variants/long_horizon/clip/emb_annotated.h5
   train_s_onis__long_horizon:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__long_horizon.log --stage train_s_onis__long_horizon --provenance results/provenance/train_s_onis__long_horizon.json --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --emb results/variants/long_horizon/clip/emb_annotated.h5 --out results/variants/long_horizon/skills/s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2
+      --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -4074,7 +4077,8 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__long_horizon/cfg${item}.log --stage embed_frames__long_horizon --provenance results/provenance/embed_frames__long_horizon/cfg${item}.json --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/cfg${item}.h5 --out results/variants/long_horizon/clip/emb_cfg${item}.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1
+        --set clip.domain.clips_per_subtask=24
       deps:
       - onis/clip
       - results/variants/long_horizon/clip/backbone.json
@@ -4086,8 +4090,8 @@ stages:
       outs:
       - results/variants/long_horizon/clip/emb_cfg${item}.h5
   label_skills_s_onis__long_horizon:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__long_horizon.log --stage label_skills_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --s-onis results/variants/long_horizon/skills/s_onis.pt --emb results/variants/long_horizon/clip/emb_cfg0.h5 results/variants/long_horizon/clip/emb_cfg1.h5 results/variants/long_horizon/clip/emb_cfg2.h5 results/variants/long_horizon/clip/emb_cfg3.h5 results/variants/long_horizon/clip/emb_cfg4.h5 results/variants/long_horizon/clip/emb_cfg5.h5 results/variants/long_horizon/clip/emb_cfg6.h5 results/variants/long_horizon/clip/emb_cfg7.h5 results/variants/long_horizon/clip/emb_cfg8.h5 results/variants/long_horizon/clip/emb_cfg9.h5 results/variants/long_horizon/clip/emb_cfg10.h5 results/variants/long_horizon/clip/emb_cfg11.h5 results/variants/long_horizon/clip/emb_cfg12.h5 --out results/variants/long_horizon/skills/labels_s_onis.h5 --set env.scene=long_horizon
-      --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__long_horizon.log --stage label_skills_s_onis__long_horizon --provenance results/provenance/label_skills_s_onis__long_horizon.json --encoder s_onis --index results/variants/long_horizon/data/index.json --s-onis results/variants/long_horizon/skills/s_onis.pt --emb results/variants/long_horizon/clip/emb_cfg0.h5 results/variants/long_horizon/clip/emb_cfg1.h5 results/variants/long_horizon/clip/emb_cfg2.h5 results/variants/long_horizon/clip/emb_cfg3.h5 results/variants/long_horizon/clip/emb_cfg4.h5 results/variants/long_horizon/clip/emb_cfg5.h5 results/variants/long_horizon/clip/emb_cfg6.h5 results/variants/long_horizon/clip/emb_cfg7.h5 results/variants/long_horizon/clip/emb_cfg8.h5 results/variants/long_horizon/clip/emb_cfg9.h5 results/variants/long_horizon/clip/emb_cfg10.h5 results/variants/long_horizon/clip/emb_cfg11.h5 results/variants/long_horizon/clip/emb_cfg12.h5 --out results/variants/long_horizon/skills/labels_s_onis.h5
+      --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -4119,8 +4123,8 @@ stages:
     outs:
     - results/variants/long_horizon/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__long_horizon:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set
-      clip.domain.clips_per_subtask=24
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__long_horizon.log --stage train_skill_decoder_s_onis__long_horizon --provenance results/provenance/train_skill_decoder_s_onis__long_horizon.json --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/skills/decoder_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000
+      --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/skills
     - onis/nn
@@ -4137,7 +4141,8 @@ stages:
     outs:
     - results/variants/long_horizon/skills/decoder_s_onis.pt
   train_transfer_s_onis__long_horizon:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__long_horizon.log --stage train_transfer_s_onis__long_horizon --provenance results/provenance/train_transfer_s_onis__long_horizon.json --encoder s_onis --index results/variants/long_horizon/data/index.json --labels-s-onis results/variants/long_horizon/skills/labels_s_onis.h5 --out results/variants/long_horizon/dynamics/transfer_s_onis.pt --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2
+      --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/dynamics
     - onis/nn
@@ -4160,8 +4165,8 @@ stages:
     outs:
     - results/variants/long_horizon/dynamics/transfer_s_onis.pt
   evaluate_s_onis_language__long_horizon:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__long_horizon.log --stage evaluate_s_onis_language__long_horizon --encoder s_onis --modality language --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_language.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set
-      skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__long_horizon.log --stage evaluate_s_onis_language__long_horizon --provenance results/provenance/evaluate_s_onis_language__long_horizon.json --encoder s_onis --modality language --index results/variants/long_horizon/data/index.json --backbone results/variants/long_horizon/clip/backbone.json --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_language.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]'
+      --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -4196,7 +4201,8 @@ stages:
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_language.json
   embed_eval_demos__long_horizon:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__long_horizon.log --stage embed_eval_demos__long_horizon --provenance results/provenance/embed_eval_demos__long_horizon.json --deployment-domain --backbone results/variants/long_horizon/clip/backbone.json --data results/variants/long_horizon/data/eval_demos.h5 --out results/variants/long_horizon/clip/emb_eval_demos.h5 --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set
+      data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -4217,8 +4223,8 @@ stages:
     outs:
     - results/variants/long_horizon/clip/emb_eval_demos.h5
   evaluate_s_onis_video__long_horizon:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__long_horizon.log --stage evaluate_s_onis_video__long_horizon --encoder s_onis --modality video --index results/variants/long_horizon/data/index.json --emb results/variants/long_horizon/clip/emb_eval_demos.h5 --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_video.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true
-      --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__long_horizon.log --stage evaluate_s_onis_video__long_horizon --provenance results/provenance/evaluate_s_onis_video__long_horizon.json --encoder s_onis --modality video --index results/variants/long_horizon/data/index.json --emb results/variants/long_horizon/clip/emb_eval_demos.h5 --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --out results/variants/long_horizon/eval/onis_s_onis_video.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set
+      data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -4252,8 +4258,8 @@ stages:
     outs:
     - results/variants/long_horizon/eval/onis_s_onis_video.json
   evaluate_ceiling_s_onis__long_horizon:
-    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis__long_horizon.log --stage evaluate_ceiling_s_onis__long_horizon --encoder s_onis --index results/variants/long_horizon/data/index.json --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --out results/variants/long_horizon/eval/ceiling_s_onis.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true --set data.episodes_per_task=1 --set data.annotated_episodes=16
-      --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis__long_horizon.log --stage evaluate_ceiling_s_onis__long_horizon --provenance results/provenance/evaluate_ceiling_s_onis__long_horizon.json --encoder s_onis --index results/variants/long_horizon/data/index.json --transfer-s-onis results/variants/long_horizon/dynamics/transfer_s_onis.pt --s-onis results/variants/long_horizon/skills/s_onis.pt --decoder-s-onis results/variants/long_horizon/skills/decoder_s_onis.pt --out results/variants/long_horizon/eval/ceiling_s_onis.json --set env.scene=long_horizon --set 'env.subtasks=["slide puck", "close drawer", "push button", "press handle", "pull lever", "insert stick", "turn dial", "open faucet", "press coffee button", "open window"]' --set env.max_steps_per_subtask=250 --set 'evaluation.K=[1, 2, 3, 4, 5, 6, 7, 8, 9, 10]' --set 'evaluation.levels=["stationary"]' --set data.expert_noise=0.1 --set clip.domain.max_prefix=9 --set skills.s_onis.label_in_order=true
+      --set data.episodes_per_task=1 --set data.annotated_episodes=16 --set skill_transfer.steps=8000 --set data.eval_demos_per_task=2 --set data.val_demos_per_task=1 --set clip.domain.clips_per_subtask=24
     deps:
     - onis/evaluate
     - onis/envs
@@ -4347,7 +4353,7 @@ stages:
     - results/variants/long_horizon/eval/onis_s_onis_video.json
     - results/variants/long_horizon/eval/ceiling_s_onis.json
   train_domain_clip__seed1:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --provenance results/provenance/train_domain_clip__seed1.json --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/clip
     - results/clip/domain_corpus.h5
@@ -4360,7 +4366,7 @@ stages:
     - results/seeds/seed1/clip/domain.pt
     - results/seeds/seed1/clip/domain_metrics.json
   resolve_backbone__seed1:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed1.log --stage resolve_backbone__seed1 --domain results/seeds/seed1/clip/domain.pt --out results/seeds/seed1/clip/backbone.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed1.log --stage resolve_backbone__seed1 --provenance results/provenance/resolve_backbone__seed1.json --domain results/seeds/seed1/clip/domain.pt --out results/seeds/seed1/clip/backbone.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/clip
     - results/seeds/seed1/clip/domain.pt
@@ -4371,7 +4377,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/backbone.json
   embed_eval_demos__seed1:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --deployment-domain --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --provenance results/provenance/embed_eval_demos__seed1.json --deployment-domain --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -4392,7 +4398,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/emb_eval_demos.h5
   embed_annotated__seed1:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed1.log --stage embed_annotated__seed1 --backbone results/seeds/seed1/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed1/clip/emb_annotated.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed1.log --stage embed_annotated__seed1 --provenance results/provenance/embed_annotated__seed1.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed1/clip/emb_annotated.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/clip
     - results/seeds/seed1/clip/backbone.json
@@ -4404,7 +4410,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/emb_annotated.h5
   train_s_onis__seed1:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed1.log --stage train_s_onis__seed1 --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_annotated.h5 --out results/seeds/seed1/skills/s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed1.log --stage train_s_onis__seed1 --provenance results/provenance/train_s_onis__seed1.json --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_annotated.h5 --out results/seeds/seed1/skills/s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4438,7 +4444,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed1/cfg${item}.log --stage embed_frames__seed1 --backbone results/seeds/seed1/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed1/clip/emb_cfg${item}.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed1/cfg${item}.log --stage embed_frames__seed1 --provenance results/provenance/embed_frames__seed1/cfg${item}.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed1/clip/emb_cfg${item}.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
       deps:
       - onis/clip
       - results/seeds/seed1/clip/backbone.json
@@ -4450,7 +4456,7 @@ stages:
       outs:
       - results/seeds/seed1/clip/emb_cfg${item}.h5
   label_skills_s_onis__seed1:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed1.log --stage label_skills_s_onis__seed1 --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed1/skills/s_onis.pt --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/labels_s_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed1.log --stage label_skills_s_onis__seed1 --provenance results/provenance/label_skills_s_onis__seed1.json --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed1/skills/s_onis.pt --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/labels_s_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4482,7 +4488,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__seed1:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed1.log --stage train_skill_decoder_s_onis__seed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/skills/decoder_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed1.log --stage train_skill_decoder_s_onis__seed1 --provenance results/provenance/train_skill_decoder_s_onis__seed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/skills/decoder_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4499,7 +4505,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/decoder_s_onis.pt
   train_transfer_s_onis__seed1:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed1.log --stage train_transfer_s_onis__seed1 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/dynamics/transfer_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed1.log --stage train_transfer_s_onis__seed1 --provenance results/provenance/train_transfer_s_onis__seed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/dynamics/transfer_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/dynamics
     - onis/nn
@@ -4522,7 +4528,7 @@ stages:
     outs:
     - results/seeds/seed1/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed1.log --stage evaluate_s_onis_video__seed1 --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed1.log --stage evaluate_s_onis_video__seed1 --provenance results/provenance/evaluate_s_onis_video__seed1.json --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4556,7 +4562,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_s_onis_video.json
   evaluate_s_onis_language__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed1.log --stage evaluate_s_onis_language__seed1 --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed1.log --stage evaluate_s_onis_language__seed1 --provenance results/provenance/evaluate_s_onis_language__seed1.json --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4591,7 +4597,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_s_onis_language.json
   train_u_onis__seed1:
-    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed1.log --stage train_u_onis__seed1 --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed1.log --stage train_u_onis__seed1 --provenance results/provenance/train_u_onis__seed1.json --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4621,7 +4627,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/u_onis.pt
   label_skills_u_onis__seed1:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed1.log --stage label_skills_u_onis__seed1 --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed1/skills/u_onis.pt --out results/seeds/seed1/skills/labels_u_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed1.log --stage label_skills_u_onis__seed1 --provenance results/provenance/label_skills_u_onis__seed1.json --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed1/skills/u_onis.pt --out results/seeds/seed1/skills/labels_u_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4638,7 +4644,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/labels_u_onis.h5
   train_skill_decoder_u_onis__seed1:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed1.log --stage train_skill_decoder_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/skills/decoder_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed1.log --stage train_skill_decoder_u_onis__seed1 --provenance results/provenance/train_skill_decoder_u_onis__seed1.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/skills/decoder_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4655,7 +4661,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/decoder_u_onis.pt
   train_transfer_u_onis__seed1:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --u-onis results/seeds/seed1/skills/u_onis.pt --backbone results/seeds/seed1/clip/backbone.json --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --provenance results/provenance/train_transfer_u_onis__seed1.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --u-onis results/seeds/seed1/skills/u_onis.pt --backbone results/seeds/seed1/clip/backbone.json --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/dynamics
     - onis/nn
@@ -4680,7 +4686,7 @@ stages:
     outs:
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --provenance results/provenance/evaluate_u_onis_video__seed1.json --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4716,7 +4722,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --provenance results/provenance/evaluate_u_onis_language__seed1.json --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4752,7 +4758,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_u_onis_language.json
   train_domain_clip__seed2:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed2.log --stage train_domain_clip__seed2 --corpus results/clip/domain_corpus.h5 --out results/seeds/seed2/clip/domain.pt --metrics results/seeds/seed2/clip/domain_metrics.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed2.log --stage train_domain_clip__seed2 --provenance results/provenance/train_domain_clip__seed2.json --corpus results/clip/domain_corpus.h5 --out results/seeds/seed2/clip/domain.pt --metrics results/seeds/seed2/clip/domain_metrics.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/clip
     - results/clip/domain_corpus.h5
@@ -4765,7 +4771,7 @@ stages:
     - results/seeds/seed2/clip/domain.pt
     - results/seeds/seed2/clip/domain_metrics.json
   resolve_backbone__seed2:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed2.log --stage resolve_backbone__seed2 --domain results/seeds/seed2/clip/domain.pt --out results/seeds/seed2/clip/backbone.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed2.log --stage resolve_backbone__seed2 --provenance results/provenance/resolve_backbone__seed2.json --domain results/seeds/seed2/clip/domain.pt --out results/seeds/seed2/clip/backbone.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/clip
     - results/seeds/seed2/clip/domain.pt
@@ -4776,7 +4782,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/backbone.json
   embed_eval_demos__seed2:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --deployment-domain --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --provenance results/provenance/embed_eval_demos__seed2.json --deployment-domain --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -4797,7 +4803,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/emb_eval_demos.h5
   embed_annotated__seed2:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed2.log --stage embed_annotated__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed2/clip/emb_annotated.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed2.log --stage embed_annotated__seed2 --provenance results/provenance/embed_annotated__seed2.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed2/clip/emb_annotated.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/clip
     - results/seeds/seed2/clip/backbone.json
@@ -4809,7 +4815,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/emb_annotated.h5
   train_s_onis__seed2:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed2.log --stage train_s_onis__seed2 --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_annotated.h5 --out results/seeds/seed2/skills/s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed2.log --stage train_s_onis__seed2 --provenance results/provenance/train_s_onis__seed2.json --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_annotated.h5 --out results/seeds/seed2/skills/s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -4843,7 +4849,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed2/cfg${item}.log --stage embed_frames__seed2 --backbone results/seeds/seed2/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed2/clip/emb_cfg${item}.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed2/cfg${item}.log --stage embed_frames__seed2 --provenance results/provenance/embed_frames__seed2/cfg${item}.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed2/clip/emb_cfg${item}.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
       deps:
       - onis/clip
       - results/seeds/seed2/clip/backbone.json
@@ -4855,7 +4861,7 @@ stages:
       outs:
       - results/seeds/seed2/clip/emb_cfg${item}.h5
   label_skills_s_onis__seed2:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed2.log --stage label_skills_s_onis__seed2 --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed2/skills/s_onis.pt --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/labels_s_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed2.log --stage label_skills_s_onis__seed2 --provenance results/provenance/label_skills_s_onis__seed2.json --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed2/skills/s_onis.pt --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/labels_s_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -4887,7 +4893,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__seed2:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed2.log --stage train_skill_decoder_s_onis__seed2 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/skills/decoder_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed2.log --stage train_skill_decoder_s_onis__seed2 --provenance results/provenance/train_skill_decoder_s_onis__seed2.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/skills/decoder_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -4904,7 +4910,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/decoder_s_onis.pt
   train_transfer_s_onis__seed2:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed2.log --stage train_transfer_s_onis__seed2 --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/dynamics/transfer_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed2.log --stage train_transfer_s_onis__seed2 --provenance results/provenance/train_transfer_s_onis__seed2.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/dynamics/transfer_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/dynamics
     - onis/nn
@@ -4927,7 +4933,7 @@ stages:
     outs:
     - results/seeds/seed2/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed2.log --stage evaluate_s_onis_video__seed2 --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed2.log --stage evaluate_s_onis_video__seed2 --provenance results/provenance/evaluate_s_onis_video__seed2.json --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -4961,7 +4967,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_s_onis_video.json
   evaluate_s_onis_language__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed2.log --stage evaluate_s_onis_language__seed2 --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed2.log --stage evaluate_s_onis_language__seed2 --provenance results/provenance/evaluate_s_onis_language__seed2.json --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -4996,7 +5002,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_s_onis_language.json
   train_u_onis__seed2:
-    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed2.log --stage train_u_onis__seed2 --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed2.log --stage train_u_onis__seed2 --provenance results/provenance/train_u_onis__seed2.json --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -5026,7 +5032,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/u_onis.pt
   label_skills_u_onis__seed2:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed2.log --stage label_skills_u_onis__seed2 --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed2/skills/u_onis.pt --out results/seeds/seed2/skills/labels_u_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed2.log --stage label_skills_u_onis__seed2 --provenance results/provenance/label_skills_u_onis__seed2.json --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed2/skills/u_onis.pt --out results/seeds/seed2/skills/labels_u_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -5043,7 +5049,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/labels_u_onis.h5
   train_skill_decoder_u_onis__seed2:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed2.log --stage train_skill_decoder_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/skills/decoder_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed2.log --stage train_skill_decoder_u_onis__seed2 --provenance results/provenance/train_skill_decoder_u_onis__seed2.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/skills/decoder_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -5060,7 +5066,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/decoder_u_onis.pt
   train_transfer_u_onis__seed2:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --u-onis results/seeds/seed2/skills/u_onis.pt --backbone results/seeds/seed2/clip/backbone.json --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --provenance results/provenance/train_transfer_u_onis__seed2.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --u-onis results/seeds/seed2/skills/u_onis.pt --backbone results/seeds/seed2/clip/backbone.json --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/dynamics
     - onis/nn
@@ -5085,7 +5091,7 @@ stages:
     outs:
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --provenance results/provenance/evaluate_u_onis_video__seed2.json --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -5121,7 +5127,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --provenance results/provenance/evaluate_u_onis_language__seed2.json --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -5169,7 +5175,7 @@ stages:
     - results/seeds/seed2/eval/onis_u_onis_video.json
     - results/seeds/seed2/eval/onis_u_onis_language.json
   seed_spread:
-    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json --out results/seeds/spread.json
+    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --provenance results/provenance/seed_spread.json --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json --out results/seeds/spread.json
     deps:
     - onis/report
     - results/eval/onis_s_onis_video.json
@@ -5187,9 +5193,9 @@ stages:
     outs:
     - results/seeds/spread.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery
-      paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json
-      results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --provenance results/provenance/report.json --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread
+      results/seeds/spread.json --gallery paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json
+      results/variants/no_h/eval/embedding_maps.json results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
       results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
       results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json results/variants/long_horizon/eval/ceiling_s_onis.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
     deps:

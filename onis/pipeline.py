@@ -57,6 +57,7 @@ DVC_HEADER = (
 
 # Snakemake's params stamps (Pipeline.write_params_stamps): one small file per stage, git- and DVC-ignored
 PARAMS_STAMPS = "results/.params"
+PROVENANCE = "results/provenance"     # one record per job: the code and params that made its outputs (onis/utils/provenance.py)
 
 
 @dataclass(frozen=True)
@@ -106,6 +107,11 @@ class Stage:
     @property
     def log(self) -> str:
         return f"results/logs/{self.name}/cfg{{cfg}}.log" if self.wildcard else f"results/logs/{self.name}.log"
+
+    @property
+    def provenance(self) -> str:
+        """Where the job's provenance record goes (:mod:`onis.utils.provenance`; git-tracked)."""
+        return (f"{PROVENANCE}/{self.name}/cfg{{cfg}}.json" if self.wildcard else f"{PROVENANCE}/{self.name}.json")
 
     def input_paths(self) -> tuple[str, ...]:
         """Every input path template, in flag order."""
@@ -704,7 +710,8 @@ class Pipeline:
             return None
         tok = "{cfg}" if cfg_token is None else str(cfg_token)
         parts = ["onis", st.command, "--params", self.params_file, "--profile", self.profile,
-                 "--threads", str(st.threads), "--log", st.log.replace("{cfg}", tok), "--stage", st.name]
+                 "--threads", str(st.threads), "--log", st.log.replace("{cfg}", tok), "--stage", st.name,
+                 "--provenance", st.provenance.replace("{cfg}", tok)]
         if st.args:
             parts.append(st.args.replace("{cfg}", tok))
         for k, paths in self.named_inputs(st, tok).items():
@@ -721,6 +728,37 @@ class Pipeline:
         if self.cfg is None:
             return ""
         return self.variant_config(st.sets).section_hash(st.params)
+
+    def upstream(self, name: str) -> list[Stage]:
+        """The command stages whose outputs reach stage ``name`` (itself excluded), in topological order."""
+        producer = {o.path: s.name for s in self.stages for o in s.outs}
+        by_name = {s.name: s for s in self.stages}
+        wanted, todo = set(), [name]
+        while todo:
+            for p in by_name[todo.pop()].input_paths():
+                n = producer.get(p)
+                if n and n not in wanted:
+                    wanted.add(n)
+                    todo.append(n)
+        return [s for s in self.stages if s.name in wanted and not s.is_aggregate]
+
+    def provenance(self, name: str = "report", root: str = ".") -> dict:
+        """``{job: {"status", "commit"}}`` for every job upstream of stage ``name``: its record
+        (``Stage.provenance``) against the stage's code and params now (:mod:`onis.utils.provenance`)."""
+        from onis.utils import provenance as prov
+
+        out: dict = {}
+        hashes: dict = {}
+        for st in self.upstream(name):
+            key = st.code
+            if key not in hashes:
+                hashes[key] = prov.code_hash(st.code, root)
+            for c in (self.stage_config_ids(st) if st.wildcard else (None,)):
+                job = st.name if c is None else f"{st.name}/cfg{c}"
+                rec = prov.read_record(os.path.join(root, st.provenance.replace("{cfg}", str(c))))
+                out[job] = {"status": prov.status(rec, hashes[key], self.params_hash(st)),
+                            "commit": (rec or {}).get("commit")}
+        return out
 
     def variant_config(self, sets: tuple[str, ...]):
         """The config with ``--set`` overrides ``sets`` (validated like params.yaml; cached)."""

@@ -27,6 +27,8 @@ def test_tiny_pipeline_outputs(tiny_run):
     repo, env, _ = tiny_run
     tables = (repo / "results" / "tables.md").read_text()
     assert "| profile | `tiny` |" in tables
+    prov = json.loads((repo / "results" / "metrics.json").read_text())["provenance"]   # every job recorded its code
+    assert prov["jobs"] > 100 and prov["current"] == prov["jobs"] and "STALE" not in tables, prov
     for c, m in ((0, "-0.30"), (6, "+0.00"), (12, "+0.30")):
         assert f"| config {c} | {m} | 16 |" in tables
     assert "## Semantic skills" in tables and "| S-OnIS | video |" in tables

@@ -150,8 +150,9 @@ def _toy_episodes(n_instr=3, n_ep=12, T=40, S=6, D=8, seed=0):
     return eps, texts
 
 
-def _toy_model(S=6, D=8, A=2, H=5):
-    torch.manual_seed(0)
+def _toy_model(S=6, D=8, A=2, H=5, seed: int | None = 0):
+    if seed is not None:   # None: initialised from the torch RNG as it stands
+        torch.manual_seed(seed)
     return UOnISModel(text_dim=5, video_dim=D, state_dim=S, action_dim=A, H=H, n_video_tokens=4, d_model=16,
                       n_heads=4, n_layers=1, codebook_size=20, codebook_dim=10, bc_hidden=32, bc_layers=2)
 
@@ -283,16 +284,22 @@ def test_decoder_bce_falls():
 
 
 def test_same_seed_same_numbers():
+    """A stage's torch setup (setup_torch) seeds everything a model's initialisation draws: the
+    same seed gives the same losses, another seed other losses (red when setup_torch's seed is
+    randomised or ignored)."""
     eps, texts = _toy_episodes()
-    runs = []
     threads = torch.get_num_threads()
+
+    def run(seed):
+        setup_torch(1, seed)
+        model = _toy_model(seed=None)
+        return train_u(model, TrainData(eps, H=5), texts, batch=32, steps=10, lr=1e-3, alpha=1.0, seed=1,
+                       desc="det", negatives=1)["loss"]
+
     try:
-        for _ in range(2):
-            setup_torch(1, 123)
-            model = _toy_model()
-            runs.append(train_u(model, TrainData(eps, H=5), texts, batch=32, steps=10, lr=1e-3, alpha=1.0, seed=1,
-                                desc="det", negatives=1)["loss"])
+        runs = [run(123), run(123), run(124)]
     finally:
         torch.use_deterministic_algorithms(False)
         torch.set_num_threads(threads)
     assert runs[0] == runs[1]
+    assert runs[0] != runs[2]

@@ -52,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
             g.add_argument("--log", default=None, help="also write the log to this file")
             g.add_argument("--stage", default=None, help="the pipeline stage this runs as (MLflow run name; "
                                                          f"default: {c.stage or c.name.replace('-', '_')})")
+            g.add_argument("--provenance", default=None, help="on success, write the job's provenance record here "
+                           "(the code and params hashes of --stage; onis/utils/provenance.py)")
             g.add_argument("-v", "--verbose", action="store_true")
         for flags, kw in c.args:
             sp.add_argument(*flags, **kw)

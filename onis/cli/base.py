@@ -108,6 +108,23 @@ def tracked(stage: str, cfg, args, tags: dict | None = None):
         split = clock.summary()
         log.info("%s: %s", stage, timing.log_line(split))
         rec.log_metrics({f"time_{k}_s": v for k, v in split.items()})
+    if getattr(args, "provenance", None):
+        write_provenance(args.provenance, stage, cfg)
+
+
+def write_provenance(path: str, stage: str, cfg) -> None:
+    """The job's provenance record (:mod:`onis.utils.provenance`): the code and params hashes of
+    pipeline stage ``stage`` now, and the commit."""
+    from onis.pipeline import stage as find_stage
+    from onis.utils import provenance
+    from onis.utils.gitinfo import git_commit
+
+    try:
+        st = find_stage(stage)
+    except KeyError:
+        log.warning("--provenance: %s is no pipeline stage; no record written", stage)
+        return
+    provenance.write_record(path, stage, provenance.code_hash(st.code), cfg.section_hash(st.params), git_commit())
 
 
 # --------------------------------------------------------------------------- named inputs

@@ -50,6 +50,7 @@ def cmd_report(args, cfg):
         from onis.variants import ABLATION_TABLES, VARIANTS
 
         kw.update(variants=VARIANTS, ablation_tables=ABLATION_TABLES)
+    kw["provenance"] = provenance_summary(args, cfg)
     with tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,
                             out_path=args.out, figures_dir=args.figures, **kw)
@@ -60,6 +61,23 @@ def cmd_report(args, cfg):
             rec.log_artifact(f, "figures")
         finish(rec, None, args)
     return 0
+
+
+def provenance_summary(args, cfg) -> dict | None:
+    """The provenance of the jobs upstream of the report stage (:meth:`onis.pipeline.Pipeline.provenance`);
+    None when this report runs outside the pipeline (no ``--provenance`` of its own)."""
+    if not getattr(args, "provenance", None):
+        return None
+    from onis.pipeline import Pipeline
+    from onis.utils.provenance import summary
+
+    pipe = Pipeline.from_params(args.params, profile=cfg.profile)
+    jobs = pipe.provenance(args.stage)
+    res = summary(jobs)
+    stale = len(jobs) - res["current"]
+    (log.warning if stale else log.info)("report: %d of %d upstream jobs made by the current code and params%s",
+                                         res["current"], len(jobs), f"; {stale} stale or missing" if stale else "")
+    return res
 
 
 @command("seed-spread", "between-seed range of the OnIS cells of Tables 1/2: the main run and the seed variants",

@@ -19,6 +19,10 @@
                                                                 "relative": {BIN: ratio | null}}}}}}
 
      "skills":    {ENCODER: {MODALITY: {"eval" | "val": {"per_step", "sequence_match", "clause_accuracy"}}}}
+     "provenance": {"jobs", "current", "commits": [...], "stale_code" | "stale_params" | "missing": [JOB, ...]}
+
+"provenance" (present when the report checked it, ``onis.utils.provenance``): of the jobs upstream of
+the report, how many were made by the current code and params, by which commits, and which not.
 
 "skills" (present when the report reads ``semantic_eval.json``): how well each skill encoder's
 skills follow the demonstrations' subtasks (``onis.skills.evaluate``), in percent, on the eval-task
@@ -118,10 +122,12 @@ def skills_block(semantic_eval: dict) -> dict:
 
 
 def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], ablations: dict | None = None,
-                  skills: dict | None = None) -> dict:
+                  skills: dict | None = None, provenance: dict | None = None) -> dict:
     from onis.utils.io import atomic_write_json
 
     m = collect(profile, backbone, paths)
+    if provenance is not None:
+        m["provenance"] = provenance
     if skills:
         m["skills"] = skills
     if ablations:
@@ -152,6 +158,13 @@ def check_schema(m: dict) -> None:
                             raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: {v} outside [{lo}, {hi}]")
                         if not lo < hi:
                             raise ValueError(f"metrics.json: {sec}.{method}.{mod}.{k}.{lv}: zero-wide interval [{lo}, {hi}]")
+    if "provenance" in m:
+        from onis.utils.provenance import STATUSES
+
+        pv = m["provenance"]
+        need = {"jobs", "current", "commits", *STATUSES[1:]}
+        if set(pv) != need or pv["current"] + sum(len(pv[s]) for s in STATUSES[1:]) != pv["jobs"]:
+            raise ValueError(f"metrics.json: provenance needs the keys {sorted(need)}, its jobs counted once")
     for enc, mods in m.get("skills", {}).items():
         for mod, splits in mods.items():
             if mod not in ("video", "language"):

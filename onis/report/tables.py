@@ -31,7 +31,20 @@ def _num(v: Any) -> str:
     return f"{int(v):,}"
 
 
-def header(cfg, backbone: str = BACKBONE_NA, date: str | None = None) -> str:
+def provenance_line(provenance: dict | None) -> str:
+    """The header's cell for :func:`onis.utils.provenance.summary` (None: not checked)."""
+    if provenance is None:
+        return "not checked"
+    commits = ", ".join(f"`{c[:10]}{'-dirty' if c.endswith('-dirty') else ''}`" for c in provenance["commits"]) or "none"
+    line = f"{provenance['current']} of {provenance['jobs']} jobs made by the current code and params (commits {commits})"
+    stale = {s: provenance[s] for s in ("stale_code", "stale_params", "missing") if provenance.get(s)}
+    if stale:
+        line += "; **STALE** " + "; ".join(f"{s.replace('_', ' ')}: {len(v)} ({', '.join(v[:6])}"
+                                            f"{', ...' if len(v) > 6 else ''})" for s, v in stale.items())
+    return line
+
+
+def header(cfg, backbone: str = BACKBONE_NA, date: str | None = None, provenance: dict | None = None) -> str:
     from onis.utils.gitinfo import git_commit
 
     date = date or _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
@@ -46,6 +59,7 @@ def header(cfg, backbone: str = BACKBONE_NA, date: str | None = None) -> str:
         f"| profile | `{cfg.profile}` |",
         f"| CLIP backbone | {backbone} |",
         f"| git commit | `{git_commit()}` |",
+        f"| artifacts | {provenance_line(provenance)} |",
         f"| date | {date} |",
         f"| params hash | `{cfg.hash[:16]}` |",
         "",
@@ -103,9 +117,10 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
                  ablation_paths=(), robustness_paths=(), maps_path: str | None = None,
                  variants=(), ablation_tables: dict | None = None, plots_dir: str | None = None,
-                 finetuned_paths=()) -> dict:
+                 finetuned_paths=(), provenance: dict | None = None) -> dict:
     """Write tables.md, the figures, (``metrics_path``) metrics.json and (``plots_dir``) the
-    plot data (:mod:`onis.report.plots`); returns ``{"tables": path, "figures": [...],
+    plot data (:mod:`onis.report.plots`); ``provenance``: :func:`onis.utils.provenance.summary`
+    of the jobs upstream (the header names the commits and every stale job); returns ``{"tables": path, "figures": [...],
     "metrics": path | None, "plots": [...]}``."""
     from onis.utils.io import atomic_write_text
 
@@ -120,7 +135,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     figs.append(figures.expert_success_figure(rows, os.path.join(figures_dir, "expert_success.png"), cfg.profile))
     if eval_demos_path:
         figs.append(figures.multistage_task_figure(eval_demos_path, os.path.join(figures_dir, "multistage_task.png")))
-    text = header(cfg, backbone) + "\n" + dataset_table(stats, index_path)
+    text = header(cfg, backbone, provenance=provenance) + "\n" + dataset_table(stats, index_path)
     if semantic_eval_path:
         from onis.report.skills_table import semantic_skills_table
 
@@ -204,7 +219,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
             with open(semantic_eval_path) as f:
                 skills = skills_block(json.load(f))
         write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)],
-                      ablations=ablations, skills=skills)
+                      ablations=ablations, skills=skills, provenance=provenance)
     plots = []
     if plots_dir:
         from onis.report.plots import write_plots
