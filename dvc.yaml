@@ -1961,6 +1961,40 @@ stages:
     - profiles.quick.skill_transfer
     outs:
     - results/variants/with_vq/dynamics/transfer_s_onis.pt
+  evaluate_s_onis_video__with_vq:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__with_vq.log --stage evaluate_s_onis_video__with_vq --provenance results/provenance/evaluate_s_onis_video__with_vq.json --encoder s_onis --modality video --index results/data/index.json --emb results/clip/emb_eval_demos.h5 --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/with_vq/dynamics/transfer_s_onis.pt --out results/variants/with_vq/eval/onis_s_onis_video.json --set dynamics_encoder.vq=true
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/clip/emb_eval_demos.h5
+    - results/skills/s_onis.pt
+    - results/skills/decoder_s_onis.pt
+    - results/variants/with_vq/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/variants/with_vq/eval/onis_s_onis_video.json
   evaluate_s_onis_language__with_vq:
     cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__with_vq.log --stage evaluate_s_onis_language__with_vq --provenance results/provenance/evaluate_s_onis_language__with_vq.json --encoder s_onis --modality language --index results/data/index.json --backbone results/clip/backbone.json --s-onis results/skills/s_onis.pt --decoder-s-onis results/skills/decoder_s_onis.pt --transfer-s-onis results/variants/with_vq/dynamics/transfer_s_onis.pt --out results/variants/with_vq/eval/onis_s_onis_language.json --set dynamics_encoder.vq=true
     deps:
@@ -4310,6 +4344,7 @@ stages:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
+    - results/variants/with_vq/eval/onis_s_onis_video.json
     - results/variants/with_vq/eval/onis_s_onis_language.json
     - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
     - results/variants/no_contra/eval/onis_s_onis_language.json
@@ -4353,7 +4388,7 @@ stages:
     - results/variants/long_horizon/eval/onis_s_onis_video.json
     - results/variants/long_horizon/eval/ceiling_s_onis.json
   train_domain_clip__seed1:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --provenance results/provenance/train_domain_clip__seed1.json --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed1.log --stage train_domain_clip__seed1 --provenance results/provenance/train_domain_clip__seed1.json --corpus results/clip/domain_corpus.h5 --out results/seeds/seed1/clip/domain.pt --metrics results/seeds/seed1/clip/domain_metrics.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/clip
     - results/clip/domain_corpus.h5
@@ -4366,7 +4401,7 @@ stages:
     - results/seeds/seed1/clip/domain.pt
     - results/seeds/seed1/clip/domain_metrics.json
   resolve_backbone__seed1:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed1.log --stage resolve_backbone__seed1 --provenance results/provenance/resolve_backbone__seed1.json --domain results/seeds/seed1/clip/domain.pt --out results/seeds/seed1/clip/backbone.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed1.log --stage resolve_backbone__seed1 --provenance results/provenance/resolve_backbone__seed1.json --domain results/seeds/seed1/clip/domain.pt --out results/seeds/seed1/clip/backbone.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/clip
     - results/seeds/seed1/clip/domain.pt
@@ -4377,7 +4412,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/backbone.json
   embed_eval_demos__seed1:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --provenance results/provenance/embed_eval_demos__seed1.json --deployment-domain --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed1.log --stage embed_eval_demos__seed1 --provenance results/provenance/embed_eval_demos__seed1.json --deployment-domain --backbone results/seeds/seed1/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed1/clip/emb_eval_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -4398,7 +4433,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/emb_eval_demos.h5
   embed_annotated__seed1:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed1.log --stage embed_annotated__seed1 --provenance results/provenance/embed_annotated__seed1.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed1/clip/emb_annotated.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed1.log --stage embed_annotated__seed1 --provenance results/provenance/embed_annotated__seed1.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed1/clip/emb_annotated.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/clip
     - results/seeds/seed1/clip/backbone.json
@@ -4410,7 +4445,7 @@ stages:
     outs:
     - results/seeds/seed1/clip/emb_annotated.h5
   train_s_onis__seed1:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed1.log --stage train_s_onis__seed1 --provenance results/provenance/train_s_onis__seed1.json --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_annotated.h5 --out results/seeds/seed1/skills/s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed1.log --stage train_s_onis__seed1 --provenance results/provenance/train_s_onis__seed1.json --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_annotated.h5 --out results/seeds/seed1/skills/s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4444,7 +4479,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed1/cfg${item}.log --stage embed_frames__seed1 --provenance results/provenance/embed_frames__seed1/cfg${item}.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed1/clip/emb_cfg${item}.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed1/cfg${item}.log --stage embed_frames__seed1 --provenance results/provenance/embed_frames__seed1/cfg${item}.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed1/clip/emb_cfg${item}.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
       deps:
       - onis/clip
       - results/seeds/seed1/clip/backbone.json
@@ -4456,7 +4491,7 @@ stages:
       outs:
       - results/seeds/seed1/clip/emb_cfg${item}.h5
   label_skills_s_onis__seed1:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed1.log --stage label_skills_s_onis__seed1 --provenance results/provenance/label_skills_s_onis__seed1.json --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed1/skills/s_onis.pt --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/labels_s_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed1.log --stage label_skills_s_onis__seed1 --provenance results/provenance/label_skills_s_onis__seed1.json --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed1/skills/s_onis.pt --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/labels_s_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4488,7 +4523,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__seed1:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed1.log --stage train_skill_decoder_s_onis__seed1 --provenance results/provenance/train_skill_decoder_s_onis__seed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/skills/decoder_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed1.log --stage train_skill_decoder_s_onis__seed1 --provenance results/provenance/train_skill_decoder_s_onis__seed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/skills/decoder_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4505,7 +4540,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/decoder_s_onis.pt
   train_transfer_s_onis__seed1:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed1.log --stage train_transfer_s_onis__seed1 --provenance results/provenance/train_transfer_s_onis__seed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/dynamics/transfer_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed1.log --stage train_transfer_s_onis__seed1 --provenance results/provenance/train_transfer_s_onis__seed1.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed1/skills/labels_s_onis.h5 --out results/seeds/seed1/dynamics/transfer_s_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/dynamics
     - onis/nn
@@ -4528,7 +4563,7 @@ stages:
     outs:
     - results/seeds/seed1/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed1.log --stage evaluate_s_onis_video__seed1 --provenance results/provenance/evaluate_s_onis_video__seed1.json --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed1.log --stage evaluate_s_onis_video__seed1 --provenance results/provenance/evaluate_s_onis_video__seed1.json --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4562,7 +4597,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_s_onis_video.json
   evaluate_s_onis_language__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed1.log --stage evaluate_s_onis_language__seed1 --provenance results/provenance/evaluate_s_onis_language__seed1.json --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed1.log --stage evaluate_s_onis_language__seed1 --provenance results/provenance/evaluate_s_onis_language__seed1.json --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/onis_s_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4597,7 +4632,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_s_onis_language.json
   train_u_onis__seed1:
-    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed1.log --stage train_u_onis__seed1 --provenance results/provenance/train_u_onis__seed1.json --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed1.log --stage train_u_onis__seed1 --provenance results/provenance/train_u_onis__seed1.json --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 --out results/seeds/seed1/skills/u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4627,7 +4662,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/u_onis.pt
   label_skills_u_onis__seed1:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed1.log --stage label_skills_u_onis__seed1 --provenance results/provenance/label_skills_u_onis__seed1.json --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed1/skills/u_onis.pt --out results/seeds/seed1/skills/labels_u_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed1.log --stage label_skills_u_onis__seed1 --provenance results/provenance/label_skills_u_onis__seed1.json --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed1/skills/u_onis.pt --out results/seeds/seed1/skills/labels_u_onis.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4644,7 +4679,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/labels_u_onis.h5
   train_skill_decoder_u_onis__seed1:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed1.log --stage train_skill_decoder_u_onis__seed1 --provenance results/provenance/train_skill_decoder_u_onis__seed1.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/skills/decoder_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed1.log --stage train_skill_decoder_u_onis__seed1 --provenance results/provenance/train_skill_decoder_u_onis__seed1.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/skills/decoder_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/skills
     - onis/nn
@@ -4661,7 +4696,7 @@ stages:
     outs:
     - results/seeds/seed1/skills/decoder_u_onis.pt
   train_transfer_u_onis__seed1:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --provenance results/provenance/train_transfer_u_onis__seed1.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --u-onis results/seeds/seed1/skills/u_onis.pt --backbone results/seeds/seed1/clip/backbone.json --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed1.log --stage train_transfer_u_onis__seed1 --provenance results/provenance/train_transfer_u_onis__seed1.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --u-onis results/seeds/seed1/skills/u_onis.pt --backbone results/seeds/seed1/clip/backbone.json --out results/seeds/seed1/dynamics/transfer_u_onis.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/dynamics
     - onis/nn
@@ -4686,7 +4721,7 @@ stages:
     outs:
     - results/seeds/seed1/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --provenance results/provenance/evaluate_u_onis_video__seed1.json --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed1.log --stage evaluate_u_onis_video__seed1 --provenance results/provenance/evaluate_u_onis_video__seed1.json --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4722,7 +4757,7 @@ stages:
     outs:
     - results/seeds/seed1/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed1:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --provenance results/provenance/evaluate_u_onis_language__seed1.json --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed1.log --stage evaluate_u_onis_language__seed1 --provenance results/provenance/evaluate_u_onis_language__seed1.json --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/onis_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
     deps:
     - onis/evaluate
     - onis/envs
@@ -4757,8 +4792,761 @@ stages:
     - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed1/eval/onis_u_onis_language.json
+  embed_val_demos__seed1:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos__seed1.log --stage embed_val_demos__seed1 --provenance results/provenance/embed_val_demos__seed1.json --backbone results/seeds/seed1/clip/backbone.json --data results/data/val_demos.h5 --out results/seeds/seed1/clip/emb_val_demos.h5 --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/clip
+    - results/seeds/seed1/clip/backbone.json
+    - results/data/val_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed1/clip/emb_val_demos.h5
+  train_bcz__seed1:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz__seed1.log --stage train_bcz__seed1 --provenance results/provenance/train_bcz__seed1.json --baseline bcz --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 results/seeds/seed1/clip/emb_val_demos.h5 --out results/seeds/seed1/baselines/bcz.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    - results/seeds/seed1/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.bcz
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.bcz
+    outs:
+    - results/seeds/seed1/baselines/bcz.pt
+  evaluate_bcz_video__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__seed1.log --stage evaluate_bcz_video__seed1 --provenance results/provenance/evaluate_bcz_video__seed1.json --baseline bcz --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --checkpoint results/seeds/seed1/baselines/bcz.pt --out results/seeds/seed1/eval/bcz_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/emb_eval_demos.h5
+    - results/seeds/seed1/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/bcz_video.json
+  evaluate_bcz_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language__seed1.log --stage evaluate_bcz_language__seed1 --provenance results/provenance/evaluate_bcz_language__seed1.json --baseline bcz --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/bcz.pt --out results/seeds/seed1/eval/bcz_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/bcz_language.json
+  train_dt_video__seed1:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video__seed1.log --stage train_dt_video__seed1 --provenance results/provenance/train_dt_video__seed1.json --baseline dt_video --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 results/seeds/seed1/clip/emb_val_demos.h5 --out results/seeds/seed1/baselines/dt_video.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    - results/seeds/seed1/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.dt
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.dt
+    outs:
+    - results/seeds/seed1/baselines/dt_video.pt
+  evaluate_dt_video__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video__seed1.log --stage evaluate_dt_video__seed1 --provenance results/provenance/evaluate_dt_video__seed1.json --baseline dt_video --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --checkpoint results/seeds/seed1/baselines/dt_video.pt --out results/seeds/seed1/eval/dt_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/emb_eval_demos.h5
+    - results/seeds/seed1/baselines/dt_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/dt_video.json
+  train_dt_language__seed1:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language__seed1.log --stage train_dt_language__seed1 --provenance results/provenance/train_dt_language__seed1.json --baseline dt_language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 results/seeds/seed1/clip/emb_val_demos.h5 --out results/seeds/seed1/baselines/dt_language.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    - results/seeds/seed1/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.dt
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.dt
+    outs:
+    - results/seeds/seed1/baselines/dt_language.pt
+  evaluate_dt_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language__seed1.log --stage evaluate_dt_language__seed1 --provenance results/provenance/evaluate_dt_language__seed1.json --baseline dt_language --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/dt_language.pt --out results/seeds/seed1/eval/dt_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/dt_language.json
+  train_mgdt_language__seed1:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language__seed1.log --stage train_mgdt_language__seed1 --provenance results/provenance/train_mgdt_language__seed1.json --baseline mgdt_language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 results/seeds/seed1/clip/emb_val_demos.h5 --out results/seeds/seed1/baselines/mgdt_language.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    - results/seeds/seed1/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.dt
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.dt
+    outs:
+    - results/seeds/seed1/baselines/mgdt_language.pt
+  evaluate_mgdt_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language__seed1.log --stage evaluate_mgdt_language__seed1 --provenance results/provenance/evaluate_mgdt_language__seed1.json --baseline mgdt_language --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/mgdt_language.pt --out results/seeds/seed1/eval/mgdt_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/mgdt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/mgdt_language.json
+  train_spirl_video__seed1:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video__seed1.log --stage train_spirl_video__seed1 --provenance results/provenance/train_spirl_video__seed1.json --baseline spirl_video --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 results/seeds/seed1/clip/emb_val_demos.h5 --out results/seeds/seed1/baselines/spirl_video.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    - results/seeds/seed1/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.spirl
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.spirl
+    outs:
+    - results/seeds/seed1/baselines/spirl_video.pt
+  evaluate_spirl_video__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__seed1.log --stage evaluate_spirl_video__seed1 --provenance results/provenance/evaluate_spirl_video__seed1.json --baseline spirl_video --modality video --index results/data/index.json --emb results/seeds/seed1/clip/emb_eval_demos.h5 --checkpoint results/seeds/seed1/baselines/spirl_video.pt --out results/seeds/seed1/eval/spirl_video.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/emb_eval_demos.h5
+    - results/seeds/seed1/baselines/spirl_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/spirl_video.json
+  train_spirl_language__seed1:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language__seed1.log --stage train_spirl_language__seed1 --provenance results/provenance/train_spirl_language__seed1.json --baseline spirl_language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --emb results/seeds/seed1/clip/emb_cfg0.h5 results/seeds/seed1/clip/emb_cfg1.h5 results/seeds/seed1/clip/emb_cfg2.h5 results/seeds/seed1/clip/emb_cfg3.h5 results/seeds/seed1/clip/emb_cfg4.h5 results/seeds/seed1/clip/emb_cfg5.h5 results/seeds/seed1/clip/emb_cfg6.h5 results/seeds/seed1/clip/emb_cfg7.h5 results/seeds/seed1/clip/emb_cfg8.h5 results/seeds/seed1/clip/emb_cfg9.h5 results/seeds/seed1/clip/emb_cfg10.h5 results/seeds/seed1/clip/emb_cfg11.h5 results/seeds/seed1/clip/emb_cfg12.h5 results/seeds/seed1/clip/emb_val_demos.h5 --out results/seeds/seed1/baselines/spirl_language.pt --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set
+      baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/clip/emb_cfg0.h5
+    - results/seeds/seed1/clip/emb_cfg1.h5
+    - results/seeds/seed1/clip/emb_cfg2.h5
+    - results/seeds/seed1/clip/emb_cfg3.h5
+    - results/seeds/seed1/clip/emb_cfg4.h5
+    - results/seeds/seed1/clip/emb_cfg5.h5
+    - results/seeds/seed1/clip/emb_cfg6.h5
+    - results/seeds/seed1/clip/emb_cfg7.h5
+    - results/seeds/seed1/clip/emb_cfg8.h5
+    - results/seeds/seed1/clip/emb_cfg9.h5
+    - results/seeds/seed1/clip/emb_cfg10.h5
+    - results/seeds/seed1/clip/emb_cfg11.h5
+    - results/seeds/seed1/clip/emb_cfg12.h5
+    - results/seeds/seed1/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.spirl
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.spirl
+    outs:
+    - results/seeds/seed1/baselines/spirl_language.pt
+  evaluate_spirl_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language__seed1.log --stage evaluate_spirl_language__seed1 --provenance results/provenance/evaluate_spirl_language__seed1.json --baseline spirl_language --modality language --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/spirl_language.pt --out results/seeds/seed1/eval/spirl_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/spirl_language.json
+  evaluate_unseen_s_onis_language__seed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__seed1.log --stage evaluate_unseen_s_onis_language__seed1 --provenance results/provenance/evaluate_unseen_s_onis_language__seed1.json --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --out results/seeds/seed1/eval/unseen_s_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/skills/s_onis.pt
+    - results/seeds/seed1/skills/decoder_s_onis.pt
+    - results/seeds/seed1/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/unseen_s_onis_language.json
+  evaluate_unseen_u_onis_language__seed1:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language__seed1.log --stage evaluate_unseen_u_onis_language__seed1 --provenance results/provenance/evaluate_unseen_u_onis_language__seed1.json --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --u-onis results/seeds/seed1/skills/u_onis.pt --decoder-u-onis results/seeds/seed1/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --out results/seeds/seed1/eval/unseen_u_onis_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/skills/decoder_u_onis.pt
+    - results/seeds/seed1/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/unseen_u_onis_language.json
+  evaluate_unseen_bcz_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language__seed1.log --stage evaluate_unseen_bcz_language__seed1 --provenance results/provenance/evaluate_unseen_bcz_language__seed1.json --baseline bcz --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/bcz.pt --out results/seeds/seed1/eval/unseen_bcz_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/unseen_bcz_language.json
+  evaluate_unseen_dt_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language__seed1.log --stage evaluate_unseen_dt_language__seed1 --provenance results/provenance/evaluate_unseen_dt_language__seed1.json --baseline dt_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/dt_language.pt --out results/seeds/seed1/eval/unseen_dt_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/unseen_dt_language.json
+  evaluate_unseen_spirl_language__seed1:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language__seed1.log --stage evaluate_unseen_spirl_language__seed1 --provenance results/provenance/evaluate_unseen_spirl_language__seed1.json --baseline spirl_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed1/clip/backbone.json --checkpoint results/seeds/seed1/baselines/spirl_language.pt --out results/seeds/seed1/eval/unseen_spirl_language.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed1/clip/backbone.json
+    - results/seeds/seed1/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/unseen_spirl_language.json
+  evaluate_ceiling_s_onis__seed1:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis__seed1.log --stage evaluate_ceiling_s_onis__seed1 --provenance results/provenance/evaluate_ceiling_s_onis__seed1.json --encoder s_onis --index results/data/index.json --transfer-s-onis results/seeds/seed1/dynamics/transfer_s_onis.pt --s-onis results/seeds/seed1/skills/s_onis.pt --decoder-s-onis results/seeds/seed1/skills/decoder_s_onis.pt --out results/seeds/seed1/eval/ceiling_s_onis.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed1/dynamics/transfer_s_onis.pt
+    - results/seeds/seed1/skills/s_onis.pt
+    - results/seeds/seed1/skills/decoder_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/ceiling_s_onis.json
+  evaluate_ceiling_u_onis__seed1:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_u_onis__seed1.log --stage evaluate_ceiling_u_onis__seed1 --provenance results/provenance/evaluate_ceiling_u_onis__seed1.json --encoder u_onis --index results/data/index.json --transfer-u-onis results/seeds/seed1/dynamics/transfer_u_onis.pt --u-onis results/seeds/seed1/skills/u_onis.pt --labels-u-onis results/seeds/seed1/skills/labels_u_onis.h5 --out results/seeds/seed1/eval/ceiling_u_onis.json --set clip.domain.seed=1 --set skills.seed=1 --set skill_transfer.seed=1 --set baselines.seed=1
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed1/dynamics/transfer_u_onis.pt
+    - results/seeds/seed1/skills/u_onis.pt
+    - results/seeds/seed1/skills/labels_u_onis.h5
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed1/eval/ceiling_u_onis.json
   train_domain_clip__seed2:
-    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed2.log --stage train_domain_clip__seed2 --provenance results/provenance/train_domain_clip__seed2.json --corpus results/clip/domain_corpus.h5 --out results/seeds/seed2/clip/domain.pt --metrics results/seeds/seed2/clip/domain_metrics.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-domain-clip --params params.yaml --profile quick --threads 2 --log results/logs/train_domain_clip__seed2.log --stage train_domain_clip__seed2 --provenance results/provenance/train_domain_clip__seed2.json --corpus results/clip/domain_corpus.h5 --out results/seeds/seed2/clip/domain.pt --metrics results/seeds/seed2/clip/domain_metrics.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/clip
     - results/clip/domain_corpus.h5
@@ -4771,7 +5559,7 @@ stages:
     - results/seeds/seed2/clip/domain.pt
     - results/seeds/seed2/clip/domain_metrics.json
   resolve_backbone__seed2:
-    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed2.log --stage resolve_backbone__seed2 --provenance results/provenance/resolve_backbone__seed2.json --domain results/seeds/seed2/clip/domain.pt --out results/seeds/seed2/clip/backbone.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis resolve-backbone --params params.yaml --profile quick --threads 1 --log results/logs/resolve_backbone__seed2.log --stage resolve_backbone__seed2 --provenance results/provenance/resolve_backbone__seed2.json --domain results/seeds/seed2/clip/domain.pt --out results/seeds/seed2/clip/backbone.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/clip
     - results/seeds/seed2/clip/domain.pt
@@ -4782,7 +5570,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/backbone.json
   embed_eval_demos__seed2:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --provenance results/provenance/embed_eval_demos__seed2.json --deployment-domain --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_eval_demos__seed2.log --stage embed_eval_demos__seed2 --provenance results/provenance/embed_eval_demos__seed2.json --deployment-domain --backbone results/seeds/seed2/clip/backbone.json --data results/data/eval_demos.h5 --out results/seeds/seed2/clip/emb_eval_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/clip
     - onis/data/replay.py
@@ -4803,7 +5591,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/emb_eval_demos.h5
   embed_annotated__seed2:
-    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed2.log --stage embed_annotated__seed2 --provenance results/provenance/embed_annotated__seed2.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed2/clip/emb_annotated.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_annotated__seed2.log --stage embed_annotated__seed2 --provenance results/provenance/embed_annotated__seed2.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/annotated.h5 --out results/seeds/seed2/clip/emb_annotated.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/clip
     - results/seeds/seed2/clip/backbone.json
@@ -4815,7 +5603,7 @@ stages:
     outs:
     - results/seeds/seed2/clip/emb_annotated.h5
   train_s_onis__seed2:
-    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed2.log --stage train_s_onis__seed2 --provenance results/provenance/train_s_onis__seed2.json --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_annotated.h5 --out results/seeds/seed2/skills/s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-s-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_s_onis__seed2.log --stage train_s_onis__seed2 --provenance results/provenance/train_s_onis__seed2.json --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_annotated.h5 --out results/seeds/seed2/skills/s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -4849,7 +5637,7 @@ stages:
     - 11
     - 12
     do:
-      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed2/cfg${item}.log --stage embed_frames__seed2 --provenance results/provenance/embed_frames__seed2/cfg${item}.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed2/clip/emb_cfg${item}.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+      cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_frames__seed2/cfg${item}.log --stage embed_frames__seed2 --provenance results/provenance/embed_frames__seed2/cfg${item}.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/cfg${item}.h5 --out results/seeds/seed2/clip/emb_cfg${item}.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
       deps:
       - onis/clip
       - results/seeds/seed2/clip/backbone.json
@@ -4861,7 +5649,7 @@ stages:
       outs:
       - results/seeds/seed2/clip/emb_cfg${item}.h5
   label_skills_s_onis__seed2:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed2.log --stage label_skills_s_onis__seed2 --provenance results/provenance/label_skills_s_onis__seed2.json --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed2/skills/s_onis.pt --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/labels_s_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_s_onis__seed2.log --stage label_skills_s_onis__seed2 --provenance results/provenance/label_skills_s_onis__seed2.json --encoder s_onis --index results/data/index.json --s-onis results/seeds/seed2/skills/s_onis.pt --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/labels_s_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -4893,7 +5681,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/labels_s_onis.h5
   train_skill_decoder_s_onis__seed2:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed2.log --stage train_skill_decoder_s_onis__seed2 --provenance results/provenance/train_skill_decoder_s_onis__seed2.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/skills/decoder_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_s_onis__seed2.log --stage train_skill_decoder_s_onis__seed2 --provenance results/provenance/train_skill_decoder_s_onis__seed2.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/skills/decoder_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -4910,7 +5698,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/decoder_s_onis.pt
   train_transfer_s_onis__seed2:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed2.log --stage train_transfer_s_onis__seed2 --provenance results/provenance/train_transfer_s_onis__seed2.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/dynamics/transfer_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_s_onis__seed2.log --stage train_transfer_s_onis__seed2 --provenance results/provenance/train_transfer_s_onis__seed2.json --encoder s_onis --index results/data/index.json --labels-s-onis results/seeds/seed2/skills/labels_s_onis.h5 --out results/seeds/seed2/dynamics/transfer_s_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/dynamics
     - onis/nn
@@ -4933,7 +5721,7 @@ stages:
     outs:
     - results/seeds/seed2/dynamics/transfer_s_onis.pt
   evaluate_s_onis_video__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed2.log --stage evaluate_s_onis_video__seed2 --provenance results/provenance/evaluate_s_onis_video__seed2.json --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_video__seed2.log --stage evaluate_s_onis_video__seed2 --provenance results/provenance/evaluate_s_onis_video__seed2.json --encoder s_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -4967,7 +5755,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_s_onis_video.json
   evaluate_s_onis_language__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed2.log --stage evaluate_s_onis_language__seed2 --provenance results/provenance/evaluate_s_onis_language__seed2.json --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_s_onis_language__seed2.log --stage evaluate_s_onis_language__seed2 --provenance results/provenance/evaluate_s_onis_language__seed2.json --encoder s_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/onis_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -5002,7 +5790,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_s_onis_language.json
   train_u_onis__seed2:
-    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed2.log --stage train_u_onis__seed2 --provenance results/provenance/train_u_onis__seed2.json --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-u-onis --params params.yaml --profile quick --threads 1 --log results/logs/train_u_onis__seed2.log --stage train_u_onis__seed2 --provenance results/provenance/train_u_onis__seed2.json --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 --out results/seeds/seed2/skills/u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -5032,7 +5820,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/u_onis.pt
   label_skills_u_onis__seed2:
-    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed2.log --stage label_skills_u_onis__seed2 --provenance results/provenance/label_skills_u_onis__seed2.json --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed2/skills/u_onis.pt --out results/seeds/seed2/skills/labels_u_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis label-skills --params params.yaml --profile quick --threads 1 --log results/logs/label_skills_u_onis__seed2.log --stage label_skills_u_onis__seed2 --provenance results/provenance/label_skills_u_onis__seed2.json --encoder u_onis --index results/data/index.json --u-onis results/seeds/seed2/skills/u_onis.pt --out results/seeds/seed2/skills/labels_u_onis.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -5049,7 +5837,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/labels_u_onis.h5
   train_skill_decoder_u_onis__seed2:
-    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed2.log --stage train_skill_decoder_u_onis__seed2 --provenance results/provenance/train_skill_decoder_u_onis__seed2.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/skills/decoder_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-skill-decoder --params params.yaml --profile quick --threads 1 --log results/logs/train_skill_decoder_u_onis__seed2.log --stage train_skill_decoder_u_onis__seed2 --provenance results/provenance/train_skill_decoder_u_onis__seed2.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/skills/decoder_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/skills
     - onis/nn
@@ -5066,7 +5854,7 @@ stages:
     outs:
     - results/seeds/seed2/skills/decoder_u_onis.pt
   train_transfer_u_onis__seed2:
-    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --provenance results/provenance/train_transfer_u_onis__seed2.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --u-onis results/seeds/seed2/skills/u_onis.pt --backbone results/seeds/seed2/clip/backbone.json --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis train-transfer --params params.yaml --profile quick --threads 1 --log results/logs/train_transfer_u_onis__seed2.log --stage train_transfer_u_onis__seed2 --provenance results/provenance/train_transfer_u_onis__seed2.json --encoder u_onis --index results/data/index.json --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --u-onis results/seeds/seed2/skills/u_onis.pt --backbone results/seeds/seed2/clip/backbone.json --out results/seeds/seed2/dynamics/transfer_u_onis.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/dynamics
     - onis/nn
@@ -5091,7 +5879,7 @@ stages:
     outs:
     - results/seeds/seed2/dynamics/transfer_u_onis.pt
   evaluate_u_onis_video__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --provenance results/provenance/evaluate_u_onis_video__seed2.json --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_video__seed2.log --stage evaluate_u_onis_video__seed2 --provenance results/provenance/evaluate_u_onis_video__seed2.json --encoder u_onis --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -5127,7 +5915,7 @@ stages:
     outs:
     - results/seeds/seed2/eval/onis_u_onis_video.json
   evaluate_u_onis_language__seed2:
-    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --provenance results/provenance/evaluate_u_onis_language__seed2.json --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_u_onis_language__seed2.log --stage evaluate_u_onis_language__seed2 --provenance results/provenance/evaluate_u_onis_language__seed2.json --encoder u_onis --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/onis_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
     deps:
     - onis/evaluate
     - onis/envs
@@ -5162,6 +5950,759 @@ stages:
     - profiles.quick.evaluation.episodes_per_cell
     outs:
     - results/seeds/seed2/eval/onis_u_onis_language.json
+  embed_val_demos__seed2:
+    cmd: onis embed-frames --params params.yaml --profile quick --threads 1 --log results/logs/embed_val_demos__seed2.log --stage embed_val_demos__seed2 --provenance results/provenance/embed_val_demos__seed2.json --backbone results/seeds/seed2/clip/backbone.json --data results/data/val_demos.h5 --out results/seeds/seed2/clip/emb_val_demos.h5 --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/clip
+    - results/seeds/seed2/clip/backbone.json
+    - results/data/val_demos.h5
+    params:
+    - profile
+    - clip.precision
+    - clip.embed_batch
+    outs:
+    - results/seeds/seed2/clip/emb_val_demos.h5
+  train_bcz__seed2:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_bcz__seed2.log --stage train_bcz__seed2 --provenance results/provenance/train_bcz__seed2.json --baseline bcz --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 results/seeds/seed2/clip/emb_val_demos.h5 --out results/seeds/seed2/baselines/bcz.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    - results/seeds/seed2/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.bcz
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.bcz
+    outs:
+    - results/seeds/seed2/baselines/bcz.pt
+  evaluate_bcz_video__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_video__seed2.log --stage evaluate_bcz_video__seed2 --provenance results/provenance/evaluate_bcz_video__seed2.json --baseline bcz --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --checkpoint results/seeds/seed2/baselines/bcz.pt --out results/seeds/seed2/eval/bcz_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/bcz_video.json
+  evaluate_bcz_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_bcz_language__seed2.log --stage evaluate_bcz_language__seed2 --provenance results/provenance/evaluate_bcz_language__seed2.json --baseline bcz --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/bcz.pt --out results/seeds/seed2/eval/bcz_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/bcz_language.json
+  train_dt_video__seed2:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_video__seed2.log --stage train_dt_video__seed2 --provenance results/provenance/train_dt_video__seed2.json --baseline dt_video --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 results/seeds/seed2/clip/emb_val_demos.h5 --out results/seeds/seed2/baselines/dt_video.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    - results/seeds/seed2/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.dt
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.dt
+    outs:
+    - results/seeds/seed2/baselines/dt_video.pt
+  evaluate_dt_video__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_video__seed2.log --stage evaluate_dt_video__seed2 --provenance results/provenance/evaluate_dt_video__seed2.json --baseline dt_video --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --checkpoint results/seeds/seed2/baselines/dt_video.pt --out results/seeds/seed2/eval/dt_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/baselines/dt_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/dt_video.json
+  train_dt_language__seed2:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_dt_language__seed2.log --stage train_dt_language__seed2 --provenance results/provenance/train_dt_language__seed2.json --baseline dt_language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 results/seeds/seed2/clip/emb_val_demos.h5 --out results/seeds/seed2/baselines/dt_language.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    - results/seeds/seed2/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.dt
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.dt
+    outs:
+    - results/seeds/seed2/baselines/dt_language.pt
+  evaluate_dt_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_dt_language__seed2.log --stage evaluate_dt_language__seed2 --provenance results/provenance/evaluate_dt_language__seed2.json --baseline dt_language --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/dt_language.pt --out results/seeds/seed2/eval/dt_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/dt_language.json
+  train_mgdt_language__seed2:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_mgdt_language__seed2.log --stage train_mgdt_language__seed2 --provenance results/provenance/train_mgdt_language__seed2.json --baseline mgdt_language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 results/seeds/seed2/clip/emb_val_demos.h5 --out results/seeds/seed2/baselines/mgdt_language.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    - results/seeds/seed2/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.dt
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.dt
+    outs:
+    - results/seeds/seed2/baselines/mgdt_language.pt
+  evaluate_mgdt_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_mgdt_language__seed2.log --stage evaluate_mgdt_language__seed2 --provenance results/provenance/evaluate_mgdt_language__seed2.json --baseline mgdt_language --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/mgdt_language.pt --out results/seeds/seed2/eval/mgdt_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/mgdt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/mgdt_language.json
+  train_spirl_video__seed2:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_video__seed2.log --stage train_spirl_video__seed2 --provenance results/provenance/train_spirl_video__seed2.json --baseline spirl_video --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 results/seeds/seed2/clip/emb_val_demos.h5 --out results/seeds/seed2/baselines/spirl_video.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    - results/seeds/seed2/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.spirl
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.spirl
+    outs:
+    - results/seeds/seed2/baselines/spirl_video.pt
+  evaluate_spirl_video__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_video__seed2.log --stage evaluate_spirl_video__seed2 --provenance results/provenance/evaluate_spirl_video__seed2.json --baseline spirl_video --modality video --index results/data/index.json --emb results/seeds/seed2/clip/emb_eval_demos.h5 --checkpoint results/seeds/seed2/baselines/spirl_video.pt --out results/seeds/seed2/eval/spirl_video.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/emb_eval_demos.h5
+    - results/seeds/seed2/baselines/spirl_video.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/spirl_video.json
+  train_spirl_language__seed2:
+    cmd: onis train-baseline --params params.yaml --profile quick --threads 1 --log results/logs/train_spirl_language__seed2.log --stage train_spirl_language__seed2 --provenance results/provenance/train_spirl_language__seed2.json --baseline spirl_language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --emb results/seeds/seed2/clip/emb_cfg0.h5 results/seeds/seed2/clip/emb_cfg1.h5 results/seeds/seed2/clip/emb_cfg2.h5 results/seeds/seed2/clip/emb_cfg3.h5 results/seeds/seed2/clip/emb_cfg4.h5 results/seeds/seed2/clip/emb_cfg5.h5 results/seeds/seed2/clip/emb_cfg6.h5 results/seeds/seed2/clip/emb_cfg7.h5 results/seeds/seed2/clip/emb_cfg8.h5 results/seeds/seed2/clip/emb_cfg9.h5 results/seeds/seed2/clip/emb_cfg10.h5 results/seeds/seed2/clip/emb_cfg11.h5 results/seeds/seed2/clip/emb_cfg12.h5 results/seeds/seed2/clip/emb_val_demos.h5 --out results/seeds/seed2/baselines/spirl_language.pt --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set
+      baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/clip/emb_cfg0.h5
+    - results/seeds/seed2/clip/emb_cfg1.h5
+    - results/seeds/seed2/clip/emb_cfg2.h5
+    - results/seeds/seed2/clip/emb_cfg3.h5
+    - results/seeds/seed2/clip/emb_cfg4.h5
+    - results/seeds/seed2/clip/emb_cfg5.h5
+    - results/seeds/seed2/clip/emb_cfg6.h5
+    - results/seeds/seed2/clip/emb_cfg7.h5
+    - results/seeds/seed2/clip/emb_cfg8.h5
+    - results/seeds/seed2/clip/emb_cfg9.h5
+    - results/seeds/seed2/clip/emb_cfg10.h5
+    - results/seeds/seed2/clip/emb_cfg11.h5
+    - results/seeds/seed2/clip/emb_cfg12.h5
+    - results/seeds/seed2/clip/emb_val_demos.h5
+    params:
+    - profile
+    - baselines.seed
+    - baselines.ema
+    - baselines.selection
+    - baselines.prefixes
+    - baselines.video_tokens
+    - baselines.video_pairing
+    - baselines.spirl
+    - env
+    - dynamics
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - profiles.quick.baselines.spirl
+    outs:
+    - results/seeds/seed2/baselines/spirl_language.pt
+  evaluate_spirl_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_spirl_language__seed2.log --stage evaluate_spirl_language__seed2 --provenance results/provenance/evaluate_spirl_language__seed2.json --baseline spirl_language --modality language --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/spirl_language.pt --out results/seeds/seed2/eval/spirl_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/spirl_language.json
+  evaluate_unseen_s_onis_language__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_s_onis_language__seed2.log --stage evaluate_unseen_s_onis_language__seed2 --provenance results/provenance/evaluate_unseen_s_onis_language__seed2.json --encoder s_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --out results/seeds/seed2/eval/unseen_s_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/unseen_s_onis_language.json
+  evaluate_unseen_u_onis_language__seed2:
+    cmd: onis evaluate --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_u_onis_language__seed2.log --stage evaluate_unseen_u_onis_language__seed2 --provenance results/provenance/evaluate_unseen_u_onis_language__seed2.json --encoder u_onis --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --u-onis results/seeds/seed2/skills/u_onis.pt --decoder-u-onis results/seeds/seed2/skills/decoder_u_onis.pt --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --out results/seeds/seed2/eval/unseen_u_onis_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/skills/decoder_u_onis.pt
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - evaluation.u_onis_codes
+    - skills.s_onis.sequence
+    - skills.s_onis.switch_penalty
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/unseen_u_onis_language.json
+  evaluate_unseen_bcz_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_bcz_language__seed2.log --stage evaluate_unseen_bcz_language__seed2 --provenance results/provenance/evaluate_unseen_bcz_language__seed2.json --baseline bcz --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/bcz.pt --out results/seeds/seed2/eval/unseen_bcz_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/bcz.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/unseen_bcz_language.json
+  evaluate_unseen_dt_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_dt_language__seed2.log --stage evaluate_unseen_dt_language__seed2 --provenance results/provenance/evaluate_unseen_dt_language__seed2.json --baseline dt_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/dt_language.pt --out results/seeds/seed2/eval/unseen_dt_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/dt_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/unseen_dt_language.json
+  evaluate_unseen_spirl_language__seed2:
+    cmd: onis evaluate-baseline --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_unseen_spirl_language__seed2.log --stage evaluate_unseen_spirl_language__seed2 --provenance results/provenance/evaluate_unseen_spirl_language__seed2.json --baseline spirl_language --modality language --specs unseen_stationary --index results/data/index.json --backbone results/seeds/seed2/clip/backbone.json --checkpoint results/seeds/seed2/baselines/spirl_language.pt --out results/seeds/seed2/eval/unseen_spirl_language.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/baselines
+    - onis/nn
+    - onis/train
+    - onis/stage_io.py
+    - onis/clip
+    - onis/evaluate/selection.py
+    - onis/constants.py
+    - onis/evaluate
+    - onis/envs
+    - results/data/index.json
+    - results/seeds/seed2/clip/backbone.json
+    - results/seeds/seed2/baselines/spirl_language.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - word_knowledge
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/unseen_spirl_language.json
+  evaluate_ceiling_s_onis__seed2:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_s_onis__seed2.log --stage evaluate_ceiling_s_onis__seed2 --provenance results/provenance/evaluate_ceiling_s_onis__seed2.json --encoder s_onis --index results/data/index.json --transfer-s-onis results/seeds/seed2/dynamics/transfer_s_onis.pt --s-onis results/seeds/seed2/skills/s_onis.pt --decoder-s-onis results/seeds/seed2/skills/decoder_s_onis.pt --out results/seeds/seed2/eval/ceiling_s_onis.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed2/dynamics/transfer_s_onis.pt
+    - results/seeds/seed2/skills/s_onis.pt
+    - results/seeds/seed2/skills/decoder_s_onis.pt
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/ceiling_s_onis.json
+  evaluate_ceiling_u_onis__seed2:
+    cmd: onis evaluate-ceiling --params params.yaml --profile quick --threads 1 --log results/logs/evaluate_ceiling_u_onis__seed2.log --stage evaluate_ceiling_u_onis__seed2 --provenance results/provenance/evaluate_ceiling_u_onis__seed2.json --encoder u_onis --index results/data/index.json --transfer-u-onis results/seeds/seed2/dynamics/transfer_u_onis.pt --u-onis results/seeds/seed2/skills/u_onis.pt --labels-u-onis results/seeds/seed2/skills/labels_u_onis.h5 --out results/seeds/seed2/eval/ceiling_u_onis.json --set clip.domain.seed=2 --set skills.seed=2 --set skill_transfer.seed=2 --set baselines.seed=2
+    deps:
+    - onis/evaluate
+    - onis/envs
+    - onis/dynamics
+    - onis/skills
+    - onis/nn
+    - onis/train
+    - results/data/index.json
+    - results/seeds/seed2/dynamics/transfer_u_onis.pt
+    - results/seeds/seed2/skills/u_onis.pt
+    - results/seeds/seed2/skills/labels_u_onis.h5
+    params:
+    - profile
+    - env
+    - dynamics
+    - evaluation.episodes_per_cell
+    - evaluation.K
+    - evaluation.levels
+    - evaluation.seed
+    - evaluation.tasks
+    - evaluation.batch
+    - evaluation.decoder_threshold
+    - evaluation.decoder_hold
+    - evaluation.min_skill_steps
+    - evaluation.unseen_m
+    - evaluation.instruction_variant
+    - profiles.quick.evaluation.episodes_per_cell
+    outs:
+    - results/seeds/seed2/eval/ceiling_u_onis.json
   seeds:
     cmd: onis aggregate seeds --params params.yaml --profile quick
     deps:
@@ -5170,34 +6711,108 @@ stages:
     - results/seeds/seed1/eval/onis_s_onis_language.json
     - results/seeds/seed1/eval/onis_u_onis_video.json
     - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed1/eval/bcz_video.json
+    - results/seeds/seed1/eval/bcz_language.json
+    - results/seeds/seed1/eval/dt_video.json
+    - results/seeds/seed1/eval/dt_language.json
+    - results/seeds/seed1/eval/mgdt_language.json
+    - results/seeds/seed1/eval/spirl_video.json
+    - results/seeds/seed1/eval/spirl_language.json
+    - results/seeds/seed1/eval/unseen_s_onis_language.json
+    - results/seeds/seed1/eval/unseen_u_onis_language.json
+    - results/seeds/seed1/eval/unseen_bcz_language.json
+    - results/seeds/seed1/eval/unseen_dt_language.json
+    - results/seeds/seed1/eval/unseen_spirl_language.json
+    - results/seeds/seed1/eval/ceiling_s_onis.json
+    - results/seeds/seed1/eval/ceiling_u_onis.json
     - results/seeds/seed2/eval/onis_s_onis_video.json
     - results/seeds/seed2/eval/onis_s_onis_language.json
     - results/seeds/seed2/eval/onis_u_onis_video.json
     - results/seeds/seed2/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/bcz_video.json
+    - results/seeds/seed2/eval/bcz_language.json
+    - results/seeds/seed2/eval/dt_video.json
+    - results/seeds/seed2/eval/dt_language.json
+    - results/seeds/seed2/eval/mgdt_language.json
+    - results/seeds/seed2/eval/spirl_video.json
+    - results/seeds/seed2/eval/spirl_language.json
+    - results/seeds/seed2/eval/unseen_s_onis_language.json
+    - results/seeds/seed2/eval/unseen_u_onis_language.json
+    - results/seeds/seed2/eval/unseen_bcz_language.json
+    - results/seeds/seed2/eval/unseen_dt_language.json
+    - results/seeds/seed2/eval/unseen_spirl_language.json
+    - results/seeds/seed2/eval/ceiling_s_onis.json
+    - results/seeds/seed2/eval/ceiling_u_onis.json
   seed_spread:
-    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --provenance results/provenance/seed_spread.json --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json --out results/seeds/spread.json
+    cmd: onis seed-spread --params params.yaml --profile quick --threads 1 --log results/logs/seed_spread.log --stage seed_spread --provenance results/provenance/seed_spread.json --main results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --replicates results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json
+      results/seeds/seed1/eval/bcz_video.json results/seeds/seed1/eval/bcz_language.json results/seeds/seed1/eval/dt_video.json results/seeds/seed1/eval/dt_language.json results/seeds/seed1/eval/mgdt_language.json results/seeds/seed1/eval/spirl_video.json results/seeds/seed1/eval/spirl_language.json results/seeds/seed1/eval/unseen_s_onis_language.json results/seeds/seed1/eval/unseen_u_onis_language.json results/seeds/seed1/eval/unseen_bcz_language.json results/seeds/seed1/eval/unseen_dt_language.json results/seeds/seed1/eval/unseen_spirl_language.json results/seeds/seed1/eval/ceiling_s_onis.json results/seeds/seed1/eval/ceiling_u_onis.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json results/seeds/seed2/eval/bcz_video.json results/seeds/seed2/eval/bcz_language.json results/seeds/seed2/eval/dt_video.json results/seeds/seed2/eval/dt_language.json
+      results/seeds/seed2/eval/mgdt_language.json results/seeds/seed2/eval/spirl_video.json results/seeds/seed2/eval/spirl_language.json results/seeds/seed2/eval/unseen_s_onis_language.json results/seeds/seed2/eval/unseen_u_onis_language.json results/seeds/seed2/eval/unseen_bcz_language.json results/seeds/seed2/eval/unseen_dt_language.json results/seeds/seed2/eval/unseen_spirl_language.json results/seeds/seed2/eval/ceiling_s_onis.json results/seeds/seed2/eval/ceiling_u_onis.json --out results/seeds/spread.json
     deps:
     - onis/report
     - results/eval/onis_s_onis_video.json
     - results/eval/onis_s_onis_language.json
     - results/eval/onis_u_onis_video.json
     - results/eval/onis_u_onis_language.json
+    - results/eval/bcz_video.json
+    - results/eval/bcz_language.json
+    - results/eval/dt_video.json
+    - results/eval/dt_language.json
+    - results/eval/mgdt_language.json
+    - results/eval/spirl_video.json
+    - results/eval/spirl_language.json
+    - results/eval/unseen_s_onis_language.json
+    - results/eval/unseen_u_onis_language.json
+    - results/eval/unseen_bcz_language.json
+    - results/eval/unseen_dt_language.json
+    - results/eval/unseen_spirl_language.json
+    - results/eval/ceiling_s_onis.json
+    - results/eval/ceiling_u_onis.json
     - results/seeds/seed1/eval/onis_s_onis_video.json
     - results/seeds/seed1/eval/onis_s_onis_language.json
     - results/seeds/seed1/eval/onis_u_onis_video.json
     - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed1/eval/bcz_video.json
+    - results/seeds/seed1/eval/bcz_language.json
+    - results/seeds/seed1/eval/dt_video.json
+    - results/seeds/seed1/eval/dt_language.json
+    - results/seeds/seed1/eval/mgdt_language.json
+    - results/seeds/seed1/eval/spirl_video.json
+    - results/seeds/seed1/eval/spirl_language.json
+    - results/seeds/seed1/eval/unseen_s_onis_language.json
+    - results/seeds/seed1/eval/unseen_u_onis_language.json
+    - results/seeds/seed1/eval/unseen_bcz_language.json
+    - results/seeds/seed1/eval/unseen_dt_language.json
+    - results/seeds/seed1/eval/unseen_spirl_language.json
+    - results/seeds/seed1/eval/ceiling_s_onis.json
+    - results/seeds/seed1/eval/ceiling_u_onis.json
     - results/seeds/seed2/eval/onis_s_onis_video.json
     - results/seeds/seed2/eval/onis_s_onis_language.json
     - results/seeds/seed2/eval/onis_u_onis_video.json
     - results/seeds/seed2/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/bcz_video.json
+    - results/seeds/seed2/eval/bcz_language.json
+    - results/seeds/seed2/eval/dt_video.json
+    - results/seeds/seed2/eval/dt_language.json
+    - results/seeds/seed2/eval/mgdt_language.json
+    - results/seeds/seed2/eval/spirl_video.json
+    - results/seeds/seed2/eval/spirl_language.json
+    - results/seeds/seed2/eval/unseen_s_onis_language.json
+    - results/seeds/seed2/eval/unseen_u_onis_language.json
+    - results/seeds/seed2/eval/unseen_bcz_language.json
+    - results/seeds/seed2/eval/unseen_dt_language.json
+    - results/seeds/seed2/eval/unseen_spirl_language.json
+    - results/seeds/seed2/eval/ceiling_s_onis.json
+    - results/seeds/seed2/eval/ceiling_u_onis.json
     outs:
     - results/seeds/spread.json
   report:
-    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --provenance results/provenance/report.json --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seed-spread
-      results/seeds/spread.json --gallery paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json
-      results/variants/no_h/eval/embedding_maps.json results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json
-      results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json
-      results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json results/variants/long_horizon/eval/ceiling_s_onis.json --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
+    cmd: onis report --params params.yaml --profile quick --threads 1 --log results/logs/report.log --stage report --provenance results/provenance/report.json --figures paper_figures --plots results/plots --index results/data/index.json --eval-demos results/data/eval_demos.h5 --backbone results/clip/backbone.json --semantic-eval results/skills/semantic_eval.json --oneshot results/eval/onis_s_onis_video.json results/eval/onis_s_onis_language.json results/eval/onis_u_onis_video.json results/eval/onis_u_onis_language.json results/eval/bcz_video.json results/eval/bcz_language.json results/eval/dt_video.json results/eval/dt_language.json results/eval/mgdt_language.json results/eval/spirl_video.json results/eval/spirl_language.json results/eval/unseen_s_onis_language.json results/eval/unseen_u_onis_language.json results/eval/unseen_bcz_language.json results/eval/unseen_dt_language.json results/eval/unseen_spirl_language.json results/eval/ceiling_s_onis.json results/eval/ceiling_u_onis.json --seeds
+      results/seeds/seed1/eval/onis_s_onis_video.json results/seeds/seed1/eval/onis_s_onis_language.json results/seeds/seed1/eval/onis_u_onis_video.json results/seeds/seed1/eval/onis_u_onis_language.json results/seeds/seed1/eval/bcz_video.json results/seeds/seed1/eval/bcz_language.json results/seeds/seed1/eval/dt_video.json results/seeds/seed1/eval/dt_language.json results/seeds/seed1/eval/mgdt_language.json results/seeds/seed1/eval/spirl_video.json results/seeds/seed1/eval/spirl_language.json results/seeds/seed1/eval/unseen_s_onis_language.json results/seeds/seed1/eval/unseen_u_onis_language.json results/seeds/seed1/eval/unseen_bcz_language.json results/seeds/seed1/eval/unseen_dt_language.json results/seeds/seed1/eval/unseen_spirl_language.json results/seeds/seed1/eval/ceiling_s_onis.json results/seeds/seed1/eval/ceiling_u_onis.json results/seeds/seed2/eval/onis_s_onis_video.json results/seeds/seed2/eval/onis_s_onis_language.json results/seeds/seed2/eval/onis_u_onis_video.json results/seeds/seed2/eval/onis_u_onis_language.json
+      results/seeds/seed2/eval/bcz_video.json results/seeds/seed2/eval/bcz_language.json results/seeds/seed2/eval/dt_video.json results/seeds/seed2/eval/dt_language.json results/seeds/seed2/eval/mgdt_language.json results/seeds/seed2/eval/spirl_video.json results/seeds/seed2/eval/spirl_language.json results/seeds/seed2/eval/unseen_s_onis_language.json results/seeds/seed2/eval/unseen_u_onis_language.json results/seeds/seed2/eval/unseen_bcz_language.json results/seeds/seed2/eval/unseen_dt_language.json results/seeds/seed2/eval/unseen_spirl_language.json results/seeds/seed2/eval/ceiling_s_onis.json results/seeds/seed2/eval/ceiling_u_onis.json --seed-spread results/seeds/spread.json --gallery paper_figures/gallery.json --training results/dynamics/transfer_s_onis.pt results/dynamics/transfer_u_onis.pt results/baselines/bcz.pt results/baselines/dt_video.pt results/baselines/dt_language.pt results/baselines/mgdt_language.pt results/baselines/spirl_video.pt results/baselines/spirl_language.pt --ablations
+      results/variants/pairs_fixed1/eval/onis_s_onis_language.json results/variants/pairs_fixed1/eval/unseen_s_onis_language.json results/variants/pairs_fixed10/eval/onis_s_onis_language.json results/variants/pairs_fixed10/eval/unseen_s_onis_language.json results/variants/pairs_random10/eval/onis_s_onis_language.json results/variants/pairs_random10/eval/unseen_s_onis_language.json results/variants/with_vq/eval/onis_s_onis_video.json results/variants/with_vq/eval/onis_s_onis_language.json results/variants/no_contra_with_vq/eval/onis_s_onis_language.json results/variants/no_contra/eval/onis_s_onis_language.json results/variants/no_recon/eval/onis_s_onis_language.json results/variants/no_h/eval/onis_s_onis_language.json results/variants/no_h/eval/embedding_maps.json results/variants/noisy_color_jitter/eval/spirl_video.json results/variants/noisy_color_jitter/eval/bcz_video.json results/variants/noisy_color_jitter/eval/onis_u_onis_video.json results/variants/noisy_color_jitter/eval/onis_s_onis_video.json
+      results/variants/noisy_gaussian_noise/eval/spirl_video.json results/variants/noisy_gaussian_noise/eval/bcz_video.json results/variants/noisy_gaussian_noise/eval/onis_u_onis_video.json results/variants/noisy_gaussian_noise/eval/onis_s_onis_video.json results/variants/noisy_cutout/eval/spirl_video.json results/variants/noisy_cutout/eval/bcz_video.json results/variants/noisy_cutout/eval/onis_u_onis_video.json results/variants/noisy_cutout/eval/onis_s_onis_video.json results/variants/instr_verb_replacement/eval/onis_u_onis_language.json results/variants/instr_verb_replacement/eval/onis_s_onis_language.json results/variants/instr_modifier_extension/eval/onis_u_onis_language.json results/variants/instr_modifier_extension/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction/eval/onis_s_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_u_onis_language.json results/variants/instr_verb_replacement_wordllama/eval/onis_s_onis_language.json
+      results/variants/instr_modifier_extension_wordllama/eval/onis_u_onis_language.json results/variants/instr_modifier_extension_wordllama/eval/onis_s_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_u_onis_language.json results/variants/instr_verbose_instruction_wordllama/eval/onis_s_onis_language.json results/variants/annot4/eval/onis_s_onis_video.json results/variants/annot8/eval/onis_s_onis_video.json results/variants/annot16/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video.json results/variants/shift_clean/eval/onis_s_onis_video_finetuned.json results/variants/shift_noisy/eval/onis_s_onis_video.json results/variants/shift_noisy/eval/onis_s_onis_video_finetuned.json results/variants/shift_very_noisy/eval/onis_s_onis_video.json results/variants/shift_very_noisy/eval/onis_s_onis_video_finetuned.json results/variants/long_horizon/eval/onis_s_onis_language.json results/variants/long_horizon/eval/onis_s_onis_video.json results/variants/long_horizon/eval/ceiling_s_onis.json
+      --robustness results/eval/robust_s_onis_language.json results/eval/robust_u_onis_language.json results/eval/robust_bcz_language.json results/eval/robust_dt_language.json results/eval/robust_mgdt_language.json results/eval/robust_spirl_language.json --maps results/eval/embedding_maps.json --finetuned results/eval/onis_s_onis_video_finetuned.json --out results/tables.md --metrics results/metrics.json
     deps:
     - onis/report
     - onis/utils/stats.py
@@ -5224,6 +6839,42 @@ stages:
     - results/eval/unseen_spirl_language.json
     - results/eval/ceiling_s_onis.json
     - results/eval/ceiling_u_onis.json
+    - results/seeds/seed1/eval/onis_s_onis_video.json
+    - results/seeds/seed1/eval/onis_s_onis_language.json
+    - results/seeds/seed1/eval/onis_u_onis_video.json
+    - results/seeds/seed1/eval/onis_u_onis_language.json
+    - results/seeds/seed1/eval/bcz_video.json
+    - results/seeds/seed1/eval/bcz_language.json
+    - results/seeds/seed1/eval/dt_video.json
+    - results/seeds/seed1/eval/dt_language.json
+    - results/seeds/seed1/eval/mgdt_language.json
+    - results/seeds/seed1/eval/spirl_video.json
+    - results/seeds/seed1/eval/spirl_language.json
+    - results/seeds/seed1/eval/unseen_s_onis_language.json
+    - results/seeds/seed1/eval/unseen_u_onis_language.json
+    - results/seeds/seed1/eval/unseen_bcz_language.json
+    - results/seeds/seed1/eval/unseen_dt_language.json
+    - results/seeds/seed1/eval/unseen_spirl_language.json
+    - results/seeds/seed1/eval/ceiling_s_onis.json
+    - results/seeds/seed1/eval/ceiling_u_onis.json
+    - results/seeds/seed2/eval/onis_s_onis_video.json
+    - results/seeds/seed2/eval/onis_s_onis_language.json
+    - results/seeds/seed2/eval/onis_u_onis_video.json
+    - results/seeds/seed2/eval/onis_u_onis_language.json
+    - results/seeds/seed2/eval/bcz_video.json
+    - results/seeds/seed2/eval/bcz_language.json
+    - results/seeds/seed2/eval/dt_video.json
+    - results/seeds/seed2/eval/dt_language.json
+    - results/seeds/seed2/eval/mgdt_language.json
+    - results/seeds/seed2/eval/spirl_video.json
+    - results/seeds/seed2/eval/spirl_language.json
+    - results/seeds/seed2/eval/unseen_s_onis_language.json
+    - results/seeds/seed2/eval/unseen_u_onis_language.json
+    - results/seeds/seed2/eval/unseen_bcz_language.json
+    - results/seeds/seed2/eval/unseen_dt_language.json
+    - results/seeds/seed2/eval/unseen_spirl_language.json
+    - results/seeds/seed2/eval/ceiling_s_onis.json
+    - results/seeds/seed2/eval/ceiling_u_onis.json
     - results/seeds/spread.json
     - paper_figures/gallery.json
     - results/dynamics/transfer_s_onis.pt
@@ -5240,6 +6891,7 @@ stages:
     - results/variants/pairs_fixed10/eval/unseen_s_onis_language.json
     - results/variants/pairs_random10/eval/onis_s_onis_language.json
     - results/variants/pairs_random10/eval/unseen_s_onis_language.json
+    - results/variants/with_vq/eval/onis_s_onis_video.json
     - results/variants/with_vq/eval/onis_s_onis_language.json
     - results/variants/no_contra_with_vq/eval/onis_s_onis_language.json
     - results/variants/no_contra/eval/onis_s_onis_language.json

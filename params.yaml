@@ -374,7 +374,7 @@ profiles:
     # fewer steps than the paper's scale: larger learning rates for pi_tr / psi_dec (paper 1e-4)
     skill_transfer: {batch_size: 512, steps: 2500, lr: 1.0e-3}
     dynamics_encoder: {decoder: {lr: 1.0e-3}}
-    evaluation: {episodes_per_cell: 24}
+    evaluation: {episodes_per_cell: 48}   # Tables 1/2: 48 episodes per (K, level) cell, so a K = 1 cell can separate 90 from 75
     # per-method budgets by the validation curve: at pi_tr's 2,500 updates the baselines'
     # validation success was still rising (BC-Z 0.33 / 0.34 / 0.41 at 1k / 2k / 2.5k, L-DT 0.12 / 0.22
     # at 1k / 2k); the rollout selection keeps the best checkpoint of the longer run.  Measured (1

@@ -40,7 +40,7 @@ import shlex
 from dataclasses import dataclass, field, fields, replace
 from typing import Any, Iterable, Mapping
 
-from onis.baselines.registry import BASELINES
+from onis.baselines.registry import BASELINES, UNSEEN_BASELINES
 from onis.constants import ENCODERS, MODALITIES
 from onis.params import DomainShift, Evaluation
 from onis.report.plots import ONESHOT as _PLOT_ONESHOT, PLOTS_DIR, TRAINING as _PLOT_TRAINING, \
@@ -210,7 +210,6 @@ UNSEEN_JSON = "results/eval/unseen_{name}_language.json"   # table:language_stat
 # the baselines' model selection runs validation_specs (its tasks: onis.constants' TaskSet.seen_tasks)
 _BASELINES_CODE = ("onis/baselines", "onis/nn", "onis/train", "onis/stage_io.py", "onis/clip",
                    "onis/evaluate/selection.py", "onis/constants.py")
-UNSEEN_BASELINES = ("bcz", "dt_language", "spirl_language")   # the baselines of table:language_stationary
 ROBUST_JSON = "results/eval/robust_{name}_language.json"   # fig:dynamics_robustness
 EMBEDDING_MAPS_JSON = "results/eval/embedding_maps.json"   # fig:an1, fig:tsne-feat-appendix
 # every baseline with a language model (fig:dynamics_robustness: all methods on language instructions)
@@ -469,15 +468,16 @@ STAGES: tuple[Stage, ...] = (
     ),
     Stage(
         name="seed_spread", group="report", local=True, command="seed-spread",
-        inputs={"main": _ONIS_ONESHOT, "replicates": ()}, outs=(Out(SEED_SPREAD_JSON),), code=("onis/report",),
-        doc="between-seed range of the OnIS cells of Tables 1/2 (main run + the seed variants)",
+        inputs={"main": _ONESHOT, "replicates": ()}, outs=(Out(SEED_SPREAD_JSON),), code=("onis/report",),
+        doc="between-seed range of the cells of Tables 1/2, tbl:multi_dt, table:language_stationary and the "
+            "ceiling (main run + the seed variants)",
     ),
     # ---------------------------------------------------------------- report
     Stage(
         name="report", group="report", local=True, command="report",
         args=f"--figures {FIGURES_DIR} --plots {PLOTS_DIR}",
         inputs={"index": INDEX_JSON, "eval_demos": EVAL_DEMOS_H5, "backbone": BACKBONE_JSON,
-                "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seed_spread": SEED_SPREAD_JSON,
+                "semantic_eval": SEMANTIC_EVAL_JSON, "oneshot": _ONESHOT, "seeds": (), "seed_spread": SEED_SPREAD_JSON,
                 "gallery": GALLERY_JSON, "training": _TRAINED, "ablations": (), "robustness": _ROBUST,
                 "maps": EMBEDDING_MAPS_JSON, "finetuned": FINETUNED_JSON},
         outs=(Out(TABLES_MD, cache=False), Out(f"{FIGURES_DIR}/multistage_task.png", None, cache=False),
@@ -499,8 +499,8 @@ STAGES: tuple[Stage, ...] = (
 
 
 # --------------------------------------------------------------------------- variants
-# a variant group's results also feed one stage besides its aggregate: (stage, input name)
-GROUP_READERS = {"seeds": ("seed_spread", "replicates"), "ablations": ("report", "ablations")}
+# a variant group's results also feed stages besides its aggregate: ((stage, input name), ...)
+GROUP_READERS = {"seeds": (("seed_spread", "replicates"), ("report", "seeds")), "ablations": (("report", "ablations"),)}
 
 
 def _reads(st: Stage, key: str) -> bool:
@@ -564,9 +564,10 @@ def expand_variants(stages: tuple[Stage, ...], variants, profile: str | None = N
     for st in stages:
         if st.name in joins and st.is_aggregate:
             st = replace(st, inputs={**st.inputs, **{name: paths for name, paths in joins[st.name]}})
-        for group, (reader, key) in GROUP_READERS.items():
-            if st.name == reader and group in joins:
-                st = replace(st, inputs={**st.inputs, key: tuple(p for _, paths in joins[group] for p in paths)})
+        for group, readers in GROUP_READERS.items():
+            for reader, key in readers:
+                if st.name == reader and group in joins:
+                    st = replace(st, inputs={**st.inputs, key: tuple(p for _, paths in joins[group] for p in paths)})
         out.append(st)
     for g in joins:
         if g not in by_name or not by_name[g].is_aggregate:

@@ -24,12 +24,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
+from onis.baselines.registry import BASELINES, UNSEEN_BASELINES
 from onis.constants import ENCODERS, MODALITIES, SCENE_SUBTASKS
 
-# the training seeds of the headline chain (domain CLIP -> skills -> transfer)
-SEED_KEYS: tuple[str, ...] = ("clip.domain.seed", "skills.seed", "skill_transfer.seed")
+# every training seed of the main tables' methods: the domain CLIP, the skills, skill transfer, the baselines
+SEED_KEYS: tuple[str, ...] = ("clip.domain.seed", "skills.seed", "skill_transfer.seed", "baselines.seed")
 # the OnIS one-shot evaluation stages (Tables 1/2)
 ONIS_EVALS: tuple[str, ...] = tuple(f"evaluate_{e}_{m}" for e in ENCODERS for m in MODALITIES)
+# every evaluation behind a cell of Tables 1/2, tbl:multi_dt, table:language_stationary and the ceiling
+TABLE_EVALS: tuple[str, ...] = (
+    ONIS_EVALS
+    + tuple(f"evaluate_{b.eval_name}_{m}" for b in BASELINES.values() for m in b.modalities)
+    + tuple(f"evaluate_unseen_{n}_language" for n in (*ENCODERS, *(BASELINES[b].eval_name for b in UNSEEN_BASELINES)))
+    + tuple(f"evaluate_ceiling_{e}" for e in ENCODERS))
+# the paper's own model (h vector-quantized): an ablation variant whose S-OnIS results are also a
+# column of Tables 1/2, beside our main model (dynamics_encoder.vq: false)
+PAPER_MODEL: tuple[str, str] = ("with_vq", "S-OnIS w/ VQ")
 
 
 @dataclass(frozen=True)
@@ -84,11 +94,12 @@ def _yaml_value(v: Any) -> str:
 
 
 def seed_variant(seed: int) -> Variant:
-    """A training-seed replicate of the headline chain, paired with the main run (same
-    evaluation episodes); its results feed the report's "Seed spread" table."""
-    return Variant(f"seed{seed}", {k: int(seed) for k in SEED_KEYS}, targets=ONIS_EVALS, group="seeds",
+    """A training-seed replicate of every method of the main tables, on the same evaluation
+    episodes as the main run; its results join the cells (the report's mean over seeds and
+    two-level interval) and the "Seed spread" table."""
+    return Variant(f"seed{seed}", {k: int(seed) for k in SEED_KEYS}, targets=TABLE_EVALS, group="seeds",
                    root=f"results/seeds/seed{seed}", profiles=("quick", "paper"),
-                   doc=f"training seed {seed} of domain CLIP, skills and skill transfer")
+                   doc=f"training seed {seed} of the domain CLIP, the skills, skill transfer and the baselines")
 
 
 # the ablation tables: paper label -> the main model's column label there (the main run IS that
@@ -229,8 +240,9 @@ VARIANTS: tuple[Variant, ...] = (
     _pairs("pairs_fixed10", "fixed", 10, "Fixed±10"),
     _pairs("pairs_random10", "random", 10, "Random±10"),
     # tbl: ablation_contrastive -- the dynamics encoder's losses, and pi_tr without h
-    ablation("with_vq", {"dynamics_encoder.vq": True}, "ablation_contrastive", "w/ Contra, w/ VQ", _LANGUAGE,
-             "h vector-quantized (the paper's model)"),
+    # both modalities: its S-OnIS is also Tables 1/2's column PAPER_MODEL (the language one is the ablation's cell)
+    ablation(PAPER_MODEL[0], {"dynamics_encoder.vq": True}, "ablation_contrastive", "w/ Contra, w/ VQ",
+             ("evaluate_s_onis_video", *_LANGUAGE), "h vector-quantized (the paper's model)"),
     ablation("no_contra_with_vq", {"dynamics_encoder.contrastive": False, "dynamics_encoder.vq": True},
              "ablation_contrastive", "wo/ Contra, w/ VQ", _LANGUAGE, "quantization without the contrastive loss"),
     ablation("no_contra", {"dynamics_encoder.contrastive": False}, "ablation_contrastive", "wo/ Contra, wo/ VQ",

@@ -103,7 +103,7 @@ def test_table_note_names_the_method():
 def test_metrics_refuse_a_zero_wide_interval():
     from onis.report.metrics import check_schema
 
-    base = {"profile": "quick", "backbone": "b", "interval_method": INTERVAL_METHOD, "oneshot": {}, "ceiling": {},
+    base = {"profile": "quick", "backbone": "b", "interval_method": INTERVAL_METHOD, "seeds": {}, "oneshot": {}, "ceiling": {},
             "unseen_stationary": {}, "episodes": {}, "paper": {},
             "intervals": {"oneshot": {}, "ceiling": {}, "unseen_stationary": {}}}
     good = {**base, "oneshot": {"S-OnIS": {"video": {"K1": {"stationary": 0.0}}}},
@@ -117,3 +117,53 @@ def test_metrics_refuse_a_zero_wide_interval():
     flat = {**good, "ablations": {"v": {"cells": {}, "paired_difference": {"mean": 0.0, "ci": [0.0, 0.0], "episodes": 24}}}}
     with pytest.raises(ValueError, match="zero-wide paired"):
         check_schema(flat)
+
+
+def test_seeds_interval_carries_the_spread_between_seeds():
+    """Three seeds that each score every episode alike (1, 0, 1): the pooled episodes give a narrow
+    interval, the two-level bootstrap one as wide as the seeds disagree; seeds that agree give
+    about the one-level interval of their pooled episodes."""
+    from onis.utils.stats import seeds_interval
+
+    split = [np.ones(24), np.zeros(24), np.ones(24)]
+    m, lo, hi = seeds_interval(split)
+    _, plo, phi = mean_interval(np.concatenate(split))
+    assert m == pytest.approx(2 / 3) and hi - lo > 2 * (phi - plo) and lo < 0.34 and hi == 1.0
+    rng = np.random.default_rng(0)
+    same = [rng.random(48) for _ in range(3)]
+    same = [same[0]] * 3
+    m, lo, hi = seeds_interval(same)
+    _, plo, phi = mean_interval(same[0])
+    assert m == pytest.approx(same[0].mean()) and lo == pytest.approx(plo, abs=0.03) and hi == pytest.approx(phi, abs=0.03)
+    assert seeds_interval(same) == seeds_interval([s.copy() for s in same])   # seeded: the same numbers
+    lo, hi = seeds_interval([np.zeros(24)] * 3)[1:]
+    assert lo == 0.0 and hi == pytest.approx(clopper_pearson(0, 72)[1])       # never zero-wide
+    assert seeds_interval([same[0]]) == mean_interval(same[0])                 # one seed: the episode interval
+
+
+def test_cells_of_several_seeds_are_the_mean_of_the_seeds(tmp_path):
+    """The report's cells with seed replicates (onis.report.oneshot.load_results): the mean of the
+    seeds' means, the two-level interval, ``seeds`` counted; metrics.json's ``seeds`` block."""
+    import json
+
+    from onis.report.metrics import collect
+    from onis.report.oneshot import load_results
+
+    def write(name, score):
+        eps = [{"task_id": t, "K": 1, "level": "stationary", "episode": 0, "seed": t, "score": score, "success": score == 1,
+                "steps": 10} for t in range(8)]
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps({"method": "BC-Z", "modality": "language", "specs": "oneshot", "episodes": eps,
+                                 "summary": summarise(eps)}))
+        return str(p)
+
+    main, reps = write("main", 1.0), [write("s1", 0.0), write("s2", 1.0)]
+    one = load_results([main])[("language", "BC-Z")]
+    assert one["seeds"] == 1 and one["rows"][(1, "stationary")]["score"] == 1.0
+    res = load_results([main], replicates=reps)[("language", "BC-Z")]
+    row = res["rows"][(1, "stationary")]
+    assert res["seeds"] == 3 and row["seeds"] == 3 and row["score"] == pytest.approx(2 / 3) and row["episodes"] == 24
+    assert row["ci_method"] == "two_level_bootstrap" and row["ci_low"] < 0.34
+    m = collect("quick", "b", [main], reps)
+    assert m["seeds"] == {"BC-Z": 3} and m["oneshot"]["BC-Z"]["language"]["K1"]["stationary"] == pytest.approx(66.67)
+    assert m["episodes"]["oneshot"]["BC-Z"]["language"] == 24

@@ -199,7 +199,7 @@ def test_report_table_has_every_K_beside_the_paper(tmp_path, monkeypatch):
     assert text.index("| OnIS (Language Instruction)") < text.index("| OnIS (Video Demonstration)")   # the paper's order
     from onis.report.metrics import check_schema
 
-    check_schema({"profile": "quick", "backbone": "domain", "interval_method": "x", "intervals": {}, "episodes": {}, "paper": {},
+    check_schema({"profile": "quick", "backbone": "domain", "interval_method": "x", "seeds": {}, "intervals": {}, "episodes": {}, "paper": {},
                   **{s: {} for s in __import__("onis.report.metrics", fromlist=["SECTIONS"]).SECTIONS},
                   "ablations": metrics})   # metrics.json's schema holds the table
     assert write_long_horizon([], VARIANTS) == ("", {})

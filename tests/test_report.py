@@ -302,3 +302,31 @@ def test_tables_say_where_a_baseline_reaches_s_onis():
     assert "K = 1 stationary (BC-Z 95.0 vs 90.0)" in note and "high" not in note
     res[("video", "BC-Z")]["rows"][(1, "stationary")]["score"] = 0.1
     assert "above every baseline" in ordering_note(res, "video", [1], ["S-OnIS", "BC-Z"])
+
+
+def test_tables_1_2_show_the_papers_model_beside_ours(tmp_path):
+    """The paper-model variant's S-OnIS results are their own column of Tables 1/2, right after
+    S-OnIS, with the paper's S-OnIS number in parentheses; tbl:multi_dt does not get it."""
+    import json
+
+    from onis.evaluate.harness import summarise
+    from onis.report.oneshot import load_results, multi_dt_table, oneshot_table
+    from onis.report.paper import PAPER_ONESHOT
+
+    def write(name, score):
+        eps = [{"task_id": t, "K": 1, "level": "stationary", "episode": 0, "seed": t, "score": score,
+                "success": score == 1, "steps": 10} for t in range(8)]
+        p = tmp_path / f"{name}.json"
+        p.write_text(json.dumps({"method": "S-OnIS", "modality": "video", "specs": "oneshot", "episodes": eps,
+                                 "summary": summarise(eps)}))
+        return str(p)
+
+    res = load_results([write("main", 1.0)], extra=[(write("vq", 0.5), "S-OnIS w/ VQ")])
+    table = oneshot_table(res, "video")
+    head = next(line for line in table.splitlines() if line.startswith("| K |"))
+    cols = [c.strip() for c in head.strip("|").split("|")]
+    assert cols[cols.index("S-OnIS") + 1] == "S-OnIS w/ VQ"
+    paper = PAPER_ONESHOT["video"][(1, "stationary")]["S-OnIS"]
+    row = next(line for line in table.splitlines() if line.startswith("| 1 | stationary |"))
+    assert "50.0 [" in row and row.count(f"({paper:.1f})") >= 2 and "the paper's own model" in table
+    assert "S-OnIS w/ VQ" not in multi_dt_table(res)

@@ -68,19 +68,26 @@ def test_both_engines_get_the_variant(tmp_path, monkeypatch):
     assert shells == {s: c for (s, _), c in want.items() if s.endswith("__more_steps")}
 
 
-def test_seed_variants_are_the_headline_chain_with_every_seed_key():
+def test_seed_variants_replicate_every_method_of_the_main_tables():
+    from onis.variants import TABLE_EVALS
+
     pipe = _pipe("quick")
     copies = [s for s in pipe.stages if s.variant == "seed1"]
-    assert {s.name.split("__")[0] for s in copies} >= {"train_domain_clip", "embed_frames", "train_s_onis",
-                                                        "train_u_onis", "train_transfer_s_onis",
-                                                        "evaluate_u_onis_language"}
-    # no data stage, no corpus, no baseline is copied: they do not read the seeds
-    assert not {s.name.split("__")[0] for s in copies} & {"generate_data", "domain_corpus", "index_data", "train_bcz"}
+    names = {s.name.split("__")[0] for s in copies}
+    assert names >= {"train_domain_clip", "embed_frames", "train_s_onis", "train_u_onis", "train_transfer_s_onis",
+                     "evaluate_u_onis_language", "train_bcz", "train_mgdt_language", "evaluate_spirl_video",
+                     "evaluate_unseen_dt_language", "evaluate_ceiling_s_onis"}
+    # no data stage, no corpus, no ablation: they do not read the seeds
+    assert not names & {"generate_data", "domain_corpus", "index_data", "evaluate_robust_bcz_language"}
     for s in copies:
         assert all(o.path.startswith("results/seeds/seed1/") for o in s.outs)
-        assert s.sets == ("clip.domain.seed=1", "skills.seed=1", "skill_transfer.seed=1")
-    spread = pipe.stage("seed_spread")
-    assert "results/seeds/seed1/eval/onis_s_onis_video.json" in spread.inputs["replicates"]
+        assert s.sets == ("clip.domain.seed=1", "skills.seed=1", "skill_transfer.seed=1", "baselines.seed=1")
+    # the seeds replicate exactly the evaluations behind the report's main cells, and the report reads them
+    report, producer = pipe.stage("report"), {o.path: s.name for s in pipe.stages for o in s.outs}
+    assert {producer[p] for p in report.inputs["oneshot"]} == set(TABLE_EVALS)
+    assert sorted(report.inputs["seeds"]) == sorted(pipe.stage("seed_spread").inputs["replicates"])
+    assert {p.replace("results/seeds/seed2/", "results/") for p in report.inputs["seeds"] if "/seed2/" in p} \
+        == set(report.inputs["oneshot"])
     assert not [s for s in _pipe("tiny").stages if s.variant and s.variant.startswith("seed")]   # not in the CI's tiny run
 
 

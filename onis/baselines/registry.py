@@ -13,7 +13,7 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass
 
-__all__ = ["Baseline", "BASELINES", "FAMILIES", "baseline", "family"]
+__all__ = ["Baseline", "BASELINES", "FAMILIES", "UNSEEN_BASELINES", "baseline", "family"]
 
 # family name (= params section baselines.<name>, checkpoint kind) -> "module:class"
 FAMILIES: dict[str, str] = {
@@ -62,6 +62,8 @@ BASELINES: dict[str, Baseline] = {b.name: b for b in (
     Baseline("spirl_video", "spirl", ("video",), "video", ("V-SPiRL",)),
     Baseline("spirl_language", "spirl", ("language",), "language", ("L-SPiRL",)),
 )}
+# the baselines of table:language_stationary (the paper's columns there)
+UNSEEN_BASELINES: tuple[str, ...] = ("bcz", "dt_language", "spirl_language")
 
 
 def baseline(name: str) -> Baseline:

@@ -9,7 +9,8 @@ import sys
 from onis.cli.base import arg, command, finish, log, tracked
 
 
-_REPORT_INPUTS = {"semantic_eval": "semantic_eval_path", "oneshot": "oneshot_paths", "seed_spread": "seed_spread_path",
+_REPORT_INPUTS = {"semantic_eval": "semantic_eval_path", "oneshot": "oneshot_paths", "seeds": "seed_paths",
+                  "seed_spread": "seed_spread_path",
                   "metrics": "metrics_path", "gallery": "gallery_path", "training": "training_paths",
                   "ablations": "ablation_paths", "robustness": "robustness_paths", "maps": "maps_path",
                   "plots": "plots_dir", "finetuned": "finetuned_paths"}
@@ -21,6 +22,8 @@ _REPORT_INPUTS = {"semantic_eval": "semantic_eval_path", "oneshot": "oneshot_pat
          arg("--backbone", default=None, help="CLIP backbone record, e.g. results/clip/backbone.json"),
          arg("--semantic-eval", default=None, help="semantic skills results, e.g. results/skills/semantic_eval.json"),
          arg("--oneshot", nargs="*", default=(), help="one-shot evaluation results, e.g. results/eval/onis_s_onis_video.json"),
+         arg("--seeds", nargs="*", default=(), help="the seed variants' results of the --oneshot evaluations "
+             "(results/seeds/seed<N>/eval/*.json): every cell becomes the mean over the training seeds"),
          arg("--seed-spread", default=None, help="between-seed spread, e.g. results/seeds/spread.json"),
          arg("--gallery", default=None, help="rollout gallery manifest, e.g. paper_figures/gallery.json"),
          arg("--training", nargs="*", default=(), help="trained models whose curves the report shows, e.g. "
@@ -47,9 +50,9 @@ def cmd_report(args, cfg):
 
         kw["backbone"] = record_label(args.backbone)
     if getattr(args, "ablations", None):
-        from onis.variants import ABLATION_TABLES, VARIANTS
+        from onis.variants import ABLATION_TABLES, PAPER_MODEL, VARIANTS
 
-        kw.update(variants=VARIANTS, ablation_tables=ABLATION_TABLES)
+        kw.update(variants=VARIANTS, ablation_tables=ABLATION_TABLES, paper_model=PAPER_MODEL)
     kw["provenance"] = provenance_summary(args, cfg)
     with tracked(args.stage, cfg, args, {"out": args.out}) as rec:
         info = write_report(cfg, index_path=args.index, eval_demos_path=args.eval_demos,

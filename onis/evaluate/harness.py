@@ -196,5 +196,32 @@ def summarise(results: Sequence[EpisodeResult] | Sequence[dict], keys=("K", "lev
     return rows
 
 
+def summarise_runs(runs: Sequence[Sequence[dict]], keys=("K", "level")) -> list[dict[str, Any]]:
+    """:func:`summarise` of a cell with one run per training seed (``runs``: each seed's episode
+    records, the same episodes): the score is the mean of the seeds' means, the interval the
+    two-level bootstrap of :func:`onis.utils.stats.seeds_interval`; ``seeds``: how many runs
+    have the cell, ``episodes``: their episodes together.  One run: :func:`summarise`."""
+    from onis.utils.stats import seeds_interval
+
+    runs = [r for r in runs if r]
+    if len(runs) <= 1:
+        return [{**row, "seeds": len(runs)} for row in summarise(runs[0] if runs else [], keys)]
+    groups: dict[tuple, list] = {}
+    for j, rs in enumerate(runs):
+        for r in rs:
+            groups.setdefault(tuple(r[k] for k in keys), [[] for _ in runs])[j].append(r)
+    rows = []
+    order = lambda r: tuple(str(r.get(k)) for k in ("task_id", "episode", "seed"))  # noqa: E731  episode i of each seed
+    for key, per in sorted(groups.items(), key=lambda kv: tuple(str(v) for v in kv[0])):
+        per = [sorted(rs, key=order) for rs in per if rs]
+        pooled = [r for rs in per for r in rs]
+        m, lo, hi = seeds_interval([[float(r["score"]) for r in rs] for rs in per])
+        rows.append({**dict(zip(keys, key)), "episodes": len(pooled), "seeds": len(per), "score": m, "ci_low": lo,
+                     "ci_high": hi, "ci_method": method_of([float(r["score"]) for r in pooled], len(per)),
+                     "full_completion": float(np.mean([bool(r["success"]) for r in pooled])),
+                     "mean_steps": float(np.mean([r["steps"] for r in pooled]))})
+    return rows
+
+
 def results_to_records(results: Sequence[EpisodeResult]) -> list[dict]:
     return [asdict(r) for r in results]

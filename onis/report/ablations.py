@@ -70,6 +70,8 @@ def collect_runs(main_paths: Sequence[str], ablation_paths: Sequence[str], varia
         r = _load(p)
         if r.get("kind") == "embedding_maps":        # onis.report.maps draws those
             continue
+        if (r.get("method"), r.get("modality")) != (METHOD, MODALITY):   # e.g. with_vq's video run (Tables 1/2)
+            continue
         runs.setdefault(name, {})[r.get("specs", "oneshot")] = r
     return runs
 

@@ -122,10 +122,11 @@ def dynamics_split_table(runs: dict, m_train: float) -> str:
     return "\n".join(out) + "\n"
 
 
-def write_ceiling(paths: Sequence[str], m_train: float | None = None) -> str:
+def write_ceiling(paths: Sequence[str], m_train: float | None = None, replicates: Sequence[str] = ()) -> str:
     """The ceiling table, where episodes fail, and (``m_train``: the largest trained |m|) the
-    trained-vs-unseen dynamics split."""
-    runs = load_results(paths)
+    trained-vs-unseen dynamics split; ``replicates``: the seed variants' results (the cells:
+    mean over the seeds; the failure breakdown and the split: the main seed's episodes)."""
+    runs = load_results(paths, replicates=replicates)
     parts = [t for t in (ceiling_table(runs), failure_table(runs),
                          dynamics_split_table(runs, m_train) if m_train is not None else "") if t]
     return "\n".join(parts)

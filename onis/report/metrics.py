@@ -3,6 +3,7 @@
 ``onis report`` from the evaluation artifacts only.  Schema (percent, 2 decimals)::
 
     {"profile": "quick", "backbone": "...", "interval_method": "...",
+     "seeds":    {METHOD: the training seeds behind its cells (the fewest over its modalities and tables)},
      "oneshot":  {METHOD: {MODALITY: {"K1": {LEVEL: percent}, "K2": ..., "K4": ...}}},
      "ceiling":  {METHOD: {"true_skills": {"K1": {LEVEL: percent}, ...}}},
      "unseen_stationary": {METHOD: {"language": {"K1": {"stationary": percent}, ...}}},
@@ -39,12 +40,11 @@ row of that table (``Unseen Stationary`` | ``Non-Stationary``, ``K | LEVEL``, or
 is present once an ablation has results (``onis.report.ablations``).
 
 METHOD: the tables' column names (``S-OnIS``, ``U-OnIS``, ``BC-Z``, ``V-DT``, ``L-DT``,
-``Multi-DT``, ``V-SPiRL``, ``L-SPiRL``); MODALITY: ``video`` | ``language`` (``true_skills``
-for the ceiling); LEVEL: ``stationary`` | ``low`` | ``medium`` | ``high``.
+``Multi-DT``, ``V-SPiRL``, ``L-SPiRL``; ``S-OnIS w/ VQ``: the paper's model, variant ``with_vq``);
+MODALITY: ``video`` | ``language`` (``true_skills`` for the ceiling); LEVEL: ``stationary`` | ``low`` | ``medium`` | ``high``.
 """
 from __future__ import annotations
 
-import json
 from typing import Sequence
 
 from onis.constants import CEILING_MODALITY, LEVELS
@@ -68,25 +68,31 @@ def _sorted(d: dict) -> dict:
                 for mod, ks in sorted(mods.items())} for m, mods in sorted(d.items())}
 
 
-def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
-    from onis.evaluate.harness import summarise
+def collect(profile: str, backbone: str, paths: Sequence[str], replicates: Sequence[str] = (),
+            extra: Sequence[tuple[str, str]] = ()) -> dict:
+    """The tables' cells from the results JSONs ``paths`` (the main run) and ``replicates`` (the
+    same evaluations of other training seeds: the cell is the mean over the seeds, the interval
+    two-level, :func:`onis.report.oneshot.load_results`); ``extra``: the paper-model column's
+    results (``[(path, column)]``)."""
+    from onis.report.oneshot import load_results
     from onis.report.paper import PAPER_MULTI_DT, PAPER_ONESHOT
     from onis.utils.stats import INTERVAL_METHOD
 
     vals = {s: {} for s in SECTIONS}
     ivs = {s: {} for s in SECTIONS}
     eps: dict = {s: {} for s in SECTIONS}
-    for p in paths:
-        with open(p) as f:
-            r = json.load(f)
-        sec, method, mod = _section(r), r["method"], r["modality"]
-        eps[sec].setdefault(method, {})[mod] = len(r["episodes"])
-        for row in summarise(r["episodes"]):   # the cells and intervals of the report, from the episodes
-            if row.get("score") is None:
-                continue
-            _put(vals[sec], method, mod, int(row["K"]), row["level"], round(100 * row["score"], 2))
-            _put(ivs[sec], method, mod, int(row["K"]), row["level"],
-                 [round(100 * row["ci_low"], 2), round(100 * row["ci_high"], 2)])
+    seeds: dict = {}
+    for specs in ("oneshot", "unseen_stationary"):
+        for (mod, method), res in load_results(paths, specs, replicates, extra).items():
+            sec = _section({"specs": specs, "modality": mod})
+            eps[sec].setdefault(method, {})[mod] = res["episodes"]
+            if sec != "ceiling":
+                seeds[method] = min(seeds.get(method, res["seeds"]), res["seeds"])
+            for (K, lv), row in res["rows"].items():   # the cells and intervals of the report, from the episodes
+                if row.get("score") is None:
+                    continue
+                _put(vals[sec], method, mod, K, lv, round(100 * row["score"], 2))
+                _put(ivs[sec], method, mod, K, lv, [round(100 * row["ci_low"], 2), round(100 * row["ci_high"], 2)])
     paper: dict = {}
     for mod, table in PAPER_ONESHOT.items():
         for (K, lv), cols in table.items():
@@ -95,6 +101,7 @@ def collect(profile: str, backbone: str, paths: Sequence[str]) -> dict:
     for (K, lv), cols in PAPER_MULTI_DT.items():
         _put(paper, "Multi-DT", "language", K, lv, cols["Multi-DT"])
     return {"profile": profile, "backbone": backbone, "interval_method": INTERVAL_METHOD,
+            "seeds": dict(sorted(seeds.items())),
             **{s: _sorted(vals[s]) for s in SECTIONS},
             "intervals": {s: _sorted(ivs[s]) for s in SECTIONS},
             "episodes": {s: {m: dict(sorted(v.items())) for m, v in sorted(eps[s].items())} for s in SECTIONS},
@@ -122,10 +129,11 @@ def skills_block(semantic_eval: dict) -> dict:
 
 
 def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], ablations: dict | None = None,
-                  skills: dict | None = None, provenance: dict | None = None) -> dict:
+                  skills: dict | None = None, provenance: dict | None = None, replicates: Sequence[str] = (),
+                  extra: Sequence[tuple[str, str]] = ()) -> dict:
     from onis.utils.io import atomic_write_json
 
-    m = collect(profile, backbone, paths)
+    m = collect(profile, backbone, paths, replicates, extra)
     if provenance is not None:
         m["provenance"] = provenance
     if skills:
@@ -139,9 +147,12 @@ def write_metrics(path: str, profile: str, backbone: str, paths: Sequence[str], 
 
 def check_schema(m: dict) -> None:
     """Raise ValueError where ``m`` does not follow the schema of the module docstring."""
-    for k in ("profile", "backbone", "interval_method", *SECTIONS, "intervals", "episodes", "paper"):
+    for k in ("profile", "backbone", "interval_method", "seeds", *SECTIONS, "intervals", "episodes", "paper"):
         if k not in m:
             raise ValueError(f"metrics.json: missing key {k!r}")
+    for method, n in m["seeds"].items():
+        if not (isinstance(n, int) and n >= 1) or method not in m["oneshot"] and method not in m["unseen_stationary"]:
+            raise ValueError(f"metrics.json: seeds.{method} = {n!r} (the training seeds behind a table method's cells)")
     for sec in SECTIONS:
         for method, mods in m[sec].items():
             for mod, ks in mods.items():

@@ -25,26 +25,46 @@ TITLES = {"video": ("Table 1 (`main:visual`): one-shot imitation from a video de
 # methods shown in a table of their own, not in Tables 1/2
 OWN_TABLE = {"Multi-DT"}
 _CELL_NOTE = ("Success rate in %: **ours [95% interval] (paper)**; per episode, subtasks completed in order / K; "
-              "the cell is the mean over its episodes, an interval is by episode (an episode is one trial: " + INTERVAL_METHOD
+              "the cell is the mean over its episodes (with several training seeds: the mean of the seeds' means), "
+              "an interval is by episode (an episode is one trial: " + INTERVAL_METHOD
               + "). Methods without an artifact show only the paper's number.")
 
 
-def load_results(paths: Sequence[str], specs: str = "oneshot") -> dict:
+def load_results(paths: Sequence[str], specs: str = "oneshot", replicates: Sequence[str] = (),
+                 extra: Sequence[tuple[str, str]] = ()) -> dict:
     """{(modality, method): {(K, level): summary row}} plus the raw records, of the results
     JSONs whose episode set is ``specs``.  The rows are recomputed from the episodes
-    (:func:`onis.evaluate.harness.summarise`), so every table's interval is the report's."""
-    from onis.evaluate.harness import summarise
+    (:func:`onis.evaluate.harness.summarise_runs`), so every table's interval is the report's.
+    ``replicates``: the same evaluations of other training seeds (the seed variants); a cell with
+    replicates is the mean over the seeds with the two-level interval, ``seeds`` says how many.
+    ``records`` stay the main run's (the paired comparisons pair the main seed's episodes).
+    ``extra``: ``[(path, column)]``, S-OnIS results of a variant shown as a column of their own
+    beside S-OnIS (``beside``; the paper's model, ``onis.variants.PAPER_MODEL``), one seed."""
+    from onis.evaluate.harness import summarise_runs
 
+    def read(ps):
+        out = {}
+        for p in ps:
+            with open(p) as f:
+                r = json.load(f)
+            if r.get("specs", "oneshot") == specs:
+                out.setdefault((r["modality"], r["method"]), []).append((p, r))
+        return out
+
+    main, reps = read(paths), read(replicates)
     out: dict = {}
-    for p in paths:
-        with open(p) as f:
-            r = json.load(f)
-        if r.get("specs", "oneshot") != specs:
-            continue
-        rows = summarise(r["episodes"])
-        out[(r["modality"], r["method"])] = {"rows": {(int(s["K"]), s["level"]): s for s in rows},
-                                             "path": p, "episodes": len(r["episodes"]), "records": r["episodes"],
-                                             "throughput": r.get("throughput", {})}
+    for key, ((p, r),) in ((k, v[:1]) for k, v in main.items()):
+        runs = [r["episodes"]] + [x["episodes"] for _, x in reps.get(key, [])]
+        rows = summarise_runs(runs)
+        out[key] = {"rows": {(int(s["K"]), s["level"]): s for s in rows}, "path": p,
+                    "episodes": sum(len(x) for x in runs), "seeds": len(runs), "records": r["episodes"],
+                    "throughput": r.get("throughput", {})}
+    for p, column in extra:
+        for (mod, method), ((_, r),) in ((k, v[:1]) for k, v in read([p]).items()):
+            rows = summarise_runs([r["episodes"]])
+            out[(mod, column)] = {"rows": {(int(s["K"]), s["level"]): s for s in rows}, "path": p, "beside": method,
+                                  "episodes": len(r["episodes"]), "seeds": 1, "records": r["episodes"],
+                                  "throughput": r.get("throughput", {})}
     return out
 
 
@@ -73,8 +93,13 @@ def levels_table(results: dict, modality: str, paper: dict, title: str, extra: b
     """One row per (K, level), one column per method of ``paper`` (plus, with ``extra``, our
     methods of this modality that the paper's table lacks, e.g. V-DT)."""
     methods = list(next(iter(paper.values())).keys())
+    beside = {m: r["beside"] for (mod, m), r in results.items() if mod == modality and r.get("beside")}
     if extra:
-        methods += sorted(m for (mod, m) in results if mod == modality and m not in methods and m not in OWN_TABLE)
+        methods += sorted(m for (mod, m) in results if mod == modality and m not in methods and m not in OWN_TABLE
+                          and m not in beside)
+        for m, b in sorted(beside.items()):   # a variant's column right after the method it varies
+            if b in methods:
+                methods.insert(methods.index(b) + 1, m)
     ks = sorted({K for (K, _) in paper} | {K for m in methods if (modality, m) in results
                                              for (K, _) in results[(modality, m)]["rows"]})
     out = [f"## {title}", "", _CELL_NOTE + " " + _episodes_note(results, modality, methods), "",
@@ -88,10 +113,15 @@ def levels_table(results: dict, modality: str, paper: dict, title: str, extra: b
             cells = []
             for m in methods:
                 row = results.get((modality, m), {}).get("rows", {}).get((K, lv))
-                cells.append(_cell(row, paper.get((K, lv), {}).get(m)))
+                cells.append(_cell(row, paper.get((K, lv), {}).get(beside.get(m, m))))
             out.append(f"| {K} | {lv} | " + " | ".join(cells) + " |")
     if "S-OnIS" in methods:
         out += ["", ordering_note(results, modality, ks, methods)]
+    for m, b in beside.items():
+        if m in methods:
+            out += ["", f"*{m}*: {b} of the variant that quantizes h (`dynamics_encoder.vq: true`), the paper's own "
+                        f"model, one training seed; its parentheses hold the paper's {b} number. Our main {b} keeps h "
+                        f"continuous (docs/method.md says why, and that the eval ablation was seen before the switch)."]
     return "\n".join(out) + "\n"
 
 
@@ -118,8 +148,9 @@ def ordering_note(results: dict, modality: str, ks, methods, reference: str = "S
 
 
 def _episodes_note(results: dict, modality: str, methods) -> str:
-    n = {m: results[(modality, m)]["episodes"] for m in methods if (modality, m) in results}
-    return "Episodes per method: " + (", ".join(f"{m} {k}" for m, k in n.items()) or "none yet") + "."
+    n = {m: results[(modality, m)] for m in methods if (modality, m) in results}
+    return "Episodes per method (training seeds): " + (", ".join(f"{m} {r['episodes']} ({r.get('seeds', 1)})"
+                                                                  for m, r in n.items()) or "none yet") + "."
 
 
 def unseen_stationary_table(results: dict) -> str:
@@ -189,13 +220,17 @@ def protocol_notes(Ks: Sequence[int] = (1, 2, 4)) -> str:
         *rows, ""])
 
 
-def write_oneshot(paths: Sequence[str], figures_dir: str) -> tuple[str, list[str]]:
+def write_oneshot(paths: Sequence[str], figures_dir: str, replicates: Sequence[str] = (),
+                  extra: Sequence[tuple[str, str]] = ()) -> tuple[str, list[str]]:
+    """Tables 1/2, the drop table, `tbl:multi_dt`, `table:language_stationary` and the figure;
+    ``replicates``, ``extra``: :func:`load_results`'."""
     paths = [p for p in paths if os.path.exists(p)]
-    res = load_results(paths)
+    replicates = [p for p in replicates if os.path.exists(p)]
+    res = load_results(paths, replicates=replicates, extra=extra)
     from onis.report.nonstationarity import drop_table
 
     text = "\n".join([protocol_notes()] + [oneshot_table(res, m) for m in MODALITIES] + [drop_table(res)[0]]
                      + [multi_dt_table(res)]
-                     + [unseen_stationary_table(load_results(paths, specs="unseen_stationary"))])
+                     + [unseen_stationary_table(load_results(paths, specs="unseen_stationary", replicates=replicates))])
     fig = oneshot_figure(res, os.path.join(figures_dir, "oneshot_levels.png"))
     return text, [fig]

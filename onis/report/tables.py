@@ -111,15 +111,35 @@ def dataset_table(stats: dict, index_path: str) -> str:
     return "\n".join(out)
 
 
+def paper_model_results(ablation_paths, variants, paper_model) -> list[tuple[str, str]]:
+    """``[(path, column)]``: the results of the paper-model variant's S-OnIS (every modality it
+    ran), shown as their own column of Tables 1/2."""
+    if not paper_model:
+        return []
+    root = next((v.out_root for v in variants if v.name == paper_model[0]), None)
+    out = []
+    for p in ablation_paths:
+        if root and p.startswith(root + "/") and os.path.exists(p):
+            with open(p) as f:
+                r = json.load(f)
+            if r.get("method") == "S-OnIS" and r.get("specs", "oneshot") == "oneshot":
+                out.append((p, paper_model[1]))
+    return out
+
+
 def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_demos_path: str | None = None,
                  stats: dict | None = None, backbone: str = BACKBONE_NA,
                  semantic_eval_path: str | None = None, oneshot_paths=(), seed_spread_path: str | None = None,
                  metrics_path: str | None = None, gallery_path: str | None = None, training_paths=(),
                  ablation_paths=(), robustness_paths=(), maps_path: str | None = None,
                  variants=(), ablation_tables: dict | None = None, plots_dir: str | None = None,
-                 finetuned_paths=(), provenance: dict | None = None) -> dict:
+                 finetuned_paths=(), provenance: dict | None = None, seed_paths=(),
+                 paper_model: tuple | None = None) -> dict:
     """Write tables.md, the figures, (``metrics_path``) metrics.json and (``plots_dir``) the
-    plot data (:mod:`onis.report.plots`); ``provenance``: :func:`onis.utils.provenance.summary`
+    plot data (:mod:`onis.report.plots`); ``seed_paths``: the seed variants' results of the same
+    evaluations (every cell of the main tables becomes the mean over the seeds, two-level interval);
+    ``paper_model``: ``(variant, column)``, the ablation variant whose S-OnIS results are also a
+    column of Tables 1/2 (``onis.variants.PAPER_MODEL``); ``provenance``: :func:`onis.utils.provenance.summary`
     of the jobs upstream (the header names the commits and every stale job); returns ``{"tables": path, "figures": [...],
     "metrics": path | None, "plots": [...]}``."""
     from onis.utils.io import atomic_write_text
@@ -145,11 +165,14 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
 
         from onis.report.ceiling import write_ceiling
 
-        t, f = write_oneshot(oneshot_paths, figures_dir)
+        extra = paper_model_results(ablation_paths, variants, paper_model)
+        t, f = write_oneshot(oneshot_paths, figures_dir, replicates=seed_paths, extra=extra)
         text += "\n" + t
         figs += f
         ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)],
-                                m_train=max(abs(float(m)) for m in cfg.dynamics.train_m))
+                                m_train=max(abs(float(m)) for m in cfg.dynamics.train_m),
+                                replicates=[p for p in seed_paths if os.path.exists(p)],
+                      extra=paper_model_results(ablation_paths, variants, paper_model))
         if ceiling:
             text += "\n" + ceiling
     if training_paths:
@@ -219,7 +242,9 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
             with open(semantic_eval_path) as f:
                 skills = skills_block(json.load(f))
         write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)],
-                      ablations=ablations, skills=skills, provenance=provenance)
+                      ablations=ablations, skills=skills, provenance=provenance,
+                      replicates=[p for p in seed_paths if os.path.exists(p)],
+                      extra=paper_model_results(ablation_paths, variants, paper_model))
     plots = []
     if plots_dir:
         from onis.report.plots import write_plots

@@ -14,6 +14,13 @@ independent -- they are completed in order, and a failed one ends the episode).
   difference moves the mean by at most that share); where every difference is the same non-zero
   value, the Clopper-Pearson interval of the differences mapped onto [0, 1] ((d + 1) / 2) and back.
 
+* :func:`seeds_interval`: a cell of several training seeds (the same episodes, one run per seed):
+  the mean of the seeds' means with a two-level percentile bootstrap (seeds resampled, then the
+  episodes; :data:`RESAMPLES` resamples, seed :data:`SEED`), so the interval carries the
+  seed-to-seed spread as well as the episodes'.  Every seed runs the same episodes, so a resample
+  draws one set of episode indices for all its seeds (``runs[j][i]``: episode i of seed j).  Where every episode of
+  every seed scores the same, the Clopper-Pearson interval on the pooled episodes.
+
 No interval is ever zero-wide; :data:`INTERVAL_METHOD` names the method (``metrics.json``
 ``interval_method``, the tables' legends).
 """
@@ -30,7 +37,9 @@ SEED = 0
 INTERVAL_METHOD = (f"{100 * CONFIDENCE:.0f}% interval by episode: percentile bootstrap of the mean per-episode "
                    f"score over the episodes (scipy.stats.bootstrap, {RESAMPLES:,} resamples, seed {SEED}); exact "
                    "Clopper-Pearson on the episodes where every episode scores 0 or 1 or all score the same; "
-                   "paired differences: paired bootstrap over the shared episodes")
+                   "paired differences: paired bootstrap over the shared episodes; a cell of several training "
+                   "seeds: the mean of the seeds' means, two-level percentile bootstrap (seeds, then episodes "
+                   "within each)")
 
 
 def clopper_pearson(x: float, n: int, confidence: float = CONFIDENCE) -> tuple[float, float]:
@@ -79,6 +88,46 @@ def mean_interval(scores: Sequence[float]) -> tuple[float, float, float]:
     return m, max(0.0, min(lo, m)), min(1.0, max(hi, m))
 
 
+def seeds_interval(runs: Sequence[Sequence[float]]) -> tuple[float, float, float]:
+    """(mean of the seeds' mean scores, low, high) of a cell with one run per training seed
+    (``runs[j]``: seed j's per-episode scores in [0, 1]; module docstring); one seed:
+    :func:`mean_interval`; no episodes: nans."""
+    arrs = [np.asarray(r, dtype=float) for r in runs if len(r)]
+    if not arrs:
+        return math.nan, math.nan, math.nan
+    if len(arrs) == 1:
+        return mean_interval(arrs[0])
+    key = tuple(a.tobytes() for a in arrs)
+    if key not in _SEEDS_CACHE:   # the report asks for the same cell from several tables
+        _SEEDS_CACHE[key] = _seeds_interval(arrs)
+    return _SEEDS_CACHE[key]
+
+
+_SEEDS_CACHE: dict = {}
+
+
+def _seeds_interval(arrs: list) -> tuple[float, float, float]:
+    pooled = np.concatenate(arrs)
+    if ((pooled < -1e-9) | (pooled > 1 + 1e-9)).any():
+        raise ValueError("seeds_interval: every score must lie in [0, 1]")
+    m = float(np.mean([a.mean() for a in arrs]))
+    if np.all(pooled == pooled[0]):
+        lo, hi = clopper_pearson(float(pooled.sum()), len(pooled))
+    else:
+        rng = np.random.default_rng(SEED)
+        S, n = len(arrs), {len(a) for a in arrs}
+        if len(n) == 1:   # the same episodes for every seed: one episode draw per resample, shared
+            idx = rng.integers(0, n.pop(), size=(RESAMPLES, 1, len(arrs[0])))
+            inner = np.stack([a[idx].mean(-1) for a in arrs]).repeat(S, axis=2)
+        else:             # (not the pipeline's case) each seed's episodes drawn on their own
+            inner = np.stack([a[rng.integers(0, len(a), size=(RESAMPLES, S, len(a)))].mean(-1) for a in arrs])
+        pick = rng.integers(0, S, size=(RESAMPLES, S))   # the seeds of each resample
+        stat = inner[pick, np.arange(RESAMPLES)[:, None], np.arange(S)[None]].mean(-1)
+        a = (1.0 - CONFIDENCE) / 2
+        lo, hi = (float(v) for v in np.quantile(stat, [a, 1 - a]))
+    return m, max(0.0, min(lo, m)), min(1.0, max(hi, m))
+
+
 def paired_interval(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float]:
     """(mean of a - b, low, high) over episodes shared by two runs (``a[i]``, ``b[i]``: episode i's
     scores in [0, 1]); no episodes: nans."""
@@ -100,7 +149,10 @@ def paired_interval(a: Sequence[float], b: Sequence[float]) -> tuple[float, floa
     return m, max(-1.0, min(lo, m)), min(1.0, max(hi, m))
 
 
-def method_of(scores: Sequence[float]) -> str:
-    """``clopper_pearson`` or ``bootstrap``: which of the two :func:`mean_interval` used."""
+def method_of(scores: Sequence[float], seeds: int = 1) -> str:
+    """``clopper_pearson``, ``bootstrap`` or (``seeds`` > 1) ``two_level_bootstrap``: which one
+    :func:`mean_interval` / :func:`seeds_interval` used on these (pooled) scores."""
     s = np.asarray(scores, dtype=float)
+    if seeds > 1:
+        return "clopper_pearson" if len(s) <= 1 or np.all(s == s[0]) else "two_level_bootstrap"
     return "clopper_pearson" if len(s) <= 1 or _degenerate(s) else "bootstrap"
