@@ -330,3 +330,14 @@ def test_tables_1_2_show_the_papers_model_beside_ours(tmp_path):
     row = next(line for line in table.splitlines() if line.startswith("| 1 | stationary |"))
     assert "50.0 [" in row and row.count(f"({paper:.1f})") >= 2 and "the paper's own model" in table
     assert "S-OnIS w/ VQ" not in multi_dt_table(res)
+
+
+def test_every_table_method_has_its_own_fixed_colour():
+    from onis.baselines.registry import BASELINES
+    from onis.report.figures import METHOD_COLORS, method_color
+    from onis.variants import PAPER_MODEL
+
+    methods = {"S-OnIS", "U-OnIS", PAPER_MODEL[1], *(m for b in BASELINES.values() for m in b.methods)}
+    assert methods <= set(METHOD_COLORS)                                   # no method falls to the fallback
+    assert len({method_color(m) for m in methods}) == len(methods)         # and no two share a colour
+    assert method_color("a row label") == method_color("a row label")      # others: stable

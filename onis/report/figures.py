@@ -27,6 +27,57 @@ def _save(fig, path: str) -> str:
     return path
 
 
+# one colour per method in every figure (the tables' column names; onis.constants.method_name)
+METHOD_COLORS: dict[str, str] = {
+    "S-OnIS": "#d62728", "S-OnIS w/ VQ": "#ff9896", "S-OnIS w/ fine-tune": "#e6550d", "U-OnIS": "#1f77b4",
+    "BC-Z": "#2ca02c", "V-DT": "#9467bd", "L-DT": "#8c564b", "Multi-DT": "#e377c2", "V-SPiRL": "#7f7f7f",
+    "L-SPiRL": "#bcbd22"}
+_OTHER_COLORS = ("#17becf", "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173", "#3182bd", "#31a354")
+
+
+def method_color(name: str) -> str:
+    """The fixed colour of a method (others: a stable colour from the name)."""
+    if name in METHOD_COLORS:
+        return METHOD_COLORS[name]
+    import zlib
+
+    return _OTHER_COLORS[zlib.crc32(name.encode()) % len(_OTHER_COLORS)]
+
+
+def interval_points(ax, x, cells, color: str, label: str | None = None, marker: str = "o", line: bool = True):
+    """Ours: ``cells`` ({"score", "ci": [lo, hi]} fractions, or None) at ``x`` as points with 95%
+    error bars (percent), joined by a line."""
+    xs, ys, lo, hi = [], [], [], []
+    for xi, c in zip(x, cells):
+        if c is None or c.get("score") is None or not np.isfinite(c["score"]):
+            continue
+        ci = c.get("ci") or [c["score"], c["score"]]
+        xs.append(xi)
+        ys.append(100 * c["score"])
+        lo.append(100 * (c["score"] - ci[0]))
+        hi.append(100 * (ci[1] - c["score"]))
+    if xs:
+        ax.errorbar(xs, ys, yerr=[lo, hi], color=color, marker=marker, ms=4, lw=1.2 if line else 0, capsize=2,
+                    elinewidth=0.9, label=label, ls="-" if line else "none")
+
+
+def paper_points(ax, x, values, color: str) -> None:
+    """The paper's numbers (percent, None: none) as hollow diamonds of the method's colour."""
+    pts = [(xi, v) for xi, v in zip(x, values) if v is not None]
+    if pts:
+        ax.scatter(*zip(*pts), marker="D", s=22, facecolors="none", edgecolors=color, linewidths=1.0, zorder=3)
+
+
+def legend_outside(fig, labels_colors: Sequence[tuple[str, str]], paper: bool = True) -> None:
+    """One legend for the whole figure, right of the panels: a line per method, and the paper's marker."""
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=c, marker="o", ms=4, label=lab) for lab, c in labels_colors]
+    if paper:
+        handles.append(Line2D([], [], color="0.3", marker="D", ms=5, mfc="none", ls="none", label="paper"))
+    fig.legend(handles=handles, loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+
+
 def _attr_list(v) -> list:
     if isinstance(v, bytes):
         v = v.decode()

@@ -16,6 +16,8 @@ import math
 import os
 from typing import Sequence
 
+import numpy as np
+
 from onis.constants import LEVELS, MODALITIES
 from onis.report.paper import PAPER_LANGUAGE_STATIONARY, PAPER_MULTI_DT, PAPER_ONESHOT
 from onis.utils.stats import INTERVAL_METHOD
@@ -172,24 +174,41 @@ def unseen_stationary_table(results: dict) -> str:
 
 
 def oneshot_figure(results: dict, out_path: str) -> str:
-    from onis.report.figures import _plt, _save
+    """Small multiples: one panel per (modality, K), success per level for every method in its
+    fixed colour, ours with the 95% interval, the paper's number as a hollow diamond."""
+    from onis.report.figures import _plt, _save, interval_points, legend_outside, method_color, paper_points
 
     plt = _plt()
     mods = [m for m in MODALITIES if any(k[0] == m for k in results)] or ["video"]
-    fig, axes = plt.subplots(1, len(mods), figsize=(5.2 * len(mods), 3.2), squeeze=False)
-    for ax, mod in zip(axes[0], mods):
-        for (mm, method), r in sorted(results.items()):
-            if mm != mod:
-                continue
-            for K in sorted({K for K, _ in r["rows"]}):
-                lv = [lv for lv in LEVELS if (K, lv) in r["rows"]]
-                y = [100 * r["rows"][(K, v)]["score"] for v in lv]
-                ax.plot(lv, y, marker="o", label=f"{method} K={K}")
-        ax.set_title(f"one-shot imitation ({mod})", fontsize=10)
-        ax.set_ylim(0, 105)
-        ax.set_ylabel("success rate (%)")
-        ax.set_xlabel("non-stationarity level")
-        ax.legend(fontsize=7, ncol=2)
+    ks = sorted({K for (mod, _), r in results.items() if mod in mods for K, _ in r["rows"]}) or [1]
+    fig, axes = plt.subplots(len(mods), len(ks), figsize=(3.1 * len(ks), 2.6 * len(mods)), squeeze=False,
+                             sharey=True)
+    methods = sorted({m for (mod, m) in results if mod in mods})
+    x = np.arange(len(LEVELS))
+    for i, mod in enumerate(mods):
+        here = [m for m in methods if (mod, m) in results]
+        for j, K in enumerate(ks):
+            ax = axes[i][j]
+            for n, method in enumerate(here):
+                r = results[(mod, method)]
+                off = x + 0.5 * (n - (len(here) - 1) / 2) / max(len(here), 1)
+                cells = [None if (K, lv) not in r["rows"] else
+                         {"score": r["rows"][(K, lv)]["score"], "ci": [r["rows"][(K, lv)]["ci_low"],
+                                                                      r["rows"][(K, lv)]["ci_high"]]} for lv in LEVELS]
+                c = method_color(method)
+                interval_points(ax, off, cells, c)
+                paper = PAPER_MULTI_DT if method in OWN_TABLE else PAPER_ONESHOT[mod]
+                src = r.get("beside", method)
+                paper_points(ax, off, [paper.get((K, lv), {}).get(src) for lv in LEVELS], c)
+            ax.set_title(f"{mod}, K = {K}", fontsize=9)
+            ax.set_xticks(x, LEVELS, fontsize=7, rotation=20)
+            ax.set_ylim(-3, 105)
+            ax.grid(axis="y", color="0.9", lw=0.6)
+            if j == 0:
+                ax.set_ylabel("success rate (%)")
+    legend_outside(fig, [(m, method_color(m)) for m in methods])
+    fig.suptitle("One-shot imitation (Tables 1/2, tbl:multi_dt): ours with 95% intervals, the paper as diamonds",
+                 fontsize=10)
     fig.tight_layout()
     return _save(fig, out_path)
 

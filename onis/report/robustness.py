@@ -87,21 +87,29 @@ def robustness_table(rob: dict, m_train: float) -> str:
 
 
 def robustness_figure(rob: dict, bins: Sequence[float], m_train: float, out_path: str) -> str:
-    from onis.report.figures import _plt, _save
+    """Two panels: success per |m| bin with its 95% interval, and the ratio to the method's own
+    success inside the trained range; one fixed colour per method (no paper numbers: a figure there)."""
+    from onis.report.figures import _plt, _save, interval_points, legend_outside, method_color
 
     plt = _plt()
     centers = [(lo + hi) / 2 for lo, hi in zip(bins, bins[1:])]
-    fig, ax = plt.subplots(figsize=(5.6, 3.4))
-    for method, r in rob.items():
-        y = [np.nan if v is None else v for v in r["relative"].values()]
-        ax.plot(centers, y, marker="o", label=method)
-    ax.axvline(m_train, color="0.5", ls="--", lw=1)
-    ax.text(m_train, ax.get_ylim()[1] if ax.has_data() else 1.0, " trained |m|", va="top", fontsize=7, color="0.4")
-    ax.axhline(1.0, color="0.8", lw=0.8)
-    ax.set_xlabel("|m| (bin centre)")
-    ax.set_ylabel("success relative to the trained range")
-    ax.set_title("dynamics robustness (language, stationary, b = 0)", fontsize=10)
-    ax.legend(fontsize=7)
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(8.4, 3.2))
+    for n, (method, r) in enumerate(rob.items()):
+        c = method_color(method)
+        off = [x + 0.006 * (n - (len(rob) - 1) / 2) for x in centers]
+        interval_points(ax, off, list(r["bins"].values()), c)
+        ax2.plot(centers, [np.nan if v is None else v for v in r["relative"].values()], marker="o", ms=4, color=c)
+    for a in (ax, ax2):
+        a.axvline(m_train, color="0.5", ls="--", lw=1)
+        a.set_xlabel("|m| (bin centre)")
+        a.grid(axis="y", color="0.9", lw=0.6)
+    ax.text(m_train, 102, " trained |m|", va="top", fontsize=7, color="0.4")
+    ax.set_ylim(-3, 105)
+    ax.set_ylabel("success rate (%)")
+    ax2.axhline(1.0, color="0.8", lw=0.8)
+    ax2.set_ylabel("relative to the trained range")
+    fig.suptitle("dynamics robustness (language, stationary, b = 0): ours with 95% intervals", fontsize=10)
+    legend_outside(fig, [(m, method_color(m)) for m in rob], paper=False)
     fig.tight_layout()
     return _save(fig, out_path)
 

@@ -171,8 +171,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         figs += f
         ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)],
                                 m_train=max(abs(float(m)) for m in cfg.dynamics.train_m),
-                                replicates=[p for p in seed_paths if os.path.exists(p)],
-                      extra=paper_model_results(ablation_paths, variants, paper_model))
+                                replicates=[p for p in seed_paths if os.path.exists(p)])
         if ceiling:
             text += "\n" + ceiling
     if training_paths:

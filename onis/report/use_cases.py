@@ -206,22 +206,36 @@ def use_case_table(tb: UseCaseTable, rows: dict, variants) -> tuple[str, dict]:
 
 
 def use_case_figure(tb: UseCaseTable, rows: dict, variants, out_path: str) -> str:
-    """Grouped bars: success per column (method or K), one bar per row (the clean run and each variant)."""
-    from onis.report.figures import _plt, _save
+    """Small multiples: one panel per column (a method, or one method's K), a bar per row (the
+    clean run and each variant) in the method's fixed colour with its 95% interval, the paper's
+    number as a hollow diamond."""
+    from onis.report.figures import _plt, _save, legend_outside, method_color, paper_points
 
     plt = _plt()
     labels = [tb.clean] + [v.label for v in variants if v.label in rows]
     cols = _columns(tb, rows)
-    fig, ax = plt.subplots(figsize=(7.0, 3.2))
-    w = 0.8 / len(labels)
-    for j, lab in enumerate(labels):
-        vals = [(_cell(_eps(tb, rows.get(lab, {}), c)) or {"score": np.nan})["score"] * 100 for c in cols]
-        ax.bar(np.arange(len(cols)) + (j - (len(labels) - 1) / 2) * w, vals, w, label=lab)
-    ax.set_xticks(np.arange(len(cols)), [_col_label(tb, c) for c in cols])
-    ax.set_ylabel("success (%)" if tb.metric == "score" else "skills matching ratio (%)")
-    ax.set_ylim(0, 100)
-    ax.set_title(f"{tb.name}: {tb.title} (ours)")
-    ax.legend(fontsize=7, ncol=len(labels))
+    fig, axes = plt.subplots(1, len(cols), figsize=(max(2.2 * len(cols), 3.0) + 0.4 * len(labels), 3.2),
+                             squeeze=False, sharey=True)
+    x = np.arange(len(labels))
+    for ax, col in zip(axes[0], cols):
+        method = col if tb.by == "method" else tb.methods[0]
+        c = method_color(method)
+        cells = [_cell(_eps(tb, rows.get(lab, {}), col)) for lab in labels]
+        vals = [np.nan if cl is None else 100 * cl["score"] for cl in cells]
+        err = [[0 if cl is None else 100 * (cl["score"] - cl["ci"][0]) for cl in cells],
+               [0 if cl is None else 100 * (cl["ci"][1] - cl["score"]) for cl in cells]]
+        ax.bar(x, vals, 0.7, color=c, alpha=0.85, yerr=err, capsize=2, error_kw={"elinewidth": 0.9})
+        if tb.by == "method":
+            paper_points(ax, x, [tb.paper.get(lab, {}).get(method) for lab in labels], "0.1")
+        ax.set_xticks(x, labels, fontsize=7, rotation=30, ha="right")
+        ax.set_title(_col_label(tb, col), fontsize=9)
+        ax.set_ylim(0, 105)
+        ax.grid(axis="y", color="0.9", lw=0.6)
+    axes[0][0].set_ylabel("success (%)" if tb.metric == "score" else "skills matching ratio (%)")
+    methods = list(tb.methods) if tb.by == "method" else [tb.methods[0]]
+    legend_outside(fig, [(m, method_color(m)) for m in methods], paper=tb.by == "method" and bool(tb.paper))
+    fig.suptitle(f"{tb.name}: {tb.title} (ours with 95% intervals)", fontsize=10)
+    fig.tight_layout()
     return _save(fig, out_path)
 
 
