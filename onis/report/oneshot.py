@@ -235,6 +235,20 @@ def protocol_notes(Ks: Sequence[int] = (1, 2, 4)) -> str:
         "read only by the final evaluation stages (`eval_skills`' eval split, the `evaluate_*` stages, this report).",
         "* No training corpus follows an eval-task order beyond the prefixes that train tasks share: the domain CLIP "
         "corpus draws its prefixes from train tasks only (`onis.clip.domain.train_prefixes`).",
+        "* **What Table 2 measures for S-OnIS**: its instructions' clauses are the skill class texts themselves (each "
+        "eval clause has cosine 1.0 with its learned skill's text), so S-OnIS language in Table 2 tests pi_tr and "
+        "Phi_dec, not the language encoder; `table:novellanguage` (rephrased instructions) is the test of the "
+        "language side.",
+        "* **Choices not made on validation**: `env.w_scale = 0.8` was chosen with the scripted expert on the Tables "
+        "1/2 episodes (the nearest setting at which the compensating expert keeps >= 95% full-task in every cell); "
+        "the long-horizon chain's `label_in_order` was argued partly from its eval-order ceiling; the main model's "
+        "continuous h (`dynamics_encoder.vq: false`) was adopted after the eval-episode ablation had shown "
+        "\"w/ Contra, wo/ VQ\" above the VQ model (hence the paper's model as its own column, *S-OnIS w/ VQ*).",
+        "* **DT's reward** is the environment's subtask counter (the per-subtask reward: 1 per subtask completed in "
+        "order); its return-to-go is the share of the K subtasks still to do.",
+        "* **Seeds**: a cell with several training seeds (the seed variants, `onis.variants.SEED_KEYS`) is the mean "
+        "of the seeds' means with a two-level interval; the ablation and use-case variants are one seed each, "
+        "paired with the main seed; the drop table and the failure breakdowns read the main seed's episodes.",
         "", "| K | distinct eval-task prefixes | eval tasks whose K-prefix is a train-task prefix |", "|---|---:|---:|",
         *rows, ""])
 
