@@ -313,6 +313,7 @@ class DT(Params):
     weight_decay: float | None = param(Opt(Float(0.0, 1.0)))     # > 0: AdamW
     warmup_steps: int | None = param(Opt(Int(0, 10_000_000)))    # linear lr warm-up
     grad_clip: float | None = param(Opt(Float(0.0, 1000.0)))     # > 0: clip the gradient norm
+    precision: str | None = param(Opt(Str(("fp32", "bf16"))))    # the training forward pass (absent: fp32)
 
     def validate(self):
         _multiple_of_heads(self, "embed_dim")

@@ -368,6 +368,29 @@ def test_the_reference_dt_optimiser_warms_up_decays_and_clips():
     assert torch.all(g < 1.0)                                     # clipped, still a step
 
 
+def test_bf16_training_casts_the_forward_pass_only():
+    """fit(precision="bf16"): the step's matmuls run in bfloat16 (the output of a linear layer is
+    bf16 inside the step), the loss and the weights stay float32, and training still learns."""
+    from onis.train import fit
+
+    torch.manual_seed(0)
+    lin = torch.nn.Linear(8, 1)
+    x, y = torch.randn(64, 8), torch.randn(64, 1)
+    seen = []
+
+    def step(i):
+        out = lin(x)
+        seen.append(out.dtype)
+        return ((out.float() - y) ** 2).mean(), {}
+
+    c = fit([(lin.parameters(), 1e-2)], step, 50, "t", progress=False, precision="bf16")
+    assert seen[0] == torch.bfloat16 and lin.weight.dtype == torch.float32 and c["loss"][-1] < c["loss"][0]
+    fit([(lin.parameters(), 1e-2)], step, 1, "t", progress=False)
+    assert seen[-1] == torch.float32                                # the default: float32
+    with pytest.raises(ValueError, match="precision"):
+        fit([(lin.parameters(), 1e-2)], step, 1, "t", progress=False, precision="fp16")
+
+
 def test_selection_stops_training_when_two_validations_agree():
     """The convergence rule: two consecutive validation scores within ``converge_delta`` (from
     ``min_steps`` on) stop the loop at that validation; without it every step runs."""

@@ -81,9 +81,9 @@ class DecisionTransformer(common.StateNorm):
         out = self(w["s"], ctx, w["x"] if "x" in w else w["a"], w["rtg"], w["t"])   # tokens: executed; labels: a
         m = w["valid"].float()
         n = m.sum().clamp_min(1.0)
-        bc = (((out["action"] - w["a"]) ** 2).mean(-1) * m).sum() / n
+        bc = (((out["action"].float() - w["a"]) ** 2).mean(-1) * m).sum() / n   # float32 under a bf16 autocast too
         if self.multigame:
-            ce = F.cross_entropy(out["return_logits"].flatten(0, 1), self.return_bin(w["rtg"]).flatten(),
+            ce = F.cross_entropy(out["return_logits"].float().flatten(0, 1), self.return_bin(w["rtg"]).flatten(),
                                  reduction="none")
             ret = (ce * m.flatten()).sum() / n
         else:

@@ -27,7 +27,7 @@ from onis.train import fit
 
 from . import common
 
-OPTIMISER_KEYS = ("weight_decay", "warmup_steps", "grad_clip")   # fit()'s options a params section may set
+OPTIMISER_KEYS = ("weight_decay", "warmup_steps", "grad_clip", "precision")   # fit()'s options a params section may set
 
 
 class BaselineFamily(abc.ABC):
@@ -71,7 +71,7 @@ class BaselineFamily(abc.ABC):
 
     def optimiser(self, cfg) -> dict:
         """The optimiser options the family's params section sets (``weight_decay``, ``warmup_steps``,
-        ``grad_clip``; absent: plain Adam)."""
+        ``grad_clip``, ``precision``; absent: plain Adam in float32)."""
         p = self.params(cfg)
         return {k: getattr(p, k) for k in OPTIMISER_KEYS if getattr(p, k, None) is not None}
 

@@ -27,7 +27,7 @@ Group = tuple[Iterable[torch.nn.Parameter], float]
 def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Parts]], steps: int, desc: str,
         select=None, record_every: int = 1, on_record: Callable[[dict], None] | None = None,
         progress: bool | None = None, weight_decay: float = 0.0, warmup_steps: int = 0,
-        grad_clip: float = 0.0) -> dict[str, list[float]]:
+        grad_clip: float = 0.0, precision: str = "fp32") -> dict[str, list[float]]:
     """Train: for each step ``i``, ``loss, parts = step_fn(i)``, zero the gradients, backward,
     one step of every optimiser, then ``select.step(i)`` (EMA + rollout selection; the caller
     calls ``select.finish()``).
@@ -36,7 +36,9 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
     ``requires_grad`` are left out); ``weight_decay > 0``: AdamW (decoupled decay) instead,
     ``warmup_steps``: the learning rates rise linearly over the first steps, ``grad_clip > 0``:
     the gradient norm of all groups together is clipped (the reference Decision Transformer's
-    optimiser; the defaults are plain Adam).  When ``select`` says it has converged
+    optimiser; the defaults are plain Adam).  ``precision="bf16"``: the forward pass (``step_fn``)
+    runs under bfloat16 autocast on the parameters' device (the weights, gradients and optimiser
+    stay float32).  When ``select`` says it has converged
     (``select.converged``, :class:`onis.train.Selection`) the loop stops early.  ``parts``: the named terms of the loss (floats), or a
     function that computes them, called only at the recorded steps.  Recorded: every
     ``record_every`` steps and the last one; ``on_record({"loss": ..., **parts})`` is called
@@ -52,13 +54,19 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
     scheds = [torch.optim.lr_scheduler.LambdaLR(o, lambda i: min(1.0, (i + 1) / warm)) for o in opts] if warm else []
     clipped = [p for params, _ in groups for p in params] if grad_clip > 0 else []
     every = max(1, int(record_every))
+    if precision not in ("fp32", "bf16"):
+        raise ValueError(f"fit: precision {precision!r} (allowed: fp32, bf16)")
+    device = next((p.device.type for params, _ in groups for p in params), "cpu")
+    cast = lambda: torch.autocast(device, dtype=torch.bfloat16, enabled=precision == "bf16")  # noqa: E731
     curves: dict[str, list[float]] = {"loss": []}
     timing.loop_started()
     t0 = time.perf_counter()
     v0 = select.seconds if select is not None else 0.0
     bar = progress_bar(range(steps), desc=desc, unit="step", disable=None if progress is None else not progress)
     for i in bar:
-        loss, parts = step_fn(i)
+        with cast():
+            loss, parts = step_fn(i)
+        loss = loss.float()
         for o in opts:
             o.zero_grad(set_to_none=True)
         loss.backward()
