@@ -47,3 +47,20 @@ def test_seed_spread_table(tmp_path):
     assert "| S-OnIS | video | 1 | stationary | 50.0 | 75.0 | 62.5 | 25.0 |" in t and "largest 25.0 points" in t
     assert "highest of the runs in 0 of 1 cells" in t
     assert seed_spread_table(str(tmp_path / "none.json")) == ""
+
+
+def test_seed_spread_keeps_the_episode_sets_apart(tmp_path):
+    """Tables 1/2's stationary K = 1 cell and table:language_stationary's share method, modality, K
+    and level: the spread keeps them apart by the results' ``specs``."""
+    import json
+
+    from onis.report.seeds_table import spread
+
+    paths = []
+    for specs, score in (("oneshot", 1.0), ("unseen_stationary", 0.25)):
+        p = tmp_path / f"{specs}.json"
+        p.write_text(json.dumps({"method": "S-OnIS", "modality": "language", "specs": specs,
+                                 "summary": [{"K": 1, "level": "stationary", "score": score}]}))
+        paths.append(str(p))
+    cells = spread({"main": paths})["cells"]
+    assert sorted((c["specs"], c["runs"]["main"]) for c in cells) == [("oneshot", 1.0), ("unseen_stationary", 0.25)]
