@@ -381,7 +381,9 @@ profiles:
     # thread, idle): BC-Z 24 steps/s, SPiRL 15 steps/s, DT 5.5 steps/s at these batch sizes.
     baselines:
       bcz: {batch_size: 256, steps: 10000, lr: 3.0e-4}
-      dt: {steps: 5000, lr: 3.0e-4, context_len: 10, warmup_steps: 500}
+      # DT: the forward pass in bfloat16 (1.39x the step here, the same validation curve to 5k: 0.08 0.25 0.35 0.27 0.34
+      # against fp32's 0.07 0.24 0.40 0.28 0.34) buys the updates its curve asks for (L-DT 0.55 at 6k, converged at 8k)
+      dt: {steps: 10000, lr: 3.0e-4, context_len: 10, warmup_steps: 500, precision: bf16}
       spirl: {batch_size: 256, steps: 10000, lr: 3.0e-4}
     clip:
       # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;
