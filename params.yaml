@@ -236,6 +236,7 @@ baselines:
     weight_decay: 1.0e-4      # > 0: AdamW (the reference DT's 1e-4)
     warmup_steps: 2000        # linear lr warm-up (the reference DT: 10k of 100k updates; here 10% of the steps)
     grad_clip: 0.25           # > 0: clip the gradient norm (the reference DT's 0.25)
+    precision: fp32           # the training forward pass: fp32 | bf16 (autocast; quick: bf16, docs/method.md)
   spirl:                      # Table "Hyperparameters for SPiRL"
     batch_size: 1024
     encoder_fc_layers: 1      # skill encoder: 1 FC with LSTM
