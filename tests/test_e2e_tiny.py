@@ -51,7 +51,7 @@ def test_tiny_pipeline_outputs(tiny_run):
         r = json.loads((repo / "results" / "eval" / f"unseen_{name}_language.json").read_text())
         assert r["specs"] == "unseen_stationary" and {e["level"] for e in r["episodes"]} == {"stationary"}
     assert "## Table `tbl:multi_dt`" in tables and "## Table `table:language_stationary`" in tables
-    assert "| K | non-st. | V-SPiRL | BC-Z | U-OnIS | S-OnIS | V-DT |" in tables
+    assert "| K | non-st. | V-SPiRL | BC-Z | U-OnIS | S-OnIS | S-OnIS w/ VQ | V-DT |" in tables   # the paper's model beside ours
     row = next(line for line in tables.splitlines() if line.startswith("| 1 | stationary |") and "(100.0) |" in line)
     assert row.count("[") >= 2                                # U-OnIS and S-OnIS cells have intervals
     assert (repo / "results" / "dynamics" / "transfer_s_onis.pt").stat().st_size > 1000
