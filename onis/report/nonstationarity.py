@@ -86,7 +86,8 @@ def drop_table(results: dict, reference: str = REFERENCE) -> tuple[str, dict]:
     """The ``drop`` table of tables.md and its numbers ``{modality: {method: {K: {...}}}}``, from
     :func:`onis.report.oneshot.load_results`' output (the Tables 1/2 evaluations)."""
     out = ["## Drop under non-stationarity (ours; the paper's claim that the baselines fall more than OnIS)", "",
-           f"Per method and K: the mean success at `{LOW}` and `{HIGH}` (Tables 1/2), the drop (high minus stationary, "
+           f"Per method and K, on the main training seed's episodes (the pairing needs one run per method): the mean "
+           f"success at `{LOW}` and `{HIGH}` (Tables 1/2), the drop (high minus stationary, "
            f"points) and the drop minus {reference}'s (negative: the method falls more than {reference}). 95% "
            f"percentile-bootstrap intervals over episodes ({RESAMPLES:,} resamples, seed {SEED}); the comparison with "
            f"{reference} is paired (every method runs the same seeded episodes).", "",
