@@ -53,20 +53,18 @@ def load_results(paths: Sequence[str], specs: str = "oneshot", replicates: Seque
                 out.setdefault((r["modality"], r["method"]), []).append((p, r))
         return out
 
-    main, reps = read(paths), read(replicates)
-    out: dict = {}
-    for key, ((p, r),) in ((k, v[:1]) for k, v in main.items()):
-        runs = [r["episodes"]] + [x["episodes"] for _, x in reps.get(key, [])]
+    def entry(p, r, runs, **more):
         rows = summarise_runs(runs)
-        out[key] = {"rows": {(int(s["K"]), s["level"]): s for s in rows}, "path": p,
-                    "episodes": sum(len(x) for x in runs), "seeds": len(runs), "records": r["episodes"],
-                    "throughput": r.get("throughput", {})}
+        return {"rows": {(int(s["K"]), s["level"]): s for s in rows}, "path": p, "episodes": sum(len(x) for x in runs),
+                "seeds": len(runs), "records": r["episodes"], "throughput": r.get("throughput", {}), **more}
+
+    reps = read(replicates)
+    out: dict = {}
+    for key, ((p, r), *_) in read(paths).items():
+        out[key] = entry(p, r, [r["episodes"]] + [x["episodes"] for _, x in reps.get(key, [])])
     for p, column in extra:
-        for (mod, method), ((_, r),) in ((k, v[:1]) for k, v in read([p]).items()):
-            rows = summarise_runs([r["episodes"]])
-            out[(mod, column)] = {"rows": {(int(s["K"]), s["level"]): s for s in rows}, "path": p, "beside": method,
-                                  "episodes": len(r["episodes"]), "seeds": 1, "records": r["episodes"],
-                                  "throughput": r.get("throughput", {})}
+        for (mod, method), ((_, r), *_) in read([p]).items():
+            out[(mod, column)] = entry(p, r, [r["episodes"]], beside=method)
     return out
 
 

@@ -144,6 +144,8 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
     "metrics": path | None, "plots": [...]}``."""
     from onis.utils.io import atomic_write_text
 
+    paper_cols = paper_model_results(ablation_paths, variants, paper_model)   # [(path, column)], read once
+
     if stats is None:
         from onis.data.stats import dataset_stats
 
@@ -165,8 +167,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
 
         from onis.report.ceiling import write_ceiling
 
-        extra = paper_model_results(ablation_paths, variants, paper_model)
-        t, f = write_oneshot(oneshot_paths, figures_dir, replicates=seed_paths, extra=extra)
+        t, f = write_oneshot(oneshot_paths, figures_dir, replicates=seed_paths, extra=paper_cols)
         text += "\n" + t
         figs += f
         ceiling = write_ceiling([p for p in oneshot_paths if os.path.exists(p)],
@@ -243,7 +244,7 @@ def write_report(cfg, index_path: str, out_path: str, figures_dir: str, eval_dem
         write_metrics(metrics_path, cfg.profile, backbone, [p for p in oneshot_paths if os.path.exists(p)],
                       ablations=ablations, skills=skills, provenance=provenance,
                       replicates=[p for p in seed_paths if os.path.exists(p)],
-                      extra=paper_model_results(ablation_paths, variants, paper_model))
+                      extra=paper_cols)
     plots = []
     if plots_dir:
         from onis.report.plots import write_plots
