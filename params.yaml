@@ -101,6 +101,7 @@ skills:
     sequence: segment         # skill sequence of a video: segment (each subtask one run) | sticky | argmax (onis/skills/sequence.py)
     switch_penalty: 0.05      # cosine units per skill switch (segment, sticky)
     # label_in_order: false    # optional, ours: the train labels take their skills' ORDER from the episode's instruction and decode only where each begins (absent: false, labels from the video alone, the paper; the variant long_horizon sets it)
+    # label_boundaries: video  # optional, ours: where the train labels' skills begin, decoded from the video (video, absent: the paper) or where the environment's per-subtask reward fired (reward; the variant long_horizon sets it: docs/experiments.md)
     # annotations: 24          # optional: loss:prompt reads the first n annotated episodes (absent: all data.annotated_episodes; fig:prompt_sample_efficiency's variants set 4 / 8 / 16)
   u_onis:                     # Table "Hyperparameters for U-OnIS"
     batch_size: 1024

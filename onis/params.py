@@ -20,6 +20,7 @@ RENDER_SIZES = (64, 96, 112, 128, 224)
 ACTIVATIONS = ("leaky_relu", "relu", "gelu", "tanh")
 SUBTASK_NAMES = tuple(sorted(SUBTASKS))
 SEQUENCES = ("segment", "sticky", "argmax")
+LABEL_BOUNDARIES = ("video", "reward")   # skills.s_onis.label_boundaries
 BACKBONES = ("auto", "openai", "domain", "random")
 RECURRENT = ("lstm", "gru")
 LANGUAGE_CONTEXTS = ("sentence", "clauses")
@@ -157,6 +158,9 @@ class SOnIS(Params):
     # ours, optional (absent: false, the paper): the train labels decode only where each skill begins,
     # their order being the episode's instruction's (the long-horizon chain sets it)
     label_in_order: bool | None = param(Opt(Bool()))
+    # ours, optional (absent: video, the paper): where the train labels' skills begin -- decoded from the
+    # video (video) or where the environment's per-subtask reward fired (reward; the long-horizon chain)
+    label_boundaries: str | None = param(Opt(Str(LABEL_BOUNDARIES)))
     sequence: str = param(Str(SEQUENCES))
     switch_penalty: float = param(Float(0.0, 1000.0))
     annotations: int | None = param(Opt(Int(1, 10_000)))   # the first n annotated episodes (None: all)

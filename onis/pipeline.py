@@ -315,7 +315,7 @@ STAGES: tuple[Stage, ...] = (
         name=f"label_skills_{enc}", group="skills", command="label-skills", args=f"--encoder {enc}",
         inputs={"index": INDEX_JSON, enc: model, **({"emb": EMB_CFG_H5} if enc == "s_onis" else {})},
         outs=(Out(SKILL_LABELS_H5.format(enc=enc)),),
-        # S-OnIS's labeller reads its decoding (sequence, switch_penalty, label_at, label_in_order)
+        # S-OnIS's labeller reads its decoding (sequence, switch_penalty, label_at, label_in_order, label_boundaries)
         params=("env.subtasks", "skills.seed", "skills.decoder.done_window", *(("skills.s_onis",) if enc == "s_onis" else ())),
         code=_SKILLS_CODE,
         doc=f"{enc}: inferred skill z_t and skill-done label (+-w) for every train step",

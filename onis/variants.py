@@ -211,11 +211,13 @@ _LONG_HORIZON = {"env.scene": "long_horizon", "env.subtasks": list(SCENE_SUBTASK
                  # the domain CLIP corpus's clips follow train-order prefixes of up to 9 subtasks (the
                  # 4-object scene: 3), so that its frames show late-episode scenes, most objects moved
                  "clip.domain.max_prefix": 9,
-                 # ours: a train episode's instruction fixes the order of its skills; the video decodes
-                 # where each begins (S-OnIS's labels of the long-horizon train data: 58% of the steps
-                 # right from the video alone, 63% with it, 94.6% in the 4-object scene; pi_tr's validation
-                 # score 0.11 -> 0.27 with it, 0.48 with the true labels; docs/experiments.md)
-                 "skills.s_onis.label_in_order": True}
+                 # ours: a train episode's instruction fixes the order of its skills, and the environment's
+                 # per-subtask reward where each ends (S-OnIS's labels of the chain's train steps: 58% right
+                 # from the video alone, 62.8% with the order and the video's boundaries, 78.1% with the
+                 # reward's boundaries named by the video, 94.6% in the 4-object scene; pi_tr's validation
+                 # score after 3k updates 0.14 on the video's boundaries, 0.48 on the true subtasks, which
+                 # the order and the reward give; docs/experiments.md)
+                 "skills.s_onis.label_in_order": True, "skills.s_onis.label_boundaries": "reward"}
 # the chain's sizes per profile (10-stage episodes are ~3x a 4-stage one's steps): quick trains on every one
 # of the 13 dynamics configs (evaluation draws m ~ U[-0.45, 0.45]), one episode per train order and config,
 # 16 annotated episodes, 2 demonstrations per eval order and 24 episodes per K

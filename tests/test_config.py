@@ -204,7 +204,7 @@ def test_typed_sections_are_named_as_the_params_keys():
     cfg = resolve(RAW, profile="quick")
     file_keys = _keys({k: v for k, v in RAW.items() if k != "profiles"})
     optional = {"data.task_ids", "clip.openai_path", "skills.s_onis.annotations", "env.scene",
-                "skills.s_onis.label_in_order"}   # optional keys params.yaml leaves out
+                "skills.s_onis.label_in_order", "skills.s_onis.label_boundaries"}   # optional keys params.yaml leaves out
     assert _fields(cfg._params) - optional == file_keys
     assert set(params.SCHEMA.fields) == {f.name for f in __import__("dataclasses").fields(params.OnisParams)}
 

@@ -221,6 +221,41 @@ def test_ordered_alignment_finds_where_each_known_skill_begins():
     score[np.arange(300), early] += 1.0
     assert (ordered(score, 0.1) == early).mean() > 0.97
     assert LH_VARIANT.overrides["skills.s_onis.label_in_order"] is True
+    assert LH_VARIANT.overrides["skills.s_onis.label_boundaries"] == "reward"
     pipe = Pipeline.from_params(PARAMS, profile="tiny", params_arg="params.yaml")
     lab = pipe.stage("label_skills_s_onis__long_horizon")
     assert pipe.params_hash(lab) != pipe.params_hash(pipe.stage("label_skills_s_onis"))   # the labeller reads it
+
+
+# --------------------------------------------------------------------------- labels cut by the per-subtask reward
+def test_reward_segments_end_at_the_rewarded_step():
+    from onis.skills.sequence import reward_segments
+
+    seg = reward_segments(10, [2, 6])
+    assert seg.tolist() == [0, 0, 0, 1, 1, 1, 1, 2, 2, 2]
+    assert reward_segments(4, []).tolist() == [0, 0, 0, 0]
+    with pytest.raises(ValueError, match="strictly increasing"):
+        reward_segments(10, [6, 2])
+
+
+def test_reward_labels_follow_the_reward_and_name_each_run_once():
+    """S-OnIS's labels with ``label_boundaries: reward``: a skill per reward segment, its order the
+    instruction's where known, else the distinct skills that Phi_enc's mean scores favour -- even
+    where the per-step argmax flickers to a skill used elsewhere."""
+    from onis.skills.s_onis import SOnIS
+
+    rng = np.random.default_rng(0)
+    S, D = 5, 16
+    z = np.linalg.qr(rng.normal(size=(D, D)))[0][:S]         # orthonormal skill embeddings
+    enc = SOnIS(z_L=z, skill_names=[f"s{i}" for i in range(S)], instructions=[f"s{i}" for i in range(S)], H=4)
+    truth = np.repeat([3, 0, 4, 1], [40, 30, 50, 20])
+    b = np.cumsum([40, 30, 50, 20])[:3] - 1                  # the steps whose action completed subtasks 1..3
+    phi = z[truth] + rng.normal(0.0, 0.25, (len(truth), D))
+    phi[5:15] = z[0] + 0.8 * z[3]                            # stretches the video names wrongly ...
+    phi[125:140] = z[4] + 0.6 * z[1]                         # ... the last run's mean favours the third run's skill
+    assert (enc.scores(phi).argmax(1) != truth).sum() >= 10
+    named = enc.encode_video_rewarded(phi, b)
+    assert (named == truth).all()
+    assert (enc.encode_video_rewarded(phi, b, order=[3, 0, 4, 1]) == truth).all()
+    # an episode that stopped after two rewards: its tail is the third skill of the order
+    assert enc.encode_video_rewarded(phi[:100], b[:2], order=[3, 0, 4, 1]).tolist() == truth[:100].tolist()

@@ -5,6 +5,9 @@ the skill-done label.
   skill z_t = Phi_enc(v_{t:t+H}) to each tuple (s_t, v_t, l_t, a_t)") when ``skills.s_onis.label_at: start``;
   with ``middle`` step t gets the skill of the window centred on it, ``Phi_enc(v_{t-H/2:t+H/2})``
   (:func:`onis.skills.window_of_step`), the same alignment the prompt was trained with.
+  ``skills.s_onis.label_boundaries: reward`` (ours): a skill runs from one per-subtask reward of the
+  episode to the next, named by the instruction's order (``label_in_order``) or by Phi_enc's mean
+  scores over the run (:meth:`onis.skills.s_onis.SOnIS.encode_video_rewarded`).
 * U-OnIS: ``z_t = theta_l(Phi_L(l), s_{t-H:t})``, the quantized skill of the episode's own
   instruction (the code the BC objective shaped; theta_v is trained to reproduce it); with
   ``skills.u_onis.hold`` the window ends at step t's anchor (``onis.skills.u_onis.code_anchors``).
@@ -41,9 +44,10 @@ log = logging.getLogger(__name__)
 
 class _Labeller:
     def __init__(self, encoder: str, path: str, sequence: str = "argmax", penalty: float = 0.0,
-                 label_at: str = "start", in_order: bool = False):
+                 label_at: str = "start", in_order: bool = False, boundaries: str = "video"):
         self.encoder, self.sequence, self.penalty, self.label_at = encoder, sequence, penalty, label_at
         self.in_order = in_order   # S-OnIS: the episode's subtask order (its instruction) fixes its skills' order
+        self.boundaries = boundaries   # S-OnIS: where its skills begin: video | reward (skills.s_onis.label_boundaries)
         if encoder == "s_onis":
             from onis.skills.s_onis import SOnIS
 
@@ -66,8 +70,11 @@ class _Labeller:
             fe, fi = emb.frames(ep.key)
             phi = clip_window_embeddings(fe, fi, ep.length, self.H)
             phi = phi[window_of_step(ep.length, self.H, self.label_at)]   # step j <- the window describing j
+            order = [self.names.index(s) for s in ep.subtasks] if self.in_order else None
+            if self.boundaries == "reward":
+                return self.enc.encode_video_rewarded(phi, d["skill_boundaries"], order)
             if self.in_order:
-                return self.enc.encode_video_in_order(phi, [self.names.index(s) for s in ep.subtasks], self.penalty)
+                return self.enc.encode_video_in_order(phi, order, self.penalty)
             return self.enc.encode_video(phi, self.sequence, self.penalty)
         from onis.skills import u_onis
 
@@ -89,7 +96,7 @@ def run_stage(cfg, encoder: str, inputs: "Inputs", out: str, threads: int, rec) 
     model_path = inputs.s_onis if encoder == "s_onis" else inputs.u_onis
     so = cfg.skills.s_onis
     lab = _Labeller(encoder, model_path, str(so.sequence), float(so.switch_penalty), str(so.label_at),
-                    bool(so.label_in_order))
+                    bool(so.label_in_order), so.label_boundaries or "video")
     w = int(cfg.skills.decoder.done_window)
     idx = DatasetIndex(inputs.index)
     embs: dict[str, Embeddings] = {}
@@ -101,9 +108,10 @@ def run_stage(cfg, encoder: str, inputs: "Inputs", out: str, threads: int, rec) 
             key = emb_key(ep.kind, ep.config_id)
             if encoder == "s_onis" and key not in embs:
                 embs[key] = Embeddings(inputs.emb[key])
-            # U-OnIS holding its codes until the next subtask reward (skills.u_onis.hold: reward) reads the reward
+            # U-OnIS holding its codes until the next subtask reward (skills.u_onis.hold: reward) and S-OnIS
+            # cutting its labels where it fired (skills.s_onis.label_boundaries: reward) read the reward
             d = ep.load(["states"] + (["skill_boundaries"] if lab.model.hold == "reward" else [])) \
-                if encoder == "u_onis" else {}
+                if encoder == "u_onis" else ep.load(["skill_boundaries"]) if lab.boundaries == "reward" else {}
             z = np.asarray(lab.label(ep, d, embs.get(key)), np.int64)
             done = done_labels(z, w)
             g = f.require_group(f"data/cfg{ep.config_id}").create_group(ep.key)

@@ -88,6 +88,22 @@ class SOnIS:
         order = np.asarray(order, np.int64)
         return order[ordered(self.scores(phi)[:, order], penalty)]
 
+    def encode_video_rewarded(self, phi: np.ndarray, boundaries, order: list[int] | None = None) -> np.ndarray:
+        """Skill index per step of a train episode cut by the environment's per-subtask reward
+        (``boundaries``: the steps whose action completed a subtask; ours): each reward segment gets
+        one skill, ``order``'s k-th for the k-th segment where the order is known (the instruction's),
+        else the distinct skills that Phi_enc's mean scores over the segments favour
+        (:func:`onis.skills.sequence.name_segments`)."""
+        from onis.skills.sequence import name_segments, reward_segments
+
+        seg = reward_segments(len(phi), boundaries)
+        if order is not None:
+            order = np.asarray(order, np.int64)
+            return order[np.minimum(seg, len(order) - 1)]
+        score = self.scores(phi)
+        seg = np.minimum(seg, score.shape[1] - 1)   # steps after the last subtask's reward: its segment
+        return name_segments(score, seg)[seg]
+
     def prompt_learner(self, backbone):
         """``Phi_L(.; theta_p)`` on ``backbone``'s text tower with the learned context."""
         from onis.clip.prompt import PromptLearner

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["segment", "decode", "ordered"]
+__all__ = ["segment", "decode", "ordered", "reward_segments", "name_segments"]
 
 
 def _sticky(score: np.ndarray, penalty: float) -> np.ndarray:
@@ -104,6 +104,35 @@ def ordered(score: np.ndarray, penalty: float = 0.0) -> np.ndarray:
         if adv[t, k]:
             k -= 1
     return out
+
+
+def reward_segments(length: int, boundaries) -> np.ndarray:
+    """Segment index per step, (T,) int64, cut where the environment's per-subtask reward says a
+    subtask was done: ``boundaries`` are the steps whose action completed one (the data's
+    ``skill_boundaries``), so step t belongs to segment ``#{b in boundaries : b < t}`` -- the
+    rewarded step ends its segment, the step after it begins the next."""
+    b = np.asarray(boundaries, np.int64).reshape(-1)
+    if length <= 0:
+        raise ValueError(f"length must be > 0, got {length}")
+    if len(b) and (b.min() < 0 or b.max() >= length or np.any(np.diff(b) <= 0)):
+        raise ValueError(f"boundaries must be strictly increasing steps in [0, {length}), got {b.tolist()}")
+    return np.searchsorted(b, np.arange(length), side="left").astype(np.int64)
+
+
+def name_segments(score: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Skill per segment, (n_segments,) int64: the assignment of distinct skills to the segments
+    that maximises the sum of their mean per-step scores (each subtask is done once;
+    :func:`scipy.optimize.linear_sum_assignment`).  ``seg``: segment index per step
+    (:func:`reward_segments`); at most as many segments as skills."""
+    from scipy.optimize import linear_sum_assignment
+
+    score, seg = np.asarray(score, np.float64), np.asarray(seg, np.int64)
+    n = int(seg.max()) + 1
+    if n > score.shape[1]:
+        raise ValueError(f"{n} segments but only {score.shape[1]} skills to name them")
+    mean = np.stack([score[seg == i].mean(0) for i in range(n)])
+    rows, cols = linear_sum_assignment(mean, maximize=True)
+    return cols[np.argsort(rows)].astype(np.int64)
 
 
 def decode(score: np.ndarray, method: str, penalty: float) -> np.ndarray:
