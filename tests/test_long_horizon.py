@@ -259,3 +259,26 @@ def test_reward_labels_follow_the_reward_and_name_each_run_once():
     assert (enc.encode_video_rewarded(phi, b, order=[3, 0, 4, 1]) == truth).all()
     # an episode that stopped after two rewards: its tail is the third skill of the order
     assert enc.encode_video_rewarded(phi[:100], b[:2], order=[3, 0, 4, 1]).tolist() == truth[:100].tolist()
+
+
+def test_the_chains_labels_are_cut_by_the_reward_in_the_pipeline(tiny_run):
+    """The tiny run's long-horizon labels (``label_boundaries: reward`` with ``label_in_order``) are
+    the true subtask of every train step, and switch right after each rewarded step; the 4-object
+    chain's labels still come from the video (the paper's labelling)."""
+    from onis.data.index import DatasetIndex
+    from onis.skills.labels import read_labels
+
+    repo, _, _ = tiny_run
+    for variant, reward in (("results/variants/long_horizon", True), ("results", False)):
+        labels, _, attrs = read_labels(str(repo / variant / "skills" / "labels_s_onis.h5"))
+        names = json.loads(attrs["skill_names"])
+        same = total = 0
+        for ep in DatasetIndex(str(repo / variant / "data" / "index.json")):
+            d = ep.load(["subtask_ids", "skill_boundaries"])
+            truth = np.array([names.index(s) for s in ep.subtasks])[d["subtask_ids"].astype(np.int64)]
+            z = labels[(ep.config_id, ep.key)]["skill"]
+            same, total = same + int((z == truth).sum()), total + len(z)
+            if reward:
+                switches = np.flatnonzero(z[1:] != z[:-1])
+                assert set(switches.tolist()) <= set(d["skill_boundaries"].tolist())
+        assert (same == total) is reward, (variant, same, total)
