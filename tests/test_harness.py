@@ -162,3 +162,33 @@ def test_onis_policy_switches_after_the_decoder_holds():
     assert [t["k"] for t in pol.trace[0]][7] == 1
     with pytest.raises(ValueError, match="hold"):
         OnISPolicy(model, _StepDecoder([]), skill_set, demo_skills=lambda sp: [0], hold=0)
+
+
+def test_pooled_environments_are_retargeted_and_bounded_by_the_batch():
+    """A pool reuses its environments for every task (``set_subtasks``): it never holds more than
+    one batch of them, and an episode on a reused environment retargeted from another task is the
+    episode a fresh environment gives (the same steps and observations)."""
+    from onis.envs import MultiStageMetaWorld
+    from onis.evaluate.harness import EnvPool, run_cell
+
+    specs = episode_specs(task_ids=EVAL_TASK_IDS[:3], Ks=(1, 2), levels=("high",), episodes=2)
+    pool = EnvPool({})
+    fresh = [MultiStageMetaWorld(subtasks=s.subtasks) for s in specs]
+    got, want = [], []
+    for i in range(0, len(specs), 2):   # batches of two, tasks and K changing between them
+        ch = specs[i:i + 2]
+        envs = pool.take(ch)
+        assert [tuple(e.subtasks) for e in envs] == [s.subtasks for s in ch]
+        got += [(r.steps, r.completed) for r in run_cell(ExpertPolicy(), ch, None, envs)]
+        pool.give(envs)
+        assert len(pool) <= 2
+        want += [(r.steps, r.completed) for r in run_cell(ExpertPolicy(), ch, None, fresh[i:i + 2])]
+    assert got == want and sum(c for _, c in got) == sum(s.K for s in specs)   # the expert does them all
+    env = pool.take(specs[:1])[0]
+    env.set_subtasks(specs[-1].subtasks)
+    a = env.reset(seed=5)[0]
+    b = MultiStageMetaWorld(subtasks=specs[-1].subtasks).reset(seed=5)[0]
+    np.testing.assert_array_equal(a, b)
+    assert env.max_steps == env.max_steps_per_subtask * len(specs[-1].subtasks)
+    with pytest.raises(ValueError, match="unknown subtask"):
+        env.set_subtasks(("fly away",))

@@ -147,14 +147,12 @@ class MultiStageMetaWorld(gym.Env):
         self._validate(subtasks, objects, scene, render_size, camera, max_steps, max_steps_per_subtask,
                        w_scale, jitter, dynamics)
         self.objects = objects
-        self.subtasks = tuple(subtasks)
-        self.K = len(self.subtasks)
         self.specs = [OBJECTS[o] for o in objects]
-        self.task_specs = [OBJECTS[SUBTASKS[s]] for s in self.subtasks]
         self.dynamics = dynamics if dynamics is not None else DynamicsParams(m=0.0)
         self.render_size = int(render_size)
         self.camera = camera
-        self.max_steps = int(max_steps) if max_steps is not None else int(max_steps_per_subtask) * self.K
+        self._max_steps, self.max_steps_per_subtask = max_steps, int(max_steps_per_subtask)
+        self._use_subtasks(subtasks)
         self.w_scale = float(w_scale)
         self.jitter = float(jitter)
         self.render_mode = render_mode
@@ -198,6 +196,22 @@ class MultiStageMetaWorld(gym.Env):
         self._seed = seed
         self._episodes = 0
         self._needs_reset = True
+
+    def _use_subtasks(self, subtasks) -> None:
+        self.subtasks = tuple(subtasks)
+        self.K = len(self.subtasks)
+        self.task_specs = [OBJECTS[SUBTASKS[s]] for s in self.subtasks]
+        self.max_steps = int(self._max_steps) if self._max_steps is not None else self.max_steps_per_subtask * self.K
+        self._needs_reset = True
+
+    def set_subtasks(self, subtasks: Sequence[str]) -> None:
+        """Retarget the environment to another task of its scene (the same objects, so the same
+        compiled model): the next :meth:`reset` starts an episode of ``subtasks`` exactly as a new
+        environment built for them would.  What an evaluation reuses instead of building one
+        environment (a MuJoCo model and data, ~25 MB) per task."""
+        self._validate(subtasks, self.objects, self.scene, self.render_size, self.camera, self._max_steps,
+                       self.max_steps_per_subtask, self.w_scale, self.jitter, None)
+        self._use_subtasks(subtasks)
 
     # ------------------------------------------------------------------ validation
     @staticmethod

@@ -121,23 +121,33 @@ def run_cell(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict
 
 
 class EnvPool:
-    """Environments by task, built once and reused across batches (and, given to
-    :func:`evaluate` again, across evaluations: a model selection's validations)."""
+    """Environments built once and reused across batches (and, given to :func:`evaluate` again,
+    across evaluations: a model selection's validations), each retargeted to its episode's task
+    (:meth:`MultiStageMetaWorld.set_subtasks`): every task of a scene shares its model, so the pool
+    never holds more environments than the largest batch (each a MuJoCo model and data, ~25 MB;
+    one environment kept per task prefix held ~13 GB after the 576 episodes of a quick evaluation)."""
 
     def __init__(self, env_kwargs: dict | None):
         self.kw = dict(env_kwargs or {})
-        self.free: dict[tuple, list] = {}
+        self.free: list = []
+
+    def __len__(self) -> int:
+        return len(self.free)
 
     def take(self, specs: Sequence[EpisodeSpec]) -> list:
         out = []
         for sp in specs:
-            lst = self.free.setdefault(sp.subtasks, [])
-            out.append(lst.pop() if lst else MultiStageMetaWorld(subtasks=sp.subtasks, **self.kw))
+            if not self.free:
+                out.append(MultiStageMetaWorld(subtasks=sp.subtasks, **self.kw))
+                continue
+            env = self.free.pop()
+            if tuple(env.subtasks) != sp.subtasks:
+                env.set_subtasks(sp.subtasks)
+            out.append(env)
         return out
 
     def give(self, envs) -> None:
-        for e in envs:
-            self.free.setdefault(tuple(e.subtasks), []).append(e)
+        self.free.extend(envs)
 
 
 def evaluate(policy: BatchPolicy, specs: Sequence[EpisodeSpec], env_kwargs: dict | None = None,
