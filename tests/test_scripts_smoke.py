@@ -85,7 +85,8 @@ WITH_RUN: dict[str, list[str]] = {
 }
 
 # not run here, with the reason
-ELSEWHERE = {"tools/gpu_smoke.sh": "needs CUDA: tests/test_device.py runs it where a GPU is present"}
+ELSEWHERE = {"tools/gpu_smoke.sh": "needs CUDA: tests/test_device.py runs it where a GPU is present",
+             "tools/check_targets.py": "reads a finished run's metrics.json: tests/test_check_targets.py"}
 
 
 def _scripts() -> set[str]:
