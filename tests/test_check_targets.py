@@ -100,3 +100,15 @@ def test_stage_budget_is_the_larger_of_half_the_job_time_and_the_critical_path(m
     assert total == pytest.approx(35)
     # train -> label -> the transfer (4 > the decoder's 3) -> the language evaluation (7)
     assert crit == pytest.approx(10 + 5 + 4 + 7) and est == pytest.approx(26)
+
+
+def test_headline_cells_carry_mean_interval_seeds_range_and_paper():
+    m = _metrics()
+    m["paper"] = {"oneshot": {"S-OnIS": {"video": {"K1": {"stationary": 100.0}}}}}
+    spread = {"cells": [{"specs": "oneshot", "method": "S-OnIS", "modality": "video", "K": 1, "level": "stationary",
+                         "min": 0.958, "max": 1.0}]}
+    rows = ct.headline(m, spread).splitlines()
+    assert "| S-OnIS | video | 1 | stationary | 100.0 [90.0, 100.0] | 3 | 95.8-100.0 | 100.0 |" in rows
+    # every method x modality it has x K 1 / 4 x stationary / high, plus the two header lines
+    n = sum(len(mods) for mods in m["oneshot"].values())
+    assert len(rows) == 2 + 4 * n

@@ -9,6 +9,7 @@ the larger of half the stages' job-minutes and their critical path (a rule's tim
 since in a full run the stages share the two cores with the rest of the DAG.
 
     python tools/check_targets.py --metrics results/metrics.json [--repo /path/to/run] [--json OUT]
+                                  [--headline results/seeds/spread.json]
 """
 from __future__ import annotations
 
@@ -229,12 +230,39 @@ def budget_checks(repo: Path, profile: str | None) -> list[Check]:
     return out
 
 
+def headline(m: dict, spread: dict | None = None) -> str:
+    """The headline cells (every method of Tables 1/2, K = 1 / 4, stationary / high) as a markdown
+    table: the mean over the seeds, its interval, the paper, and the between-seed range from the
+    report's ``results/seeds/spread.json`` (``spread``)."""
+    rng = {}
+    for c in (spread or {}).get("cells", []):
+        if c.get("specs", "oneshot") == "oneshot":
+            rng[(c["method"], c["modality"], c["K"], c["level"])] = (100 * c["min"], 100 * c["max"])
+    out = ["| method | modality | K | level | ours (mean over seeds) [interval] | seeds | seed range | paper |",
+           "|---|---|---|---|---|---:|---|---:|"]
+    for method, mods in m.get("oneshot", {}).items():
+        for mod in MODALITIES:
+            for K in (1, 4):
+                for lv in ("stationary", "high"):
+                    v = _get(mods, mod, f"K{K}", lv)
+                    if v is None:
+                        continue
+                    iv = _get(m, "intervals", "oneshot", method, mod, f"K{K}", lv) or [None, None]
+                    r = rng.get((method, mod, K, lv))
+                    out.append(f"| {method} | {mod} | {K} | {lv} | {v:.1f} [{_fmt(iv[0])}, {_fmt(iv[1])}] | "
+                               f"{_get(m, 'seeds', method) or '-'} | {f'{r[0]:.1f}-{r[1]:.1f}' if r else '-'} | "
+                               f"{_fmt(_get(m, 'paper', 'oneshot', method, mod, f'K{K}', lv))} |")
+    return "\n".join(out) + "\n"
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--metrics", default="results/metrics.json")
     ap.add_argument("--repo", default=None, help="a run's repository: also check the stage budgets")
     ap.add_argument("--profile", default="quick")
     ap.add_argument("--json", default=None, help="also write the checks here")
+    ap.add_argument("--headline", default=None, metavar="SPREAD_JSON",
+                    help="also print the headline cells, with the seed range from this results/seeds/spread.json")
     a = ap.parse_args(argv)
     m = json.loads(Path(a.metrics).read_text())
     checks = uonis_checks(m) + baseline_checks(m) + long_horizon_checks(m) + statistics_checks(m)
@@ -245,6 +273,9 @@ def main(argv=None) -> int:
         print(f"{c.issue:14s} {c.target:{width}s}  {c.verdict:6s}  {c.value}")
     missed = [c for c in checks if c.ok is False]
     print(f"{len(checks) - len(missed)} of {len(checks)} targets not missed ({sum(c.ok is None for c in checks)} n/a)")
+    if a.headline:
+        print()
+        print(headline(m, json.loads(Path(a.headline).read_text()) if Path(a.headline).exists() else None))
     if a.json:
         Path(a.json).write_text(json.dumps([asdict(c) | {"verdict": c.verdict} for c in checks], indent=1) + "\n")
     return 1 if missed else 0
