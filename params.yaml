@@ -63,7 +63,7 @@ clip:
   openai_model: ViT-B-32      # the paper's CLIP (QuickGELU, OpenAI weights)
   openai_hf_hub: timm/vit_base_patch32_clip_224.openai
   # openai_path: /path/to/ViT-B-32.pt   # optional: local checkpoint file or folder
-  precision: auto             # image tower on CPU: auto (bf16 for openai) | fp32 | bf16
+  precision: auto             # image tower on CPU: auto (bf16 for openai where the CPU has native bf16) | fp32 | bf16
   embed_batch: 256
   domain:                     # the in-pipeline backbone (onis/clip/domain.py): corpus + model + training
     clips_per_subtask: 200    # single-subtask clips per subtask, own seeds (never OnIS episodes)
@@ -237,7 +237,8 @@ baselines:
     weight_decay: 1.0e-4      # > 0: AdamW (the reference DT's 1e-4)
     warmup_steps: 2000        # linear lr warm-up (the reference DT: 10k of 100k updates; here 10% of the steps)
     grad_clip: 0.25           # > 0: clip the gradient norm (the reference DT's 0.25)
-    precision: fp32           # the training forward pass: fp32 | bf16 (autocast; quick: bf16, docs/method.md)
+    precision: fp32           # the training forward pass: auto | fp32 | bf16 (autocast; auto = bf16 where the
+                              #   device computes it natively, else fp32; quick: auto, docs/method.md)
   spirl:                      # Table "Hyperparameters for SPiRL"
     batch_size: 1024
     encoder_fc_layers: 1      # skill encoder: 1 FC with LSTM
@@ -383,9 +384,11 @@ profiles:
     # thread, idle): BC-Z 24 steps/s, SPiRL 15 steps/s, DT 5.5 steps/s at these batch sizes.
     baselines:
       bcz: {batch_size: 256, steps: 10000, lr: 3.0e-4}
-      # DT: the forward pass in bfloat16 (1.39x the step here, the same validation curve to 5k: 0.08 0.25 0.35 0.27 0.34
-      # against fp32's 0.07 0.24 0.40 0.28 0.34) buys the updates its curve asks for (L-DT 0.55 at 6k, converged at 8k)
-      dt: {steps: 10000, lr: 3.0e-4, context_len: 10, warmup_steps: 500, precision: bf16}
+      # DT: up to 10k updates, as its curve asks (L-DT 0.55 at 6k, converged at 8k); the forward pass in bfloat16
+      # where the CPU computes it natively (AVX-512 BF16 / AMX: 1.39x the step, the same validation curve to 5k:
+      # 0.08 0.25 0.35 0.27 0.34 against fp32's 0.07 0.24 0.40 0.28 0.34), fp32 elsewhere (bf16 emulated on an
+      # AVX2-only CPU: ~10x slower a step)
+      dt: {steps: 10000, lr: 3.0e-4, context_len: 10, warmup_steps: 500, precision: auto}
       spirl: {batch_size: 256, steps: 10000, lr: 3.0e-4}
     clip:
       # width 16 is ~3x cheaper a step than 32 and learns as well; lr 3e-3 stalled (45% held-out), 1e-3 learns;

@@ -44,6 +44,8 @@ def method_name(encoder: str, finetuned: bool = False) -> str:
 MODALITIES: tuple[str, ...] = ("video", "language")
 # torch devices of params.yaml `device` (onis.utils.device): auto = CUDA where torch sees a GPU, else the CPU
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
+# a forward pass's precision (onis.utils.device.precision): auto = bf16 where the device computes it natively
+PRECISIONS: tuple[str, ...] = ("auto", "fp32", "bf16")
 # the "modality" of the ceiling runs (evaluate_ceiling_<enc>): no demonstration, the true skill at every step
 CEILING_MODALITY = "true_skills"
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from onis.constants import (CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, SCENE_SUBTASKS,
+from onis.constants import (CAMERAS, DEVICES, DOMAIN_SHIFTS, INSTRUCTION_VARIANTS, LEVELS, PAIR_STRATEGIES, PRECISIONS, SCENE_SUBTASKS,
                             SCENES, SUBTASKS, TASK_SETS, VIDEO_NOISE_KINDS, WORD_KNOWLEDGE_KINDS, scene_of)
 from onis.spec import Bool, Float, Int, List, Opt, Params, Str, fail, interval, ordered_interval, param, section
 
@@ -139,7 +139,7 @@ class Clip(Params):
     openai_model: str = param(Str())            # open_clip config of the openai backbone
     openai_hf_hub: str = param(Str())           # Hugging Face repo of its weights
     openai_path: str | None = param(Opt(Str()))  # local checkpoint file or folder (optional)
-    precision: str = param(Str(("auto", "fp32", "bf16")))
+    precision: str = param(Str(PRECISIONS))
     embed_batch: int = param(_batch)
     domain: DomainClip
 
@@ -317,7 +317,7 @@ class DT(Params):
     weight_decay: float | None = param(Opt(Float(0.0, 1.0)))     # > 0: AdamW
     warmup_steps: int | None = param(Opt(Int(0, 10_000_000)))    # linear lr warm-up
     grad_clip: float | None = param(Opt(Float(0.0, 1000.0)))     # > 0: clip the gradient norm
-    precision: str | None = param(Opt(Str(("fp32", "bf16"))))    # the training forward pass (absent: fp32)
+    precision: str | None = param(Opt(Str(PRECISIONS)))    # the training forward pass (absent: fp32)
 
     def validate(self):
         _multiple_of_heads(self, "embed_dim")

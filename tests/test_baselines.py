@@ -391,6 +391,30 @@ def test_bf16_training_casts_the_forward_pass_only():
         fit([(lin.parameters(), 1e-2)], step, 1, "t", progress=False, precision="fp16")
 
 
+@pytest.mark.parametrize("native", [False, True])
+def test_auto_precision_takes_bf16_only_where_the_cpu_computes_it_natively(native, monkeypatch):
+    """precision="auto": bf16 autocast on a CPU with AVX-512 BF16 or AMX, float32 on one without
+    (where torch emulates bf16, ~10x slower a DT step); explicit values are kept as they are."""
+    from onis.train import fit
+    from onis.utils import device
+
+    monkeypatch.setattr(torch.cpu, "_is_avx512_bf16_supported", lambda: native)
+    monkeypatch.setattr(torch.cpu, "_is_amx_tile_supported", lambda: False)
+    assert device.precision("auto", "cpu") == ("bf16" if native else "fp32")
+    assert device.precision("fp32", "cpu") == "fp32" and device.precision("bf16", "cpu") == "bf16"
+    lin, seen = torch.nn.Linear(4, 1), []
+
+    def step(i):
+        out = lin(torch.ones(2, 4))
+        seen.append(out.dtype)
+        return out.float().mean(), {}
+
+    fit([(lin.parameters(), 1e-2)], step, 1, "t", progress=False, precision="auto")
+    assert seen == [torch.bfloat16 if native else torch.float32]
+    with pytest.raises(ValueError, match="allowed: auto, fp32, bf16"):
+        device.precision("fp16", "cpu")
+
+
 def test_selection_stops_training_when_two_validations_agree():
     """The convergence rule: two consecutive validation scores within ``converge_delta`` (from
     ``min_steps`` on) stop the loop at that validation; without it every step runs."""

@@ -27,8 +27,9 @@ Backbones
 Image preprocessing (:meth:`Backbone.preprocess`): uint8 NHWC -> float, bicubic antialiased
 resize to the model's input size (frames are square, so no crop), open_clip's mean/std
 normalisation -- the same function in training (domain) and inference.  On CPU the image
-tower runs in bfloat16 where it pays (``precision: auto`` = bf16 for ``openai``: ~5x faster
-than fp32 on 2 cores, ``benchmarks/bench_clip.py``); the text tower always runs in fp32.
+tower runs in bfloat16 where it pays (``precision: auto`` = bf16 for ``openai`` on a CPU that computes
+bf16 natively, AVX-512 BF16 or AMX: ~5x faster than fp32 on 2 such cores, ``benchmarks/bench_clip.py``;
+elsewhere fp32, torch's bf16 emulation being slower); the text tower always runs in fp32.
 """
 from __future__ import annotations
 
@@ -45,6 +46,9 @@ from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 
+from onis.constants import PRECISIONS
+from onis.utils.device import precision as resolve_precision
+
 log = logging.getLogger(__name__)
 
 NAMES = ("openai", "domain", "random")
@@ -53,7 +57,6 @@ OPENAI_MODEL = "ViT-B-32"
 OPENAI_HF_HUB = "timm/vit_base_patch32_clip_224.openai"
 HF_WEIGHT_FILES = ("open_clip_model.safetensors", "open_clip_pytorch_model.bin")
 LEGACY_OPENAI_CACHE = Path("~/.cache/clip/ViT-B-32.pt")
-PRECISIONS = ("auto", "fp32", "bf16")
 RANDOM_CFG = {
     "embed_dim": 32,
     "vision_cfg": {"image_size": 32, "layers": 2, "width": 64, "patch_size": 8, "head_width": 32},
@@ -214,8 +217,8 @@ class Backbone:
         import torch
 
         p = self.precision
-        if p == "auto":
-            p = "bf16" if (self.name == "openai" and self.device == "cpu") else "fp32"
+        if p == "auto":   # the openai ViT in bf16 where the CPU computes it natively; the small domain CLIP in fp32
+            p = resolve_precision(p, self.device) if (self.name == "openai" and self.device == "cpu") else "fp32"
         return torch.bfloat16 if p == "bf16" else torch.float32
 
     def describe(self) -> dict:

@@ -16,6 +16,7 @@ from typing import Callable, Iterable, Mapping, Sequence, Union
 import torch
 
 from onis.utils import timing
+from onis.utils.device import precision as resolve_precision
 from onis.utils.progress import progress as progress_bar
 
 log = logging.getLogger(__name__)
@@ -38,7 +39,8 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
     the gradient norm of all groups together is clipped (the reference Decision Transformer's
     optimiser; the defaults are plain Adam).  ``precision="bf16"``: the forward pass (``step_fn``)
     runs under bfloat16 autocast on the parameters' device (the weights, gradients and optimiser
-    stay float32).  When ``select`` says it has converged
+    stay float32); ``"auto"``: bf16 where the device computes it natively, else float32
+    (:func:`onis.utils.device.precision`).  When ``select`` says it has converged
     (``select.converged``, :class:`onis.train.Selection`) the loop stops early.  ``parts``: the named terms of the loss (floats), or a
     function that computes them, called only at the recorded steps.  Recorded: every
     ``record_every`` steps and the last one; ``on_record({"loss": ..., **parts})`` is called
@@ -54,9 +56,10 @@ def fit(groups: Sequence[Group], step_fn: Callable[[int], tuple[torch.Tensor, Pa
     scheds = [torch.optim.lr_scheduler.LambdaLR(o, lambda i: min(1.0, (i + 1) / warm)) for o in opts] if warm else []
     clipped = [p for params, _ in groups for p in params] if grad_clip > 0 else []
     every = max(1, int(record_every))
-    if precision not in ("fp32", "bf16"):
-        raise ValueError(f"fit: precision {precision!r} (allowed: fp32, bf16)")
     device = next((p.device.type for params, _ in groups for p in params), "cpu")
+    spec, precision = precision, resolve_precision(precision, device)
+    if spec != precision:
+        log.info("%s: precision %s -> %s on %s", desc, spec, precision, device)
     cast = lambda: torch.autocast(device, dtype=torch.bfloat16, enabled=precision == "bf16")  # noqa: E731
     curves: dict[str, list[float]] = {"loss": []}
     timing.loop_started()

@@ -17,7 +17,7 @@ import glob
 import logging
 import os
 
-from onis.constants import DEVICES
+from onis.constants import DEVICES, PRECISIONS
 from onis.utils.errors import BadInput
 
 log = logging.getLogger(__name__)
@@ -67,6 +67,28 @@ def use(spec: str) -> str:
 
 def current() -> str:
     return _current
+
+
+def bf16_native(device: str) -> bool:
+    """Whether ``device`` computes bfloat16 natively: a CUDA GPU with bf16 support, or a CPU with
+    AVX-512 BF16 or AMX.  Elsewhere torch emulates bf16 and autocast is slower than float32 (a
+    DT-sized training step on an AVX2-only CPU: ~10x, docs/benchmarks.md)."""
+    import torch
+
+    if device == "cuda":
+        return bool(torch.cuda.is_available() and torch.cuda.is_bf16_supported())
+    probes = (getattr(torch.cpu, "_is_avx512_bf16_supported", None), getattr(torch.cpu, "_is_amx_tile_supported", None))
+    return any(bool(f()) for f in probes if f is not None)
+
+
+def precision(spec: str, device: str) -> str:
+    """A forward pass's precision ``auto`` | ``fp32`` | ``bf16`` -> ``fp32`` | ``bf16`` on ``device``:
+    ``auto`` takes bf16 where the device computes it natively (:func:`bf16_native`), else fp32."""
+    if spec not in PRECISIONS:
+        raise ValueError(f"precision {spec!r} (allowed: {', '.join(PRECISIONS)})")
+    if spec == "auto":
+        return "bf16" if bf16_native(device) else "fp32"
+    return spec
 
 
 def generator(seed: int):
