@@ -85,7 +85,7 @@ def test_an_absent_number_is_not_measured_rather_than_met():
     assert {c.ok for c in lh[:-1]} == {None} and lh[-1].ok is False   # "video K=10 reported"
 
 
-def test_stage_budget_is_the_larger_of_half_the_job_time_and_the_critical_path(monkeypatch):
+def test_stage_budget_is_the_larger_of_half_the_job_time_and_the_critical_path():
     from onis.pipeline import Pipeline
 
     pipe = Pipeline.from_params(str(ROOT / "params.yaml"), profile="quick")
@@ -95,8 +95,7 @@ def test_stage_budget_is_the_larger_of_half_the_job_time_and_the_critical_path(m
     for rule, m in minutes.items():
         recs.append({"rule": rule, "starttime": t, "endtime": t + 60 * m})
         t += 60 * m
-    monkeypatch.setattr(ct, "_records", lambda repo: recs)
-    total, crit, est = ct.stage_budget(ROOT, list(minutes), pipe)
+    total, crit, est = ct.stage_budget(recs, list(minutes), pipe)
     assert total == pytest.approx(35)
     # train -> label -> the transfer (4 > the decoder's 3) -> the language evaluation (7)
     assert crit == pytest.approx(10 + 5 + 4 + 7) and est == pytest.approx(26)

@@ -177,9 +177,10 @@ def _records(repo: Path) -> list[dict]:
     return records(repo)
 
 
-def stage_budget(repo: Path, rules: list[str], pipe) -> tuple[float, float, float] | None:
-    """(job-minutes, critical path in minutes, the -j2 estimate) of these rules' jobs in the run."""
-    recs = [r for r in _records(repo) if r["rule"] in rules]
+def stage_budget(records: list[dict], rules: list[str], pipe) -> tuple[float, float, float] | None:
+    """(job-minutes, critical path in minutes, the -j2 estimate) of these rules' jobs in the run's
+    job ``records`` (:func:`_records`)."""
+    recs = [r for r in records if r["rule"] in rules]
     if not recs:
         return None
     dur: dict[str, list[float]] = {}
@@ -213,20 +214,22 @@ def budget_checks(repo: Path, profile: str | None) -> list[Check]:
     uonis += ["evaluate_u_onis_video", "evaluate_u_onis_language"]
     base = [s.name for s in main if s.group == "baselines" and not s.name.startswith("evaluate_unseen_")]
     chain = [s.name for s in jobs if s.variant == "long_horizon"]
+    recs = _records(repo)
     out = []
     for issue, what, rules, bound, key in (("U-OnIS", "U-OnIS stages, -j2 estimate", uonis, 45, 2),
                                            ("baselines", "baselines' training + evaluation, job-minutes", base, 120, 0),
                                            ("long horizons", "the chain from scratch, -j2 estimate", chain, 60, 2)):
-        b = stage_budget(repo, rules, pipe)
+        b = stage_budget(recs, rules, pipe)
         if b is None:
             out.append(Check(issue, f"{what} <= {bound} min", "no job records", None))
         else:
             out.append(Check(issue, f"{what} <= {bound} min",
                              f"{b[key]:.1f} (job-min {b[0]:.1f}, critical path {b[1]:.1f}, {len(rules)} rules)", b[key] <= bound))
-    tb = repo / "results" / "benchmarks" / "time_budget_quick.json"
-    if tb.exists():
-        w = json.loads(tb.read_text())["all_wall_min"]
-        out.append(Check("statistics", "the final run's wall time <= 300 min", f"{w:.1f}", w <= 300))
+    if recs:   # the run's wall time from its job records, as tools/time_budget.py sums its parts
+        from time_budget import split_parts, wall
+
+        w = wall(recs, split_parts(recs, 600.0)) / 60
+        out.append(Check("statistics", "the run's wall time <= 300 min", f"{w:.1f} ({len(recs)} jobs)", w <= 300))
     return out
 
 
